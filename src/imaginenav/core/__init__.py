@@ -1,0 +1,1 @@
+"""Contracts shared by every component: data types, frames, protocols and registries."""

@@ -1,0 +1,107 @@
+"""The observation contract between env adapters (or a robot driver) and agents.
+
+Every step an agent receives a dict with habitat's keys and shapes:
+
+=============  =====================  ===========================================================
+key            shape, dtype           meaning
+=============  =====================  ===========================================================
+``rgb``        (H, W, 3) uint8        main camera
+``depth``      (H, W, 1) float32      z-depth in metres, clipped to the sensor range (habitat's
+                                      ``normalize_depth: False``)
+``semantic``   (H, W, 1) int32        object instance ids, 0 for none (simulators that have them)
+``category``   (H, W, 1) int32        category ids in the dataset's table, 0 for none (an oracle
+                                      sensor of the built-in world; habitat's semantic sensor plus
+                                      the scene's annotations give the same)
+``objectgoal`` (1,) int64             goal category id in the dataset's category table
+``gps``        (2,) float32           ``[forward, right]`` from the episode start (habitat's
+                                      ``EpisodicGPSSensor``)
+``compass``    (1,) float32           heading from the start, CCW positive (``EpisodicCompassSensor``)
+=============  =====================  ===========================================================
+
+A rig of cameras adds ``rgb_k``, ``depth_k``, ``semantic_k``, ``category_k`` for camera ``k = 1 .. n-1`` at heading
+offset ``rig_headings[k]`` from the body. Intrinsics and the rig's headings are fixed per run and
+given to the agent at construction (``CameraSpec``), as a robot driver would.
+
+Agents work in the *episode frame*: origin at the start position, y up, the start heading facing
+``-z`` (so gps ``[f, r]`` is the point ``(r, 0, -f)``). ``views_from_observations`` turns an
+observation into ``View`` objects whose ``camera_to_world`` is in that frame.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from imaginenav.core.geometry import RelativePose, camera_to_world, pose_from_gps_compass
+from imaginenav.core.types import Intrinsics, View
+
+__all__ = ["CameraSpec", "camera_key", "episode_position", "agent_pose", "views_from_observations", "heading_of_camera"]
+
+
+@dataclass(frozen=True)
+class CameraSpec:
+    """What an agent must know about its cameras."""
+
+    intrinsics: Intrinsics
+    camera_height: float = 0.88
+    min_depth: float = 0.5
+    max_depth: float = 5.0
+    rig_headings: tuple[float, ...] = (0.0,)
+    """Heading offset of each camera from the body, radians CCW; camera 0 is the main sensor."""
+    pitch: float = 0.0
+    """Camera pitch, radians, positive up (look_up / look_down change it)."""
+    extra: dict[str, Any] = field(default_factory=dict, compare=False)
+
+
+def camera_key(name: str, k: int) -> str:
+    """Observation key of sensor ``name`` ('rgb', 'depth', 'semantic') on rig camera ``k``."""
+    return name if k == 0 else f"{name}_{k}"
+
+
+def agent_pose(obs: Mapping[str, Any]) -> RelativePose:
+    """The agent's pose in the episode frame as (right, forward, heading), from gps and compass."""
+    compass = float(np.asarray(obs["compass"]).reshape(-1)[0])
+    return pose_from_gps_compass(np.asarray(obs["gps"]).reshape(-1), compass)
+
+
+def episode_position(pose: RelativePose) -> np.ndarray:
+    """3D position in the episode frame of a pose given as (right, forward)."""
+    return np.array([pose.dx, 0.0, -pose.dy])
+
+
+def views_from_observations(obs: Mapping[str, Any], spec: CameraSpec) -> list[View]:
+    """One ``View`` per rig camera present in ``obs``, posed in the episode frame."""
+    pose = agent_pose(obs)
+    position = episode_position(pose)
+    views = []
+    for k, offset in enumerate(spec.rig_headings):
+        rgb_key = camera_key("rgb", k)
+        if rgb_key not in obs:
+            break
+        depth = np.asarray(obs[camera_key("depth", k)], dtype=np.float32)
+        sem_key = camera_key("semantic", k)
+        semantic = np.asarray(obs[sem_key]).reshape(depth.shape[:2]).astype(np.int32) if sem_key in obs else None
+        cat_key = camera_key("category", k)
+        category = np.asarray(obs[cat_key]).reshape(depth.shape[:2]).astype(np.int32) if cat_key in obs else None
+        views.append(
+            View(
+                rgb=np.asarray(obs[rgb_key]),
+                depth=depth.reshape(depth.shape[:2]),
+                intrinsics=spec.intrinsics,
+                camera_to_world=camera_to_world(position, pose.theta + offset, spec.pitch, spec.camera_height),
+                semantic=semantic,
+                category=category,
+                depth_range=(spec.min_depth, spec.max_depth),
+                heading_offset=offset,
+            )
+        )
+    return views
+
+
+def heading_of_camera(view: View) -> float:
+    """Heading (CCW about +y) of a view's camera, from its camera-to-world matrix."""
+    forward = -view.camera_to_world[:3, 2]
+    return math.atan2(-forward[0], -forward[2])

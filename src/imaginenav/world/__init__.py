@@ -1,0 +1,1 @@
+"""The built-in world: procedural houses, a renderer, navigation geometry and ObjectNav episodes."""
