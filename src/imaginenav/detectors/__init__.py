@@ -1,0 +1,1 @@
+"""Target detectors: find the goal category in the current views."""

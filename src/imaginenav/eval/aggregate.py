@@ -1,0 +1,178 @@
+"""Aggregate per-episode results into the paper's table: SR, SPL, SoftSPL, DTG, steps, with 95% CIs.
+
+Per-episode keys read (habitat's measure names): ``success`` (0/1 or bool), ``spl``, ``soft_spl``,
+``distance_to_goal`` (m), ``num_steps``; ``object_category`` for the per-category table. SPL is
+Anderson et al. 2018, "On Evaluation of Embodied Navigation Agents". Rows with ``status == "error"``
+are left out of every metric and counted in ``errors``.
+
+An aggregate row holds its group keys, ``N`` (episodes without error), ``errors``, and for each
+metric column ``C`` (``SR``, ``SPL``, ``SoftSPL``, ``DTG``, ``Steps``): ``C`` (mean), ``C_lo``,
+``C_hi`` (percentile-bootstrap 95% interval) and ``C_n`` (episodes that had the value). SR, SPL and
+SoftSPL are in percent, as in the paper's tables.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+import os
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+@dataclasses.dataclass(frozen=True)
+class MetricSpec:
+    """One metric column of the table."""
+
+    column: str
+    """Column name in aggregate rows and tables."""
+    key: str
+    """Per-episode result key it averages."""
+    scale: float
+    """Factor applied to the mean and interval (100 for percentages)."""
+    label: str
+    """Header in rendered tables."""
+
+
+METRICS: tuple[MetricSpec, ...] = (
+    MetricSpec("SR", "success", 100.0, "SR (%)"),
+    MetricSpec("SPL", "spl", 100.0, "SPL (%)"),
+    MetricSpec("SoftSPL", "soft_spl", 100.0, "SoftSPL (%)"),
+    MetricSpec("DTG", "distance_to_goal", 1.0, "DTG (m)"),
+    MetricSpec("Steps", "num_steps", 1.0, "Steps"),
+)
+METRIC_BY_COLUMN = {m.column: m for m in METRICS}
+PAPER_COLUMNS: tuple[str, ...] = ("method", "SR", "SPL", "SoftSPL", "DTG", "Steps", "N")
+"""The main table: Method | SR | SPL, then SoftSPL, distance to goal, steps and episode count."""
+CATEGORY_COLUMNS: tuple[str, ...] = ("method", "object_category", "SR", "SPL", "N")
+"""The per-category table."""
+COLUMN_LABELS = {"method": "Method", "object_category": "Category", "N": "N", "errors": "Errors",
+                 **{m.column: m.label for m in METRICS}}
+
+_BOOT_CHUNK_ELEMENTS = 4_000_000  # resample indices per chunk: bounds memory for large N
+
+
+def bootstrap_ci(values: Sequence[float] | np.ndarray, *, n_boot: int = 2000, alpha: float = 0.05,
+                 seed: int = 0) -> tuple[float, float, float]:
+    """Mean and percentile-bootstrap ``(1 - alpha)`` interval: ``(mean, lo, hi)``.
+
+    Resamples of the mean are drawn in vectorised chunks. The values are sorted first, so that the
+    interval depends on the values and ``seed`` only, not on their order (parallel runs finish
+    episodes in any order). An empty input gives NaNs; one value gives a zero-width interval.
+    """
+    x = np.sort(np.asarray(values, dtype=np.float64).ravel())
+    if not np.all(np.isfinite(x)):
+        raise ValueError(f"bootstrap_ci: {int(np.sum(~np.isfinite(x)))} values are not finite")
+    if not 0.0 < alpha < 1.0:
+        raise ValueError(f"bootstrap_ci: alpha must be in (0, 1), got {alpha}")
+    if n_boot < 1:
+        raise ValueError(f"bootstrap_ci: n_boot must be positive, got {n_boot}")
+    n = x.size
+    if n == 0:
+        return (math.nan, math.nan, math.nan)
+    mean = float(x.mean())
+    if n == 1:
+        return (mean, mean, mean)
+    rng = np.random.default_rng(seed)
+    chunk = max(1, _BOOT_CHUNK_ELEMENTS // n)
+    means = np.empty(n_boot)
+    for start in range(0, n_boot, chunk):
+        stop = min(n_boot, start + chunk)
+        idx = rng.integers(0, n, size=(stop - start, n))
+        means[start:stop] = x[idx].mean(axis=1)
+    lo, hi = np.quantile(means, [alpha / 2, 1 - alpha / 2])
+    return (mean, float(lo), float(hi))
+
+
+def _finite_number(value: Any) -> float | None:
+    if isinstance(value, (bool, int, float, np.integer, np.floating)):
+        v = float(value)
+        return v if math.isfinite(v) else None
+    return None
+
+
+def aggregate(results: Iterable[dict], by: Sequence[str] = ("method",), *, n_boot: int = 2000,
+              alpha: float = 0.05, seed: int = 0) -> list[dict]:
+    """One row per group of ``by`` keys (in first-seen order) with every metric and its interval.
+
+    A row missing a ``by`` key falls in the group ``None``; a metric missing (or not finite, e.g. an
+    unreachable goal's infinite distance) in some rows is averaged over the rest (see ``C_n``).
+    """
+    by = tuple(by)
+    groups: dict[tuple, list[dict]] = {}
+    for row in results:
+        groups.setdefault(tuple(row.get(k) for k in by), []).append(row)
+    out = []
+    for group_key, rows in groups.items():
+        ok = [r for r in rows if r.get("status", "ok") != "error"]
+        agg: dict[str, Any] = dict(zip(by, group_key))
+        agg["N"] = len(ok)
+        agg["errors"] = len(rows) - len(ok)
+        for spec in METRICS:
+            vals = [v for v in (_finite_number(r.get(spec.key)) for r in ok) if v is not None]
+            if vals:
+                mean, lo, hi = bootstrap_ci(vals, n_boot=n_boot, alpha=alpha, seed=seed)
+                agg[spec.column] = mean * spec.scale
+                agg[f"{spec.column}_lo"] = lo * spec.scale
+                agg[f"{spec.column}_hi"] = hi * spec.scale
+            else:
+                agg[spec.column] = agg[f"{spec.column}_lo"] = agg[f"{spec.column}_hi"] = None
+            agg[f"{spec.column}_n"] = len(vals)
+        out.append(agg)
+    return out
+
+
+def aggregate_by_category(results: Iterable[dict], **kwargs: Any) -> list[dict]:
+    """:func:`aggregate` by ``("method", "object_category")``."""
+    return aggregate(results, by=("method", "object_category"), **kwargs)
+
+
+def format_cell(row: dict, column: str, decimals: int = 1, ci: bool = True) -> str:
+    """One table cell: a metric as ``mean [lo, hi]``, anything else as text; missing: an em dash."""
+    value = row.get(column)
+    if column in METRIC_BY_COLUMN:
+        if value is None:
+            return "—"
+        text = f"{value:.{decimals}f}"
+        lo, hi = row.get(f"{column}_lo"), row.get(f"{column}_hi")
+        if ci and lo is not None and hi is not None:
+            text += f" [{lo:.{decimals}f}, {hi:.{decimals}f}]"
+        return text
+    if value is None:
+        return "—"
+    if isinstance(value, float):
+        return f"{value:.{decimals}f}"
+    return str(value)
+
+
+def to_markdown(rows: Sequence[dict], columns: Sequence[str] = PAPER_COLUMNS, *, decimals: int = 1,
+                ci: bool = True) -> str:
+    """A GitHub-markdown table; metric cells read ``mean [lo, hi]`` (SR/SPL in percent)."""
+    columns = list(columns)
+    header = [COLUMN_LABELS.get(c, c) for c in columns]
+    lines = ["| " + " | ".join(header) + " |",
+             "|" + "|".join("---" if c in ("method", "object_category") else "---:" for c in columns) + "|"]
+    for row in rows:
+        cells = [format_cell(row, c, decimals, ci).replace("|", "\\|") for c in columns]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def to_csv(rows: Sequence[dict], path: str | os.PathLike, columns: Sequence[str] | None = None) -> Path:
+    """Write rows to CSV (all keys, first-seen order, unless ``columns``); returns the path."""
+    path = Path(path)
+    if columns is None:
+        columns = []
+        for row in rows:
+            columns.extend(k for k in row if k not in columns)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        writer = csv.DictWriter(f, fieldnames=list(columns), extrasaction="ignore")
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: "" if row.get(k) is None else row.get(k) for k in columns})
+    return path

@@ -1,0 +1,1 @@
+"""Planners: pick the most promising option (imagined view) for finding the target."""

@@ -1,0 +1,224 @@
+"""The paper's high-level planner: a VLM picks one of the imagined views (section 3.3, appendix A.1).
+
+The option views are stitched into one labelled grid image; the prompt (package data
+``prompts/choose_view.txt``) gives the goal, every option's relative pose, the paper's rule ("Your
+choice should first be based on discovering navigation targets, followed by the potential of
+unexplored areas...") and the answer format ``{"Reason": ..., "Choice": k}`` with options numbered
+from 1. A reply that cannot be parsed, or names no option, is asked again once with a short
+correction; if that fails too, or the server fails after the client's retries, the planner makes a
+recorded fallback choice: the option with the most free space ahead in its view's depth.
+
+Configuration errors (:class:`~imaginenav.vlm.client.VLMConfigError`) and a reached budget
+(:class:`~imaginenav.vlm.client.VLMBudgetExceeded`) are raised, not hidden behind fallbacks: both
+mean the run cannot measure what it is meant to.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import string
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+
+from imaginenav.core.protocols import Option
+from imaginenav.core.types import Decision, View
+from imaginenav.vlm.client import ExchangeLog, VLMClient, VLMConfig, VLMRequestError, load_prompt
+from imaginenav.vlm.parsing import ReplyParseError, parse_choice_reply
+from imaginenav.vlm.stitch import format_pose_label, pose_numbers, stitch_options
+
+__all__ = [
+    "VLMPlannerConfig",
+    "VLMPlanner",
+    "PlannerInputError",
+    "PromptTemplateError",
+    "free_space_ahead",
+    "render_template",
+    "goal_display_name",
+]
+
+logger = logging.getLogger(__name__)
+
+
+class PlannerInputError(ValueError):
+    """Options a planner cannot choose among (none given, say)."""
+
+
+class PromptTemplateError(ValueError):
+    """A prompt template with a placeholder the planner does not fill."""
+
+
+@dataclass
+class VLMPlannerConfig:
+    """The VLM planner's settings."""
+
+    vlm: VLMConfig = field(default_factory=VLMConfig)
+    """Endpoint, model, retries, cache and budget of the model called."""
+    prompt_template: str = "choose_view.txt"
+    """Shipped prompt name (``imaginenav/prompts/``) or a path; ``$goal``, ``$num_options``, ``$options``."""
+    correction_template: str = "choose_view_correction.txt"
+    """The re-ask message after a bad reply; ``$problem``, ``$num_options``."""
+    system_prompt: str | None = None
+    """Optional system message (the paper puts everything in the user prompt)."""
+    columns: int = 3
+    """Tiles per row of the stitched image (six options: a 3x2 grid)."""
+    tile: tuple[int, int] | None = None
+    """(width, height) each option view is resized to when stitched; None keeps the first view's size."""
+    reask: bool = True
+    """Ask once more, with a correction, after a reply that names no valid option."""
+    free_space_rows: tuple[float, float] = (0.5, 0.75)
+    """Fallback: rows (fractions of the height) of the band whose median depth scores an option.
+    Just below the horizon a camera at 0.88 m sees the floor 1.5 m and more ahead when it is free."""
+    free_space_columns: tuple[float, float] = (1.0 / 3.0, 2.0 / 3.0)
+    """Fallback: columns (fractions of the width) of that band, the centre third."""
+
+
+def goal_display_name(target: str) -> str:
+    """A category id as words for the prompt: ``"tv_monitor"`` -> ``"tv monitor"``."""
+    return " ".join(target.replace("_", " ").split())
+
+
+def render_template(template: str, name: str, **values: Any) -> str:
+    """Fill ``$placeholders`` (string.Template: the JSON braces in a prompt need no escaping)."""
+    try:
+        return string.Template(template).substitute(values)
+    except KeyError as exc:
+        raise PromptTemplateError(
+            f"prompt template {name!r} uses ${exc.args[0]}, which is not one of {sorted(values)}"
+        ) from None
+    except ValueError as exc:
+        raise PromptTemplateError(f"prompt template {name!r} is malformed ({exc}); write a literal $ as $$") from None
+
+
+def free_space_ahead(
+    view: View,
+    rows: tuple[float, float] = (0.5, 0.75),
+    columns: tuple[float, float] = (1.0 / 3.0, 2.0 / 3.0),
+) -> float:
+    """Median depth (m) of the central lower-middle band of ``view``; readings at max range count as free.
+
+    Non-finite and non-positive readings (holes in a synthesized view) are ignored; a band with no
+    valid reading scores 0.
+    """
+    depth = np.asarray(view.depth, dtype=np.float32)
+    if depth.ndim == 3:
+        depth = depth[..., 0]
+    if depth.ndim != 2 or depth.size == 0:
+        return 0.0
+    height, width = depth.shape
+    r0, r1 = int(rows[0] * height), max(int(rows[0] * height) + 1, int(math.ceil(rows[1] * height)))
+    c0, c1 = int(columns[0] * width), max(int(columns[0] * width) + 1, int(math.ceil(columns[1] * width)))
+    band = depth[r0:r1, c0:c1]
+    valid = band[np.isfinite(band) & (band > 0)]
+    if valid.size == 0:
+        return 0.0
+    max_range = float(view.depth_range[1])
+    return float(np.median(np.minimum(valid, max_range)))
+
+
+class VLMPlanner:
+    """``Planner`` over an OpenAI-compatible VLM; see the module docstring."""
+
+    def __init__(self, config: VLMPlannerConfig | None = None, client: VLMClient | None = None) -> None:
+        self.config = config or VLMPlannerConfig()
+        self.client = client if client is not None else VLMClient(self.config.vlm)
+        self._template = load_prompt(self.config.prompt_template)
+        self._correction = load_prompt(self.config.correction_template)
+
+    def __repr__(self) -> str:
+        return f"VLMPlanner(client={self.client!r}, prompt={self.config.prompt_template!r})"
+
+    def option_labels(self, options: Sequence[Option]) -> list[str]:
+        """Tile headers: option number (1-based) and relative pose."""
+        return [format_pose_label(index + 1, option.pose) for index, option in enumerate(options)]
+
+    def build_prompt(self, target: str, options: Sequence[Option]) -> str:
+        """The prompt text for ``target`` and ``options`` (numbered 1..N)."""
+        lines = []
+        for index, option in enumerate(options):
+            dx, dy, theta_deg = pose_numbers(option.pose)
+            line = (
+                f"Option {index + 1}: dx {dx:+.2f} m, dy {dy:+.2f} m, "
+                f"heading {theta_deg:+.0f} deg ({option.pose.distance:.2f} m away)"
+            )
+            if option.label:
+                line += f" - {option.label}"
+            lines.append(line)
+        return render_template(
+            self._template,
+            self.config.prompt_template,
+            goal=goal_display_name(target),
+            num_options=len(options),
+            options="\n".join(lines),
+        )
+
+    def stitch(self, options: Sequence[Option], highlight: int | None = None) -> np.ndarray:
+        """The stitched, labelled option image sent to the model (``highlight`` frames one tile)."""
+        return stitch_options(
+            [option.view.rgb for option in options],
+            self.option_labels(options),
+            columns=self.config.columns,
+            tile=self.config.tile,
+            highlight=highlight,
+        )
+
+    def choose(self, target: str, options: Sequence[Option]) -> Decision:
+        if len(options) == 0:
+            raise PlannerInputError(f"no options to choose from for target {target!r}")
+        if len(options) == 1:
+            return Decision(choice=0, reason="only one option", raw={"replies": [], "errors": []}, usage=ExchangeLog().usage)
+        prompt = self.build_prompt(target, options)
+        image = self.stitch(options)
+        exchange = ExchangeLog()
+        system = self.config.system_prompt
+        try:
+            reply = self.client.chat(prompt, [image], system=system)
+            exchange.add(reply)
+            try:
+                return self._decision(parse_choice_reply(reply.text, len(options)), exchange)
+            except ReplyParseError as exc:
+                exchange.errors.append(f"reply 1: {exc.reason}")
+                logger.info("VLM reply unusable (%s)%s", exc.reason, "; asking again" if self.config.reask else "")
+                if not self.config.reask:
+                    return self._fallback(options, exchange, f"bad reply ({exc.reason})")
+                correction = render_template(
+                    self._correction, self.config.correction_template, problem=exc.reason, num_options=len(options)
+                )
+            reply = self.client.chat(prompt, [image], system=system, followups=[(reply.text, correction)])
+            exchange.add(reply)
+            try:
+                return self._decision(parse_choice_reply(reply.text, len(options)), exchange)
+            except ReplyParseError as exc:
+                exchange.errors.append(f"reply 2: {exc.reason}")
+                return self._fallback(options, exchange, f"bad reply after a re-ask ({exc.reason})")
+        except VLMRequestError as exc:
+            exchange.add_failure(exc)
+            status = f", HTTP {exc.status_code}" if exc.status_code else ""
+            return self._fallback(options, exchange, f"VLM request failed ({exc.kind}{status})")
+
+    @staticmethod
+    def _decision(parsed: Any, exchange: ExchangeLog) -> Decision:
+        return Decision(
+            choice=parsed.choice,
+            reason=parsed.reason,
+            raw={"replies": exchange.replies, "errors": exchange.errors},
+            fallback=False,
+            usage=exchange.usage,
+        )
+
+    def _fallback(self, options: Sequence[Option], exchange: ExchangeLog, why: str) -> Decision:
+        config = self.config
+        free = [free_space_ahead(option.view, config.free_space_rows, config.free_space_columns) for option in options]
+        # Ties (all at max range, or no depth at all) go to the waypoint that reaches farthest.
+        choice = max(range(len(options)), key=lambda i: (round(free[i], 3), options[i].pose.distance, -i))
+        reason = f"fallback: {why}; option {choice + 1} has the most free space ahead ({free[choice]:.2f} m)"
+        logger.warning("VLM planner %s", reason)
+        return Decision(
+            choice=choice,
+            reason=reason,
+            raw={"replies": exchange.replies, "errors": exchange.errors, "free_space_m": free},
+            fallback=True,
+            usage=exchange.usage,
+        )

@@ -1,0 +1,8 @@
+"""Makes tests/eval/dummy_episode.py importable as ``dummy_episode`` (spawn workers inherit sys.path)."""
+
+import sys
+from pathlib import Path
+
+_HERE = str(Path(__file__).resolve().parent)
+if _HERE not in sys.path:
+    sys.path.insert(0, _HERE)

@@ -1,0 +1,392 @@
+"""The VLM planner against a real (scripted) OpenAI-compatible HTTP server on 127.0.0.1."""
+
+from __future__ import annotations
+
+import base64
+import http.server
+import io
+import json
+import logging
+import math
+import threading
+import time
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from imaginenav.core.geometry import RelativePose
+from imaginenav.core.protocols import Option, Planner
+from imaginenav.core.types import Intrinsics, View
+from imaginenav.planners.vlm import PlannerInputError, VLMPlanner, VLMPlannerConfig, free_space_ahead
+from imaginenav.vlm.client import VLMBudgetExceeded, VLMConfig
+
+FAKE_KEY = "sk-test-FAKEKEY-0123456789abcdefDONOTLEAK"
+KEY_ENV = "IMAGINENAV_TEST_VLM_KEY"
+
+# --- A scripted OpenAI-compatible chat-completions server on 127.0.0.1 (a real HTTP server). ---
+
+
+class ScriptedOpenAIServer:
+    """Answers POST /v1/chat/completions from a script of steps, recording every request."""
+
+    def __init__(self) -> None:
+        self.steps: list[dict] = []
+        self.requests: list[dict] = []
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        server = self
+
+        class Handler(http.server.BaseHTTPRequestHandler):
+            def log_message(self, *args) -> None:  # Keep test output clean.
+                pass
+
+            def do_POST(self) -> None:
+                length = int(self.headers.get("Content-Length", 0))
+                body = self.rfile.read(length)
+                with server._lock:
+                    server.requests.append(
+                        {"path": self.path, "headers": {k.lower(): v for k, v in self.headers.items()}, "json": json.loads(body or b"{}")}
+                    )
+                    step = server.steps.pop(0) if server.steps else {"status": 500, "error": "script exhausted"}
+                if step.get("sleep"):
+                    server._stop.wait(step["sleep"])
+                if self.path != "/v1/chat/completions":
+                    step = {"status": 404, "error": f"no route {self.path}"}
+                status = step.get("status", 200)
+                if "raw" in step:
+                    payload = step["raw"].encode()
+                elif status == 200:
+                    model = server.requests[-1]["json"].get("model", "")
+                    payload = json.dumps(
+                        {
+                            "id": "chatcmpl-test",
+                            "object": "chat.completion",
+                            "created": 0,
+                            "model": model,
+                            "choices": [
+                                {
+                                    "index": 0,
+                                    "message": {"role": "assistant", "content": step.get("content", "")},
+                                    "finish_reason": "stop",
+                                }
+                            ],
+                            "usage": step.get(
+                                "usage", {"prompt_tokens": 1000, "completion_tokens": 50, "total_tokens": 1050}
+                            ),
+                        }
+                    ).encode()
+                else:
+                    payload = json.dumps({"error": {"message": step.get("error", "error"), "type": "test"}}).encode()
+                try:
+                    self.send_response(status)
+                    self.send_header("Content-Type", "application/json")
+                    self.send_header("Content-Length", str(len(payload)))
+                    for name, value in step.get("headers", {}).items():
+                        self.send_header(name, value)
+                    self.end_headers()
+                    self.wfile.write(payload)
+                except (BrokenPipeError, ConnectionResetError):  # The client gave up (a timeout test).
+                    pass
+
+        self.httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.httpd.daemon_threads = True
+        self.thread = threading.Thread(target=self.httpd.serve_forever, kwargs={"poll_interval": 0.02}, daemon=True)
+        self.thread.start()
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.httpd.server_address[1]}/v1"
+
+    def reply(self, content: str, **step) -> "ScriptedOpenAIServer":
+        self.steps.append({"content": content, **step})
+        return self
+
+    def fail(self, status: int, error: str = "error", **step) -> "ScriptedOpenAIServer":
+        self.steps.append({"status": status, "error": error, **step})
+        return self
+
+    def close(self) -> None:
+        self._stop.set()
+        self.httpd.shutdown()
+        self.httpd.server_close()
+
+
+@pytest.fixture
+def server():
+    srv = ScriptedOpenAIServer()
+    yield srv
+    srv.close()
+
+
+def user_texts(request: dict) -> list[str]:
+    """Every text part of every message of a recorded request."""
+    texts = []
+    for message in request["json"]["messages"]:
+        content = message["content"]
+        if isinstance(content, str):
+            texts.append(content)
+        else:
+            texts.extend(part["text"] for part in content if part["type"] == "text")
+    return texts
+
+
+def image_urls(request: dict) -> list[str]:
+    return [
+        part["image_url"]["url"]
+        for message in request["json"]["messages"]
+        if not isinstance(message["content"], str)
+        for part in message["content"]
+        if part["type"] == "image_url"
+    ]
+
+
+def decode_data_url(url: str) -> Image.Image:
+    header, _, data = url.partition(",")
+    assert header.startswith("data:image/") and header.endswith(";base64"), header
+    return Image.open(io.BytesIO(base64.b64decode(data)))
+
+
+# --- end of the scripted server ---
+
+
+@pytest.fixture(autouse=True)
+def fake_key(monkeypatch):
+    monkeypatch.setenv(KEY_ENV, FAKE_KEY)
+
+
+def make_options(rng: np.random.Generator, free_index: int = 3) -> list[Option]:
+    """Six options 60 degrees apart; only ``free_index`` has free space (max range) ahead."""
+    intrinsics = Intrinsics.from_hfov(64, 64, 79)
+    options = []
+    for index in range(6):
+        depth = rng.uniform(0.6, 1.2, size=(64, 64)).astype(np.float32)
+        if index == free_index:
+            depth[:] = 5.0
+        view = View(
+            rgb=rng.integers(0, 256, size=(64, 64, 3), dtype=np.uint8),
+            depth=depth,
+            intrinsics=intrinsics,
+            camera_to_world=np.eye(4),
+        )
+        pose = RelativePose.along(math.radians(60.0 * index), 1.5 + 0.1 * index, math.radians(60.0 * index - 15.0))
+        options.append(Option(view=view, pose=pose))
+    return options
+
+
+def make_planner(server, **vlm_overrides) -> VLMPlanner:
+    settings = dict(
+        base_url=server.url,
+        model="test-vlm-mini",
+        api_key_env=KEY_ENV,
+        timeout_s=2.0,
+        max_retries=2,
+        backoff_base_s=0.01,
+        backoff_max_s=0.05,
+    )
+    settings.update(vlm_overrides)
+    return VLMPlanner(VLMPlannerConfig(vlm=VLMConfig(**settings)))
+
+
+@pytest.fixture
+def options():
+    return make_options(np.random.default_rng(7))
+
+
+def test_request_carries_model_goal_options_one_stitched_image_and_answer_format(server, options):
+    server.reply('{"Reason": "a bedroom door is visible", "Choice": 3}', usage={
+        "prompt_tokens": 3000, "completion_tokens": 40, "total_tokens": 3040})
+    planner = make_planner(server)
+    assert isinstance(planner, Planner)
+    decision = planner.choose("bed", options)
+
+    assert (decision.choice, decision.fallback) == (2, False)
+    assert decision.reason == "a bedroom door is visible"
+    assert decision.raw["replies"] == ['{"Reason": "a bedroom door is visible", "Choice": 3}']
+    assert decision.usage["calls"] == 1 and decision.usage["prompt_tokens"] == 3000
+    assert decision.usage["completion_tokens"] == 40
+    assert len(server.requests) == 1
+    request = server.requests[0]
+    assert request["path"] == "/v1/chat/completions"
+    assert request["json"]["model"] == "test-vlm-mini"
+    assert request["headers"]["authorization"] == f"Bearer {FAKE_KEY}"
+    (prompt,) = user_texts(request)
+    assert "bed" in prompt
+    assert "Your choice should first be based on discovering navigation targets" in prompt
+    assert '"Reason"' in prompt and '"Choice"' in prompt and "1 to 6" in prompt
+    lines = {line.split(":")[0]: line for line in prompt.splitlines() if line.startswith("Option ")}
+    assert sorted(lines) == [f"Option {k}" for k in range(1, 7)]
+    for index, option in enumerate(options):
+        line = lines[f"Option {index + 1}"]
+        heading = (60.0 * index - 15.0 + 180.0) % 360.0 - 180.0  # as built, wrapped to (-180, 180]
+        assert f"dx {option.pose.dx:+.2f} m".replace("-0.00", "+0.00") in line
+        assert f"dy {option.pose.dy:+.2f} m" in line
+        assert f"heading {heading:+.0f} deg" in line
+    urls = image_urls(request)
+    assert len(urls) == 1
+    image = decode_data_url(urls[0])
+    stitched = planner.stitch(options)
+    assert image.size == (stitched.shape[1], stitched.shape[0])
+    assert np.array_equal(np.asarray(image.convert("RGB")), stitched)
+    assert stitched.shape[1] > 3 * 64 and stitched.shape[0] > 2 * 64  # a 3x2 grid with headers
+
+
+def test_reply_in_code_fence(server, options):
+    server.reply('Here you go:\n```json\n{"Reason": "kitchen ahead", "Choice": "5"}\n```')
+    decision = make_planner(server).choose("chair", options)
+    assert (decision.choice, decision.fallback, decision.reason) == (4, False, "kitchen ahead")
+
+
+def test_reply_with_prose_and_think_block_around_json(server, options):
+    server.reply(
+        '<think>Option 2 {maybe}? No.</think>I looked at all six views. '
+        '{"reason": "the sofa {grey} is in view 1", "choice": "Option 1"} Hope this helps!'
+    )
+    decision = make_planner(server).choose("sofa", options)
+    assert (decision.choice, decision.fallback) == (0, False)
+    assert decision.reason == "the sofa {grey} is in view 1"
+
+
+def test_out_of_range_choice_is_asked_again_once_then_falls_back_to_free_space(server, options):
+    server.reply('{"Reason": "r", "Choice": 9}').reply('{"Reason": "r", "Choice": 0}')
+    decision = make_planner(server).choose("toilet", options)
+    assert len(server.requests) == 2
+    assert decision.fallback is True
+    assert decision.choice == 3  # the only option whose depth band reads max range
+    assert decision.reason.startswith("fallback:")
+    assert "out of range" in decision.reason
+    assert decision.raw["replies"] == ['{"Reason": "r", "Choice": 9}', '{"Reason": "r", "Choice": 0}']
+    assert len(decision.raw["errors"]) == 2
+    assert decision.usage["calls"] == 2
+    # The re-ask shows the model its own answer and a short correction, with the same image.
+    messages = server.requests[1]["json"]["messages"]
+    assert [m["role"] for m in messages] == ["user", "assistant", "user"]
+    assert messages[1]["content"] == '{"Reason": "r", "Choice": 9}'
+    assert "out of range" in messages[2]["content"] and "1 to 6" in messages[2]["content"]
+    assert image_urls(server.requests[1]) == image_urls(server.requests[0])
+
+
+def test_bad_reply_then_good_reply_after_the_reask(server, options):
+    server.reply("I would go left.").reply('{"Reason": "corridor", "Choice": 6}')
+    decision = make_planner(server).choose("plant", options)
+    assert (decision.choice, decision.fallback) == (5, False)
+    assert decision.usage["calls"] == 2 and len(decision.raw["errors"]) == 1
+
+
+def test_non_json_reply_twice_falls_back(server, options):
+    server.reply("The best option is the one on the left.").reply("Sorry, option three.")
+    decision = make_planner(server).choose("tv_monitor", options)
+    assert decision.fallback and decision.choice == 3
+    assert "no JSON object" in decision.reason
+    assert "tv monitor" in user_texts(server.requests[0])[0]
+
+
+def test_rate_limit_then_success_is_retried(server, options):
+    server.fail(429, "Rate limit reached", headers={"Retry-After": "0"}).reply('{"Reason": "x", "Choice": 2}')
+    decision = make_planner(server).choose("chair", options)
+    assert (decision.choice, decision.fallback) == (1, False)
+    assert len(server.requests) == 2
+    assert decision.usage["attempts"] == 2 and decision.usage["calls"] == 1
+
+
+def test_timeout_retries_then_recorded_fallback(server, options):
+    for _ in range(2):
+        server.reply('{"Reason": "late", "Choice": 1}', sleep=2.0)
+    planner = make_planner(server, timeout_s=0.5, max_retries=1)
+    start = time.perf_counter()
+    decision = planner.choose("bed", options)
+    elapsed = time.perf_counter() - start
+    assert len(server.requests) == 2  # the first attempt and one retry
+    assert decision.fallback and decision.choice == 3
+    assert "timeout" in decision.reason
+    assert "timeout" in decision.raw["errors"][0]
+    assert decision.usage["attempts"] == 2
+    assert elapsed < 5.0
+
+
+def test_server_errors_and_client_errors(server, options):
+    # 5xx is retried until the retries are spent; then a fallback.
+    for _ in range(3):
+        server.fail(503, "overloaded")
+    decision = make_planner(server, max_retries=2).choose("bed", options)
+    assert decision.fallback and len(server.requests) == 3
+    # 4xx other than 429 is not retried.
+    server.fail(400, "bad request: image too large")
+    decision = make_planner(server).choose("bed", options)
+    assert decision.fallback and len(server.requests) == 4
+    assert "HTTP 400" in decision.raw["errors"][0]
+
+
+def test_garbage_response_body_and_refused_connection_fall_back(server, options):
+    server.steps.append({"raw": "<html>proxy error</html>"})
+    server.steps.append({"raw": '{"id": "x", "choices": []}'})
+    planner = make_planner(server, max_retries=0)
+    first = planner.choose("bed", options)
+    second = planner.choose("bed", options)
+    assert first.fallback and second.fallback
+    # Nobody listens on the port of a closed server: a connection error, then a fallback.
+    dead = http.server.ThreadingHTTPServer(("127.0.0.1", 0), http.server.BaseHTTPRequestHandler)
+    port = dead.server_address[1]
+    dead.server_close()
+    planner = VLMPlanner(VLMPlannerConfig(vlm=VLMConfig(
+        base_url=f"http://127.0.0.1:{port}/v1", api_key_env=KEY_ENV, max_retries=1,
+        backoff_base_s=0.01, backoff_max_s=0.02, timeout_s=1.0)))
+    decision = planner.choose("bed", options)
+    assert decision.fallback and "connection" in decision.reason
+
+
+def test_key_never_logged_or_recorded(server, options, caplog):
+    caplog.set_level(logging.DEBUG)  # every logger, the SDK's and httpx's included
+    # A server that echoes the key in its error (as some proxies do), then a rate limit, then an answer.
+    server.fail(401, f"Incorrect API key provided: {FAKE_KEY}")
+    server.fail(429, f"slow down {FAKE_KEY}", headers={"Retry-After": "0"}).reply('{"Reason": "ok", "Choice": 1}')
+    planner = make_planner(server)
+    decisions = [planner.choose("bed", options), planner.choose("bed", options)]
+    assert decisions[0].fallback and not decisions[1].fallback
+    assert "401" in decisions[0].raw["errors"][0]
+    assert caplog.records, "expected the run to log something"
+    texts = [caplog.text, repr(planner), str(planner.client), repr(planner.client), repr(planner.config),
+             str(planner.config.vlm)]
+    texts += [repr(d) for d in decisions] + [json.dumps(d.raw) + json.dumps(d.usage) + d.reason for d in decisions]
+    for text in texts:
+        assert FAKE_KEY not in text
+        assert "FAKEKEY-0123" not in text
+
+
+def test_budget_cap_raises_instead_of_calling(server, options):
+    server.reply('{"Reason": "x", "Choice": 1}').reply('{"Reason": "x", "Choice": 1}')
+    planner = make_planner(server, max_calls=1)
+    assert planner.choose("bed", options).choice == 0
+    with pytest.raises(VLMBudgetExceeded, match="max_calls=1"):
+        planner.choose("bed", options)
+    assert len(server.requests) == 1
+
+
+def test_cached_decision_costs_no_request(server, options, tmp_path):
+    server.reply('{"Reason": "x", "Choice": 4}')
+    planner = make_planner(server, cache_dir=str(tmp_path / "cache"))
+    first = planner.choose("bed", options)
+    second = planner.choose("bed", options)
+    assert first.choice == second.choice == 3 and not second.fallback
+    assert len(server.requests) == 1
+    assert second.usage["cached_calls"] == 1 and second.usage["api_calls"] == 0
+    assert planner.client.stats.calls == 1 and planner.client.stats.cached_calls == 1
+
+
+def test_bad_input_and_single_option(server, options):
+    planner = make_planner(server)
+    with pytest.raises(PlannerInputError, match="no options"):
+        planner.choose("bed", [])
+    decision = planner.choose("bed", options[:1])
+    assert decision.choice == 0 and not server.requests
+
+
+def test_free_space_ahead_counts_max_range_as_free_and_ignores_holes():
+    intrinsics = Intrinsics.from_hfov(64, 64, 79)
+    depth = np.full((64, 64), 5.0, dtype=np.float32)
+    view = View(rgb=np.zeros((64, 64, 3), np.uint8), depth=depth, intrinsics=intrinsics, camera_to_world=np.eye(4))
+    assert free_space_ahead(view) == pytest.approx(5.0)
+    depth[32:48, 21:43] = 1.0  # an obstacle in the band
+    assert free_space_ahead(view) == pytest.approx(1.0)
+    depth[:] = np.nan
+    assert free_space_ahead(view) == 0.0

@@ -1,0 +1,378 @@
+"""VLMClient against a real (scripted) OpenAI-compatible HTTP server: retries, counters, caps, cache, secrecy."""
+
+from __future__ import annotations
+
+import base64
+import http.server
+import io
+import json
+import logging
+import threading
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from imaginenav.vlm.cache import VLMCache
+from imaginenav.vlm.client import (
+    KEY_PLACEHOLDER,
+    VLMBudgetExceeded,
+    VLMClient,
+    VLMConfig,
+    VLMConfigError,
+    VLMRequestError,
+    encode_image,
+    estimate_cost,
+    estimate_image_tokens,
+    load_prompt,
+)
+
+FAKE_KEY = "sk-test-FAKEKEY-0123456789abcdefDONOTLEAK"
+KEY_ENV = "IMAGINENAV_TEST_VLM_KEY"
+
+# --- A scripted OpenAI-compatible chat-completions server on 127.0.0.1 (a real HTTP server). ---
+
+
+class ScriptedOpenAIServer:
+    """Answers POST /v1/chat/completions from a script of steps, recording every request."""
+
+    def __init__(self) -> None:
+        self.steps: list[dict] = []
+        self.requests: list[dict] = []
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        server = self
+
+        class Handler(http.server.BaseHTTPRequestHandler):
+            def log_message(self, *args) -> None:  # Keep test output clean.
+                pass
+
+            def do_POST(self) -> None:
+                length = int(self.headers.get("Content-Length", 0))
+                body = self.rfile.read(length)
+                with server._lock:
+                    server.requests.append(
+                        {"path": self.path, "headers": {k.lower(): v for k, v in self.headers.items()}, "json": json.loads(body or b"{}")}
+                    )
+                    step = server.steps.pop(0) if server.steps else {"status": 500, "error": "script exhausted"}
+                if step.get("sleep"):
+                    server._stop.wait(step["sleep"])
+                if self.path != "/v1/chat/completions":
+                    step = {"status": 404, "error": f"no route {self.path}"}
+                status = step.get("status", 200)
+                if "raw" in step:
+                    payload = step["raw"].encode()
+                elif status == 200:
+                    model = server.requests[-1]["json"].get("model", "")
+                    payload = json.dumps(
+                        {
+                            "id": "chatcmpl-test",
+                            "object": "chat.completion",
+                            "created": 0,
+                            "model": model,
+                            "choices": [
+                                {
+                                    "index": 0,
+                                    "message": {"role": "assistant", "content": step.get("content", "")},
+                                    "finish_reason": "stop",
+                                }
+                            ],
+                            "usage": step.get(
+                                "usage", {"prompt_tokens": 1000, "completion_tokens": 50, "total_tokens": 1050}
+                            ),
+                        }
+                    ).encode()
+                else:
+                    payload = json.dumps({"error": {"message": step.get("error", "error"), "type": "test"}}).encode()
+                try:
+                    self.send_response(status)
+                    self.send_header("Content-Type", "application/json")
+                    self.send_header("Content-Length", str(len(payload)))
+                    for name, value in step.get("headers", {}).items():
+                        self.send_header(name, value)
+                    self.end_headers()
+                    self.wfile.write(payload)
+                except (BrokenPipeError, ConnectionResetError):  # The client gave up (a timeout test).
+                    pass
+
+        self.httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.httpd.daemon_threads = True
+        self.thread = threading.Thread(target=self.httpd.serve_forever, kwargs={"poll_interval": 0.02}, daemon=True)
+        self.thread.start()
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.httpd.server_address[1]}/v1"
+
+    def reply(self, content: str, **step) -> "ScriptedOpenAIServer":
+        self.steps.append({"content": content, **step})
+        return self
+
+    def fail(self, status: int, error: str = "error", **step) -> "ScriptedOpenAIServer":
+        self.steps.append({"status": status, "error": error, **step})
+        return self
+
+    def close(self) -> None:
+        self._stop.set()
+        self.httpd.shutdown()
+        self.httpd.server_close()
+
+
+@pytest.fixture
+def server():
+    srv = ScriptedOpenAIServer()
+    yield srv
+    srv.close()
+
+
+def user_texts(request: dict) -> list[str]:
+    """Every text part of every message of a recorded request."""
+    texts = []
+    for message in request["json"]["messages"]:
+        content = message["content"]
+        if isinstance(content, str):
+            texts.append(content)
+        else:
+            texts.extend(part["text"] for part in content if part["type"] == "text")
+    return texts
+
+
+def image_urls(request: dict) -> list[str]:
+    return [
+        part["image_url"]["url"]
+        for message in request["json"]["messages"]
+        if not isinstance(message["content"], str)
+        for part in message["content"]
+        if part["type"] == "image_url"
+    ]
+
+
+def decode_data_url(url: str) -> Image.Image:
+    header, _, data = url.partition(",")
+    assert header.startswith("data:image/") and header.endswith(";base64"), header
+    return Image.open(io.BytesIO(base64.b64decode(data)))
+
+
+# --- end of the scripted server ---
+
+
+@pytest.fixture(autouse=True)
+def fake_key(monkeypatch):
+    monkeypatch.setenv(KEY_ENV, FAKE_KEY)
+
+
+def make_client(server, cache: VLMCache | None = None, **overrides) -> VLMClient:
+    settings = dict(
+        base_url=server.url, model="test-vlm", api_key_env=KEY_ENV, timeout_s=2.0, max_retries=2,
+        backoff_base_s=0.01, backoff_max_s=0.05,
+    )
+    settings.update(overrides)
+    return VLMClient(VLMConfig(**settings), cache=cache)
+
+
+def rgb(seed: int = 0, shape=(24, 32, 3)) -> np.ndarray:
+    return np.random.default_rng(seed).integers(0, 256, size=shape, dtype=np.uint8)
+
+
+def test_chat_sends_text_and_images_and_counts_usage_and_cost(server):
+    server.reply("hello", usage={"prompt_tokens": 2000, "completion_tokens": 100, "total_tokens": 2100})
+    server.reply("again", usage={"prompt_tokens": 1000, "completion_tokens": 50, "total_tokens": 1050})
+    client = make_client(server, temperature=0.3, max_tokens=77, image_detail="low")
+    reply = client.chat("describe", [rgb(1), Image.fromarray(rgb(2, (10, 12, 3)))], system="be brief")
+    assert (reply.text, reply.cached, reply.attempts) == ("hello", False, 1)
+    assert reply.usage == {"prompt_tokens": 2000, "completion_tokens": 100, "total_tokens": 2100}
+    body = server.requests[0]["json"]
+    assert body["model"] == "test-vlm" and body["temperature"] == 0.3 and body["max_tokens"] == 77
+    assert body["messages"][0] == {"role": "system", "content": "be brief"}
+    parts = body["messages"][1]["content"]
+    assert parts[0] == {"type": "text", "text": "describe"}
+    assert [p["image_url"]["detail"] for p in parts[1:]] == ["low", "low"]
+    decoded = [decode_data_url(url) for url in image_urls(server.requests[0])]
+    assert [im.size for im in decoded] == [(32, 24), (12, 10)]
+    assert np.array_equal(np.asarray(decoded[0].convert("RGB")), rgb(1))  # PNG is lossless
+    client.chat("more")
+    stats = client.stats
+    assert (stats.calls, stats.attempts, stats.prompt_tokens, stats.completion_tokens) == (2, 2, 3000, 150)
+    # gpt-4o-mini's prices by default: $0.15 / 1M input, $0.60 / 1M output.
+    assert stats.cost_usd == pytest.approx(3000 * 0.15e-6 + 150 * 0.60e-6)
+    assert reply.cost_usd == pytest.approx(2000 * 0.15e-6 + 100 * 0.60e-6)
+
+
+def test_followups_become_assistant_and_user_turns(server):
+    server.reply("fixed")
+    client = make_client(server)
+    client.chat("q", [rgb()], followups=[("bad answer", "please answer in JSON")])
+    messages = server.requests[0]["json"]["messages"]
+    assert [m["role"] for m in messages] == ["user", "assistant", "user"]
+    assert messages[1]["content"] == "bad answer" and messages[2]["content"] == "please answer in JSON"
+
+
+def test_rate_limit_is_retried_with_backoff_then_succeeds(server):
+    server.fail(429, "slow down", headers={"Retry-After": "0.01"}).fail(429, "slow down").reply("ok")
+    sleeps: list[float] = []
+    client = VLMClient(
+        VLMConfig(base_url=server.url, api_key_env=KEY_ENV, max_retries=3, backoff_base_s=0.01, backoff_max_s=0.05),
+        sleep=sleeps.append,
+    )
+    reply = client.chat("q")
+    assert reply.text == "ok" and reply.attempts == 3 and len(server.requests) == 3
+    assert len(sleeps) == 2
+    assert 0.01 <= sleeps[0] <= 0.05  # at least Retry-After, at most backoff_max_s
+    assert 0.01 <= sleeps[1] <= 0.02  # second retry: nominal 0.02 s, equal jitter in [0.01, 0.02]
+
+
+def test_backoff_doubles_with_jitter_and_is_capped(server):
+    client = make_client(server, backoff_base_s=1.0, backoff_max_s=5.0)
+    for attempt, nominal in [(1, 1.0), (2, 2.0), (3, 4.0), (4, 5.0), (9, 5.0)]:
+        delays = [client._backoff(attempt, None) for _ in range(200)]
+        assert min(delays) >= nominal / 2 and max(delays) <= nominal
+        assert max(delays) - min(delays) > nominal / 10  # jittered, not constant
+    assert client._backoff(1, 60.0) == 5.0  # a server's Retry-After, capped
+
+
+def test_no_retry_on_4xx_other_than_429(server):
+    server.fail(400, "invalid image").reply("never sent")
+    client = make_client(server)
+    with pytest.raises(VLMRequestError, match="HTTP 400") as info:
+        client.chat("q", [rgb()])
+    assert (info.value.kind, info.value.status_code, info.value.attempts) == ("client", 400, 1)
+    assert len(server.requests) == 1 and client.stats.failed_calls == 1
+
+
+def test_5xx_retried_until_retries_are_spent(server):
+    for _ in range(3):
+        server.fail(502, "bad gateway")
+    client = make_client(server, max_retries=2)
+    with pytest.raises(VLMRequestError) as info:
+        client.chat("q")
+    assert (info.value.kind, info.value.status_code, info.value.attempts) == ("server", 502, 3)
+    assert len(server.requests) == 3
+
+
+def test_timeout_is_retried_then_raised(server):
+    server.reply("late", sleep=1.5).reply("late", sleep=1.5)
+    client = make_client(server, timeout_s=0.3, max_retries=1)
+    with pytest.raises(VLMRequestError, match="timeout") as info:
+        client.chat("q")
+    assert info.value.attempts == 2 and len(server.requests) == 2
+
+
+def test_missing_content_and_usage_are_tolerated(server):
+    server.steps.append({"raw": json.dumps({"id": "x", "object": "chat.completion", "created": 0, "model": "m",
+        "choices": [{"index": 0, "message": {"role": "assistant", "content": None}, "finish_reason": "stop"}]})})
+    reply = make_client(server).chat("q")
+    assert reply.text == "" and reply.usage == {"prompt_tokens": 0, "completion_tokens": 0, "total_tokens": 0}
+
+
+def test_call_cap_and_cost_cap(server):
+    for _ in range(3):
+        server.reply("ok", usage={"prompt_tokens": 100000, "completion_tokens": 0, "total_tokens": 100000})
+    client = make_client(server, max_calls=2)
+    client.chat("a")
+    client.chat("b")
+    with pytest.raises(VLMBudgetExceeded, match="max_calls=2"):
+        client.chat("c")
+    assert len(server.requests) == 2
+    capped = make_client(server, max_cost_usd=0.01)  # one call costs $0.015
+    capped.chat("a")
+    with pytest.raises(VLMBudgetExceeded, match="cost cap"):
+        capped.chat("b")
+    assert len(server.requests) == 3
+
+
+def test_cache_hit_costs_nothing_and_any_changed_input_misses(server, tmp_path):
+    cache = VLMCache(tmp_path / "cache")
+    for index in range(6):
+        server.reply(f"reply {index}")
+    client = make_client(server, cache=cache)
+    image = rgb(3)
+    first = client.chat("prompt", [image])
+    hit = client.chat("prompt", [image.copy()])
+    assert (hit.text, hit.cached, hit.cost_usd, hit.attempts) == (first.text, True, 0.0, 0)
+    assert hit.usage == first.usage and len(server.requests) == 1
+    # Each changed input is a miss and goes to the server.
+    changed_image = image.copy()
+    changed_image[0, 0, 0] ^= 1
+    assert not client.chat("prompt", [changed_image]).cached
+    assert not client.chat("prompt 2", [image]).cached
+    assert not make_client(server, cache=cache, model="other-model").chat("prompt", [image]).cached
+    assert not make_client(server, cache=cache, temperature=0.7).chat("prompt", [image]).cached
+    assert not client.chat("prompt", [image], system="sys").cached
+    assert len(server.requests) == 6
+    assert cache.hits == 1 and cache.misses == 6
+    # The cache persists across clients (a second run replays the first).
+    replay = make_client(server, cache=cache)
+    assert replay.chat("prompt", [image]).text == "reply 0" and len(server.requests) == 6
+
+
+def test_cache_only_client_needs_no_key_until_a_miss(monkeypatch, tmp_path):
+    monkeypatch.delenv("IMAGINENAV_UNSET_KEY_VAR", raising=False)
+    with pytest.raises(VLMConfigError, match="IMAGINENAV_UNSET_KEY_VAR is not set"):
+        VLMClient(VLMConfig(api_key_env="IMAGINENAV_UNSET_KEY_VAR"))
+    client = VLMClient(VLMConfig(api_key_env="IMAGINENAV_UNSET_KEY_VAR", cache_dir=str(tmp_path)))
+    with pytest.raises(VLMConfigError, match="not set"):
+        client.chat("q")
+
+
+def test_local_server_without_key_sends_a_placeholder(server, monkeypatch):
+    monkeypatch.delenv(KEY_ENV)
+    server.reply("ok")
+    assert make_client(server).chat("q").text == "ok"
+    assert server.requests[0]["headers"]["authorization"] == f"Bearer {KEY_PLACEHOLDER}"
+
+
+def test_key_absent_from_reprs_logs_and_errors(server, caplog):
+    caplog.set_level(logging.DEBUG)
+    server.fail(401, f"Incorrect API key provided: {FAKE_KEY}")
+    server.fail(500, f"internal error for key {FAKE_KEY}").fail(500, "again")
+    client = make_client(server, max_retries=1)
+    errors = []
+    for _ in range(2):
+        with pytest.raises(VLMRequestError) as info:
+            client.chat("q", [rgb()])
+        errors.append(info.value)
+    assert server.requests[0]["headers"]["authorization"] == f"Bearer {FAKE_KEY}"  # the key was used ...
+    texts = [caplog.text, repr(client), str(client), repr(client.config), str(client.config)]
+    texts += [str(e) + repr(e) + repr(e.__cause__) + repr(e.__context__) for e in errors]
+    assert "Incorrect API key provided: ***" in str(errors[0])
+    for text in texts:  # ... and shown nowhere
+        assert FAKE_KEY not in text and "FAKEKEY-0123" not in text
+
+
+def test_config_rejects_a_key_in_place_of_the_variable_name_without_echoing_it():
+    with pytest.raises(VLMConfigError) as info:
+        VLMConfig(api_key_env=FAKE_KEY)
+    assert FAKE_KEY not in str(info.value)
+    with pytest.raises(VLMConfigError, match="image_detail"):
+        VLMConfig(image_detail="ultra")
+
+
+def test_cost_and_image_token_estimates():
+    assert estimate_cost(1000, 10000, 100) == pytest.approx(1000 * (10000 * 0.15e-6 + 100 * 0.60e-6))
+    priced = VLMConfig(price_per_1k_input_tokens=0.005, price_per_1k_output_tokens=0.015)
+    assert estimate_cost(2, 1000, 1000, config=priced) == pytest.approx(0.04)
+    assert estimate_image_tokens(1000, 1000, detail="low") == 2833
+    assert estimate_image_tokens(512, 512, detail="high") == 2833 + 5667
+    assert estimate_image_tokens(512, 512, detail="high", model="gpt-4o") == 85 + 170
+    # 2048x4096 -> fits 1024x2048 -> short side 768: 768x1536 -> 2x3 tiles (OpenAI's worked example).
+    assert estimate_image_tokens(2048, 4096, detail="high", model="gpt-4o") == 85 + 170 * 6
+
+
+def test_encode_image_formats_and_bad_images():
+    png = encode_image(rgb(), "png")
+    jpeg = encode_image(rgb(), "jpeg")
+    assert png.startswith("data:image/png;base64,") and jpeg.startswith("data:image/jpeg;base64,")
+    assert decode_data_url(jpeg).format == "JPEG"
+    with pytest.raises(ValueError, match="dtype float32"):
+        encode_image(np.zeros((4, 4, 3), np.float32))
+    with pytest.raises(ValueError, match="shape"):
+        encode_image(np.zeros((4, 4, 5), np.uint8))
+
+
+def test_load_prompt_shipped_and_from_path(tmp_path):
+    assert "$goal" in load_prompt("choose_view.txt")
+    path = tmp_path / "mine.txt"
+    path.write_text("find the $goal")
+    assert load_prompt(str(path)) == "find the $goal"
+    with pytest.raises(FileNotFoundError, match="choose_view.txt"):
+        load_prompt("no_such_prompt.txt")
