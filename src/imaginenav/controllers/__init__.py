@@ -1,0 +1,1 @@
+"""Point-goal controllers: drive to a sub-goal with discrete actions."""

@@ -1,0 +1,37 @@
+"""The random planner: a uniformly random option (the floor every planner must beat)."""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from imaginenav.core.protocols import Option
+from imaginenav.core.types import Decision
+from imaginenav.planners.semantic import PlannerInputError
+
+__all__ = ["RandomPlanner"]
+
+
+class RandomPlanner:
+    """Chooses uniformly at random; seeded, so a run is reproducible."""
+
+    name = "random"
+
+    def __init__(self, seed: int | None = 0) -> None:
+        self.seed = seed
+        self._rng = np.random.default_rng(seed)
+
+    def reset(self, seed: int | None = None) -> None:
+        """Restart the random stream (from ``seed``, or the constructor's)."""
+        self._rng = np.random.default_rng(self.seed if seed is None else seed)
+
+    def choose(self, target: str, options: Sequence[Option]) -> Decision:
+        if len(options) == 0:
+            raise PlannerInputError("RandomPlanner.choose got no options")
+        choice = int(self._rng.integers(len(options)))
+        return Decision(
+            choice=choice,
+            reason=f"Option {choice + 1} of {len(options)}, drawn uniformly at random (random baseline).",
+            raw={"seed": self.seed},
+        )

@@ -1,0 +1,143 @@
+"""The semantic planner: the OFFLINE STAND-IN for the VLM planner.
+
+It applies the paper's rule ("your choice should first be based on discovering navigation targets,
+followed by the potential of unexplored areas", ImagineNav sec. 3.3) to the option views alone, with
+no model: first the navigation target, counted as pixels of the target category in each option
+view's ``category`` channel; if no option shows more than ``min_target_pixels`` of it, the potential
+of unexplored areas, measured as how far the view is open ahead (per column, the median depth of a
+band of rows around the horizon; the mean over columns; pixels at the sensor's max range count as
+max range, i.e. far). Ties go to the lower option index.
+
+It reads nothing but the option views (never the house's layout or object list, never the agent's
+history), so it needs a synthesizer whose views carry a category channel (``warp``, ``oracle``); a
+diffusion server's imagined images have none, and the planner says so.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from imaginenav.core.protocols import Option
+from imaginenav.core.types import Decision, View
+
+__all__ = [
+    "SemanticPlannerConfig",
+    "SemanticPlanner",
+    "PlannerInputError",
+    "SemanticsRequiredError",
+    "UnknownTargetError",
+    "normalize_category",
+    "resolve_category_id",
+]
+
+
+class PlannerInputError(ValueError):
+    """Options given to a planner are unusable (none at all, malformed views)."""
+
+
+class SemanticsRequiredError(PlannerInputError):
+    """An option view has no category channel, which the semantic planner reads."""
+
+
+class UnknownTargetError(PlannerInputError):
+    """The target name is not in the category table, or there is no table."""
+
+
+def normalize_category(name: str) -> str:
+    """'TV monitor', 'tv-monitor' and 'tv_monitor' are one name: lowercase, words joined by '_'."""
+    return re.sub(r"[\s\-]+", "_", str(name).strip().lower())
+
+
+def resolve_category_id(target: str, table: Mapping[str, int] | None, who: str) -> int:
+    """The id of ``target`` in ``table`` (names compared normalised), or a clear error."""
+    if table is None:
+        raise UnknownTargetError(
+            f"{who} has no category table: pass one at construction or call set_category_table(env.category_table)"
+        )
+    normalized = {normalize_category(k): int(v) for k, v in table.items()}
+    key = normalize_category(target)
+    if key not in normalized:
+        known = ", ".join(sorted(normalized))
+        raise UnknownTargetError(f"target {target!r} is not in the category table (known: {known})")
+    return normalized[key]
+
+
+@dataclass
+class SemanticPlannerConfig:
+    """Settings of the semantic stand-in planner."""
+
+    min_target_pixels: int = 30
+    """An option 'shows the target' when more than this many of its pixels have the target category."""
+    band: tuple[float, float] = (0.35, 0.65)
+    """Rows (fractions of the height, top to bottom) whose depth measures how open the view is ahead;
+    the default straddles the horizon at camera height, where walls and furniture stop the eye."""
+
+
+class SemanticPlanner:
+    """Offline stand-in for the VLM planner: target pixels first, then free space ahead."""
+
+    name = "semantic"
+
+    def __init__(
+        self, config: SemanticPlannerConfig | None = None, category_table: Mapping[str, int] | None = None
+    ) -> None:
+        self.config = config or SemanticPlannerConfig()
+        lo, hi = self.config.band
+        if not 0.0 <= lo < hi <= 1.0:
+            raise ValueError(f"SemanticPlannerConfig.band must satisfy 0 <= lo < hi <= 1, got {self.config.band}")
+        self.category_table: dict[str, int] | None = dict(category_table) if category_table is not None else None
+
+    def set_category_table(self, table: Mapping[str, int]) -> None:
+        """Category name -> id of the views' ``category`` channel (e.g. ``env.category_table``)."""
+        self.category_table = dict(table)
+
+    def choose(self, target: str, options: Sequence[Option]) -> Decision:
+        if len(options) == 0:
+            raise PlannerInputError("SemanticPlanner.choose got no options")
+        for i, option in enumerate(options):
+            if option.view.category is None:
+                raise SemanticsRequiredError(
+                    f"option {i} has no category channel: the semantic planner needs a synthesizer with semantics "
+                    f"(warp or oracle); a diffusion server's views cannot feed it"
+                )
+        target_id = resolve_category_id(target, self.category_table, "SemanticPlanner")
+        target_pixels = [int(np.count_nonzero(option.view.category == target_id)) for option in options]
+        free_space = [self.free_space(option.view) for option in options]
+        raw = {"target": target, "target_id": target_id, "target_pixels": target_pixels, "free_space_m": free_space}
+
+        threshold = self.config.min_target_pixels
+        if max(target_pixels) > threshold:
+            # Most target pixels; then more free space; then the lower index.
+            choice = min(range(len(options)), key=lambda i: (-target_pixels[i], -round(free_space[i], 3), i))
+            raw["rule"] = "target"
+            reason = (
+                f"Option {choice + 1} shows the most of the target '{target}': {target_pixels[choice]} pixels "
+                f"(per option: {target_pixels}); the rule puts a visible navigation target first."
+            )
+        else:
+            choice = min(range(len(options)), key=lambda i: (-round(free_space[i], 3), i))
+            raw["rule"] = "free_space"
+            reason = (
+                f"No option shows the target '{target}' (at most {max(target_pixels)} pixels, threshold {threshold}); "
+                f"option {choice + 1} looks the most open ahead, mean free distance {free_space[choice]:.2f} m "
+                f"(per option: {', '.join(f'{f:.2f}' for f in free_space)} m), the most potential for unexplored areas."
+            )
+        return Decision(choice=choice, reason=reason, raw=raw)
+
+    def free_space(self, view: View) -> float:
+        """How open the view is ahead, metres: mean over columns of the band's median depth."""
+        depth = np.asarray(view.depth, dtype=np.float32)
+        if depth.ndim != 2:
+            raise PlannerInputError(f"view depth must be (H, W), got shape {depth.shape}")
+        h = depth.shape[0]
+        lo, hi = self.config.band
+        top, bottom = int(round(lo * h)), max(int(round(hi * h)), int(round(lo * h)) + 1)
+        band = depth[top:bottom]
+        max_depth = float(view.depth_range[1])
+        # Not-finite or non-positive depth carries no geometry: count it as far, like max range.
+        band = np.where(np.isfinite(band) & (band > 0), np.minimum(band, max_depth), max_depth)
+        return float(np.median(band, axis=0).mean())

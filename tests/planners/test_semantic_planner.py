@@ -1,0 +1,92 @@
+"""The semantic stand-in planner and the random planner, on hand-made option views."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from imaginenav.core.geometry import RelativePose
+from imaginenav.core.protocols import Option, Planner
+from imaginenav.core.types import Intrinsics, View
+from imaginenav.planners.random_planner import RandomPlanner
+from imaginenav.planners.semantic import (
+    PlannerInputError,
+    SemanticPlanner,
+    SemanticsRequiredError,
+    UnknownTargetError,
+)
+
+TABLE = {"chair": 1, "bed": 2, "tv_monitor": 5}
+INTR = Intrinsics.from_hfov(64, 64, 79.0)
+
+
+def option(wall_depth: float, chair_pixels: int = 0, category: bool = True) -> Option:
+    depth = np.full((64, 64), wall_depth, dtype=np.float32)
+    cat = np.zeros((64, 64), dtype=np.int32)
+    cat.ravel()[:chair_pixels] = TABLE["chair"]
+    view = View(
+        rgb=np.zeros((64, 64, 3), np.uint8),
+        depth=depth,
+        intrinsics=INTR,
+        camera_to_world=np.eye(4),
+        category=cat if category else None,
+    )
+    return Option(view=view, pose=RelativePose(0.0, 2.0))
+
+
+def test_target_pixels_come_first() -> None:
+    planner = SemanticPlanner(category_table=TABLE)
+    assert isinstance(planner, Planner)
+    options = [option(5.0), option(1.0, chair_pixels=200), option(2.0, chair_pixels=120), option(4.0, chair_pixels=10)]
+    decision = planner.choose("chair", options)
+    assert decision.choice == 1
+    assert decision.raw["rule"] == "target" and decision.raw["target_pixels"] == [0, 200, 120, 10]
+    assert "200 pixels" in decision.reason and "chair" in decision.reason
+
+
+def test_free_space_when_no_target_above_threshold() -> None:
+    planner = SemanticPlanner(category_table=TABLE)
+    options = [option(1.5), option(4.0, chair_pixels=10), option(2.5), option(4.0)]
+    decision = planner.choose("chair", options)
+    # Options 1 and 3 are equally open; the tie goes to the lower index. 10 pixels is under the threshold.
+    assert decision.choice == 1 and decision.raw["rule"] == "free_space"
+    assert decision.raw["free_space_m"] == pytest.approx([1.5, 4.0, 2.5, 4.0])
+    assert "4.00 m" in decision.reason
+
+
+def test_free_space_reads_the_horizon_band_and_counts_max_range_as_far() -> None:
+    planner = SemanticPlanner(category_table=TABLE)
+    open_door = option(1.0)
+    open_door.view.depth[:, 20:44] = 5.0  # a 24-column opening at max range: "too far", counted as far
+    low_clutter = option(4.0)
+    low_clutter.view.depth[50:, :] = 0.6  # clutter below the band does not block the view ahead
+    assert planner.free_space(open_door.view) == pytest.approx((40 * 1.0 + 24 * 5.0) / 64)
+    assert planner.free_space(low_clutter.view) == pytest.approx(4.0)
+    assert planner.choose("bed", [open_door, low_clutter]).choice == 1
+
+
+def test_missing_category_channel_table_or_target_are_clear_errors() -> None:
+    planner = SemanticPlanner()
+    with pytest.raises(UnknownTargetError, match="set_category_table"):
+        planner.choose("chair", [option(2.0)])
+    planner.set_category_table(TABLE)
+    with pytest.raises(SemanticsRequiredError, match="synthesizer with semantics"):
+        planner.choose("chair", [option(2.0), option(3.0, category=False)])
+    with pytest.raises(UnknownTargetError, match="not in the category table"):
+        planner.choose("toaster", [option(2.0)])
+    with pytest.raises(PlannerInputError, match="no options"):
+        planner.choose("chair", [])
+    # Names are compared normalised.
+    assert planner.choose("TV monitor", [option(2.0), option(3.0)]).choice == 1
+
+
+def test_random_planner_is_uniform_and_seeded() -> None:
+    options = [option(2.0) for _ in range(6)]
+    planner = RandomPlanner(seed=3)
+    choices = [planner.choose("chair", options).choice for _ in range(600)]
+    counts = np.bincount(choices, minlength=6)
+    assert counts.min() > 60  # each of six options near 100 times
+    again = RandomPlanner(seed=3)
+    assert [again.choose("chair", options).choice for _ in range(600)] == choices
+    with pytest.raises(PlannerInputError):
+        planner.choose("chair", [])

@@ -1,0 +1,265 @@
+"""The depth-warp synthesizer against analytically ray-cast ground truth (a room with a box)."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+from imaginenav.core.geometry import RelativePose, apply_relative_pose, camera_to_world
+from imaginenav.core.types import Intrinsics, View
+from imaginenav.synthesizers.warp import WarpConfig, WarpInputError, WarpSynthesizer, target_camera_pose
+
+CAMERA_HEIGHT = 0.88
+DEPTH_RANGE = (0.5, 5.0)
+INTRINSICS = Intrinsics.from_hfov(256, 256, 79.0)
+BOX_MIN = np.array([-0.45, 0.0, -2.4])
+BOX_MAX = np.array([0.30, 0.9, -1.8])
+BOX_INSTANCE, BOX_CATEGORY = 7, 5
+ROOM = {"x": (-2.5, 2.5), "z": (-4.5, 1.5), "ceiling": 2.6}
+
+
+def _shade(points: np.ndarray, surface: np.ndarray) -> np.ndarray:
+    """A smooth texture per surface (0 floor, 1 wall, 2 ceiling, 3 box), from the world point."""
+    x, y, z = points[:, 0], points[:, 1], points[:, 2]
+    two_pi = 2.0 * math.pi
+    rgb = np.zeros((points.shape[0], 3))
+    floor, wall, ceiling, box = (surface == k for k in range(4))
+    flat = 0 * x
+    rgb[floor] = np.stack(
+        [128 + 90 * np.sin(two_pi * x / 0.9), 128 + 90 * np.sin(two_pi * z / 0.9), 60 + flat], 1
+    )[floor]
+    rgb[wall] = np.stack(
+        [128 + 90 * np.sin(two_pi * (x + z) / 1.1), 100 + flat, 128 + 90 * np.cos(two_pi * y / 0.8)], 1
+    )[wall]
+    rgb[ceiling] = 220
+    rgb[box] = np.stack([220 + flat, 60 + 150 * y / 0.9, 90 + 60 * np.sin(two_pi * (x + z) / 0.6)], 1)[box]
+    return np.clip(rgb, 0, 255)
+
+
+def raycast(pose: np.ndarray, intr: Intrinsics = INTRINSICS):
+    """Ground truth of a camera: true z-depth, world points, rgb, instance and category ids."""
+    u = (np.arange(intr.width) + 0.5 - intr.cx) / intr.fx
+    v = (np.arange(intr.height) + 0.5 - intr.cy) / intr.fy
+    uu, vv = np.meshgrid(u, v)
+    # Unnormalised ray with camera z = -1: the ray parameter t is the z-depth itself.
+    dirs_cam = np.stack([uu, -vv, -np.ones_like(uu)], -1).reshape(-1, 3)
+    dirs = dirs_cam @ pose[:3, :3].T
+    origin = pose[:3, 3]
+    n = dirs.shape[0]
+    best_t = np.full(n, np.inf)
+    surface = np.full(n, -1)
+
+    def plane(axis: int, value: float, kind: int) -> None:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (value - origin[axis]) / dirs[:, axis]
+        ok = (t > 1e-6) & (t < best_t)
+        best_t[ok] = t[ok]
+        surface[ok] = kind
+
+    plane(1, 0.0, 0)
+    plane(1, ROOM["ceiling"], 2)
+    for axis, key in ((0, "x"), (2, "z")):
+        for value in ROOM[key]:
+            plane(axis, value, 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t1 = (BOX_MIN - origin) / dirs
+        t2 = (BOX_MAX - origin) / dirs
+    t_near = np.nanmax(np.minimum(t1, t2), axis=1)
+    t_far = np.nanmin(np.maximum(t1, t2), axis=1)
+    box_hit = (t_near <= t_far) & (t_near > 1e-6) & (t_near < best_t)
+    best_t[box_hit] = t_near[box_hit]
+    surface[box_hit] = 3
+
+    points = origin + dirs * best_t[:, None]
+    rgb = _shade(points, surface).astype(np.uint8)
+    category = np.choose(surface, [1, 2, 3, BOX_CATEGORY]).astype(np.int32)
+    instance = np.where(surface == 3, BOX_INSTANCE, 0).astype(np.int32)
+    shape = (intr.height, intr.width)
+    return (
+        best_t.reshape(shape),
+        points.reshape(shape + (3,)),
+        rgb.reshape(shape + (3,)),
+        instance.reshape(shape),
+        category.reshape(shape),
+    )
+
+
+def make_view(pose: np.ndarray, heading_offset: float = 0.0) -> View:
+    depth, _, rgb, instance, category = raycast(pose)
+    return View(
+        rgb=rgb,
+        depth=np.clip(depth, *DEPTH_RANGE).astype(np.float32),
+        intrinsics=INTRINSICS,
+        camera_to_world=pose,
+        semantic=instance,
+        category=category,
+        depth_range=DEPTH_RANGE,
+        heading_offset=heading_offset,
+    )
+
+
+def visible_in_both(source_pose: np.ndarray, target_pose: np.ndarray) -> np.ndarray:
+    """Target pixels whose surface point is within range in the target and seen (in range) by the source."""
+    true_target_depth, points, *_ = raycast(target_pose)
+    source_depth, *_ = raycast(source_pose)
+    world_to_source = np.linalg.inv(source_pose)
+    p = points.reshape(-1, 3) @ world_to_source[:3, :3].T + world_to_source[:3, 3]
+    z = -p[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = INTRINSICS.fx * p[:, 0] / z + INTRINSICS.cx
+        v = INTRINSICS.cy - INTRINSICS.fy * p[:, 1] / z
+    inside = (z > 0) & (u >= 0) & (u < INTRINSICS.width) & (v >= 0) & (v < INTRINSICS.height)
+    iu = np.clip(np.nan_to_num(u).astype(int), 0, INTRINSICS.width - 1)
+    iv = np.clip(np.nan_to_num(v).astype(int), 0, INTRINSICS.height - 1)
+    seen_depth = source_depth[iv, iu]
+    unoccluded = np.abs(seen_depth - z) < 0.02 * z + 0.02
+    in_range = (true_target_depth.ravel() < DEPTH_RANGE[1]) & (z < DEPTH_RANGE[1]) & (z > DEPTH_RANGE[0])
+    return (inside & unoccluded & in_range).reshape(INTRINSICS.height, INTRINSICS.width)
+
+
+SOURCE_POSITION = np.array([0.3, 0.0, 0.4])
+SOURCE_YAW = math.radians(12.0)
+
+
+@pytest.mark.parametrize(
+    "pose, pitch",
+    [
+        (RelativePose(0.0, 0.5, 0.0), 0.0),
+        (RelativePose(0.3, 0.0, 0.0), 0.0),
+        (RelativePose(0.0, 0.0, math.radians(30.0)), 0.0),
+        (RelativePose(-0.2, 0.4, math.radians(-30.0)), math.radians(-15.0)),
+    ],
+    ids=["forward_0.5m", "right_0.3m", "turn_left_30deg", "mixed_pitched"],
+)
+def test_warp_matches_ground_truth(pose: RelativePose, pitch: float) -> None:
+    source_pose = camera_to_world(SOURCE_POSITION, SOURCE_YAW, pitch, CAMERA_HEIGHT)
+    source = make_view(source_pose, heading_offset=math.radians(60.0))
+    # Ground truth target pose from core/geometry's conventions (not the synthesizer's helper).
+    position, yaw = apply_relative_pose(SOURCE_POSITION, SOURCE_YAW, pose)
+    truth_pose = camera_to_world(position, yaw, pitch, CAMERA_HEIGHT)
+
+    imagined = WarpSynthesizer().imagine(source, pose)
+
+    assert np.allclose(imagined.camera_to_world, truth_pose, atol=1e-9)
+    assert imagined.rgb.shape == source.rgb.shape and imagined.rgb.dtype == np.uint8
+    assert imagined.intrinsics == source.intrinsics
+    assert imagined.heading_offset == pytest.approx(math.radians(60.0) + pose.theta)
+    truth_depth, _, truth_rgb, truth_instance, truth_category = raycast(truth_pose)
+    both = visible_in_both(source_pose, truth_pose)
+    assert both.mean() > 0.4  # the comparison covers much of the image
+
+    colour_ok = np.abs(imagined.rgb.astype(int) - truth_rgb.astype(int)).max(axis=2) <= 40
+    ids_ok = (imagined.semantic == truth_instance) & (imagined.category == truth_category)
+    depth_ok = np.abs(imagined.depth - np.clip(truth_depth, *DEPTH_RANGE)) <= 0.03 * truth_depth + 0.02
+    agree = colour_ok & ids_ok & depth_ok
+    assert agree[both].mean() >= 0.90, f"only {agree[both].mean():.3f} of co-visible pixels agree"
+    # The box is where it should be: its pixels overlap the truth's.
+    box_truth = (truth_instance == BOX_INSTANCE) & both
+    assert ((imagined.semantic == BOX_INSTANCE) & box_truth).sum() >= 0.9 * box_truth.sum()
+    assert 0.0 <= imagined.meta["hole_fraction"] < 0.5
+    assert imagined.meta["pose"] == pose.to_dict()
+
+
+def test_identity_pose_reproduces_source() -> None:
+    source = make_view(camera_to_world(SOURCE_POSITION, SOURCE_YAW, 0.0, CAMERA_HEIGHT))
+    imagined = WarpSynthesizer().imagine(source, RelativePose(0.0, 0.0, 0.0))
+    assert np.array_equal(imagined.rgb, source.rgb)
+    assert np.array_equal(imagined.category, source.category)
+    assert np.allclose(imagined.depth, source.depth, atol=1e-4)
+    assert imagined.meta["hole_fraction"] == 0.0
+
+
+def test_turn_reveals_unfilled_strip_with_neutral_colour_and_no_ids() -> None:
+    source = make_view(camera_to_world(SOURCE_POSITION, SOURCE_YAW, 0.0, CAMERA_HEIGHT))
+    imagined = WarpSynthesizer(WarpConfig(max_fill_px=4)).imagine(source, RelativePose(0.0, 0.0, math.radians(60.0)))
+    # A 60 degree left turn with a 79 degree field of view leaves the left ~40% unseen.
+    assert imagined.meta["hole_fraction"] > 0.3
+    left_strip = imagined.rgb[:, :40]
+    assert (left_strip == 128).all()
+    assert (imagined.category[:, :40] == 0).all()
+
+
+def test_far_pixels_kept_or_dropped() -> None:
+    pose = camera_to_world(SOURCE_POSITION, SOURCE_YAW, 0.0, CAMERA_HEIGHT)
+    source = make_view(pose)
+    source.depth[:20, :] = DEPTH_RANGE[1]  # top rows: "too far"
+    kept = WarpSynthesizer().imagine(source, RelativePose(0.0, 0.0, 0.0))
+    dropping = WarpSynthesizer(WarpConfig(keep_far_pixels=False, max_fill_px=0.5))
+    dropped = dropping.imagine(source, RelativePose(0.0, 0.0, 0.0))
+    assert np.all(kept.depth[:20] == DEPTH_RANGE[1])
+    assert kept.meta["hole_fraction"] == 0.0
+    far_fraction = float((source.depth >= DEPTH_RANGE[1]).mean())
+    assert far_fraction >= 20 / 256
+    assert dropped.meta["hole_fraction"] == pytest.approx(far_fraction, abs=1e-6)
+
+
+def test_batch_and_missing_channels_and_bad_input() -> None:
+    pose = camera_to_world(SOURCE_POSITION, SOURCE_YAW, 0.0, CAMERA_HEIGHT)
+    source = make_view(pose).with_(semantic=None, category=None)
+    synth = WarpSynthesizer()
+    out = synth.imagine_batch([source, source], [RelativePose(0, 0.5, 0), RelativePose(0.2, 0, 0)])
+    assert len(out) == 2 and out[0].semantic is None and out[0].category is None
+    assert np.allclose(out[1].camera_to_world, target_camera_pose(pose, RelativePose(0.2, 0, 0)))
+    with pytest.raises(WarpInputError, match="poses"):
+        synth.imagine_batch([source], [])
+    with pytest.raises(WarpInputError, match="depth shape"):
+        synth.imagine(source.with_(depth=source.depth[:10]), RelativePose(0, 0.5, 0))
+
+
+def test_six_warps_are_fast() -> None:
+    synth = WarpSynthesizer()
+    poses_6 = [camera_to_world(SOURCE_POSITION, SOURCE_YAW + k * math.pi / 3, 0.0, CAMERA_HEIGHT) for k in range(6)]
+    views = [make_view(pose) for pose in poses_6]
+    poses = [RelativePose(0.3, 1.5, math.radians(20.0))] * 6
+    synth.imagine_batch(views, poses)  # warm the ray cache
+    best = math.inf
+    for _ in range(3):  # best of three: the machine is shared
+        start = time.perf_counter()
+        synth.imagine_batch(views, poses)
+        best = min(best, time.perf_counter() - start)
+    # Target is < 60 ms on a quiet core; the bound leaves room for a loaded shared machine.
+    assert best < 0.4, f"six 256x256 warps took {best * 1e3:.0f} ms"
+
+
+class _RayCastEnv:
+    """A stand-in env: renders the analytic room at an episode-frame pose, as NavEnv.render_episode_pose."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple] = []
+
+    def render_episode_pose(self, position, yaw, heading_offsets=(0.0,), pitch=0.0):
+        self.calls.append((np.asarray(position, dtype=float), yaw, tuple(heading_offsets), pitch))
+        return [make_view(camera_to_world(position, yaw + off, pitch, CAMERA_HEIGHT), off) for off in heading_offsets]
+
+
+def test_oracle_renders_true_view_and_agrees_with_warp() -> None:
+    from imaginenav.synthesizers.oracle import OracleNotBoundError, OracleSynthesizer
+
+    pose = RelativePose(0.2, 0.5, math.radians(-30.0))
+    pitch = math.radians(-10.0)
+    source_pose = camera_to_world(SOURCE_POSITION, SOURCE_YAW, pitch, CAMERA_HEIGHT)
+    source = make_view(source_pose, heading_offset=math.radians(120.0))
+    oracle = OracleSynthesizer(camera_height=CAMERA_HEIGHT)
+    with pytest.raises(OracleNotBoundError, match="bind"):
+        oracle.imagine(source, pose)
+    with pytest.raises(TypeError, match="render_episode_pose"):
+        oracle.bind(object())
+    env = _RayCastEnv()
+    truth = oracle.bind(env).imagine(source, pose)
+
+    position, yaw = apply_relative_pose(SOURCE_POSITION, SOURCE_YAW, pose)
+    called_position, called_yaw, offsets, called_pitch = env.calls[0]
+    assert np.allclose(called_position, position) and called_position[1] == pytest.approx(0.0)
+    assert called_yaw == pytest.approx(yaw) and offsets == (0.0,) and called_pitch == pytest.approx(pitch)
+    assert np.allclose(truth.camera_to_world, camera_to_world(position, yaw, pitch, CAMERA_HEIGHT))
+    assert truth.heading_offset == pytest.approx(math.radians(120.0) + pose.theta)
+    assert truth.meta["synthesizer"] == "oracle" and truth.meta["pose"] == pose.to_dict()
+
+    warped = WarpSynthesizer().imagine(source, pose)
+    assert np.allclose(warped.camera_to_world, truth.camera_to_world)
+    both = visible_in_both(source_pose, truth.camera_to_world) & warped.meta["warped_mask"]
+    assert both.mean() > 0.4
+    assert (warped.category == truth.category)[both].mean() > 0.95
