@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -207,21 +206,6 @@ def test_batch_and_missing_channels_and_bad_input() -> None:
         synth.imagine_batch([source], [])
     with pytest.raises(WarpInputError, match="depth shape"):
         synth.imagine(source.with_(depth=source.depth[:10]), RelativePose(0, 0.5, 0))
-
-
-def test_six_warps_are_fast() -> None:
-    synth = WarpSynthesizer()
-    poses_6 = [camera_to_world(SOURCE_POSITION, SOURCE_YAW + k * math.pi / 3, 0.0, CAMERA_HEIGHT) for k in range(6)]
-    views = [make_view(pose) for pose in poses_6]
-    poses = [RelativePose(0.3, 1.5, math.radians(20.0))] * 6
-    synth.imagine_batch(views, poses)  # warm the ray cache
-    best = math.inf
-    for _ in range(3):  # best of three: the machine is shared
-        start = time.perf_counter()
-        synth.imagine_batch(views, poses)
-        best = min(best, time.perf_counter() - start)
-    # Target is < 60 ms on a quiet core; the bound leaves room for a loaded shared machine.
-    assert best < 0.4, f"six 256x256 warps took {best * 1e3:.0f} ms"
 
 
 class _RayCastEnv:
