@@ -1,0 +1,1 @@
+"""Agents: the ImagineNav agent and the baselines, all habitat ``Agent``s (``reset``, ``act``)."""

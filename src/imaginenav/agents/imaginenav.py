@@ -1,0 +1,341 @@
+"""The ImagineNav agent (paper sections 3.1-3.4): look around, imagine, choose, drive, repeat.
+
+Each planning cycle:
+
+1. a panorama of six views at 60° (a six-camera rig, or one camera turned in place: the turns count
+   toward the step limit);
+2. the waypoint proposer gives one relative pose per view (in that view's camera frame);
+3. the view synthesizer imagines the view at each proposal;
+4. the planner picks one option (the imagined views, labelled, with their poses);
+5. the point-goal controller drives to the chosen waypoint.
+
+When the detector sees the target (checked on every observation), exploration stops: the agent
+approaches the target's observed surface (its points from depth) to about ``approach_distance``
+with it in view, and calls STOP. The agent only ever reads observations.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+from typing import Any, Generator, Mapping, Sequence
+
+import numpy as np
+
+from imaginenav.core.geometry import RelativePose, compose, relative_pose_to_goal, wrap_angle
+from imaginenav.core.observations import CameraSpec, agent_pose, views_from_observations
+from imaginenav.core.protocols import Detection, Option
+from imaginenav.core.types import Action, Decision, View
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["ImagineNavAgentConfig", "ImagineNavAgent", "CycleRecord", "body_pose_of"]
+
+
+@dataclass
+class ImagineNavAgentConfig:
+    """Behaviour of the agent loop (the components are chosen in ``imaginenav.factory``)."""
+
+    panorama: str = "rig"
+    """'rig': six cameras at 60° observed at once; 'turn': one camera, turning in place 30° at a
+    time (10 turns to see six views, 2 more to face forward again), each turn a step."""
+    num_views: int = 6
+    """Views per panorama (60° apart for six)."""
+    imagine: bool = True
+    """False: the 'w/o Imagination' ablation: the planner sees the current views and the waypoint
+    is ``no_imagination_distance`` along the chosen view."""
+    no_imagination_distance: float = 2.0
+    """Waypoint distance along the chosen view when ``imagine`` is False (paper: 2 m)."""
+    approach_distance: float = 0.8
+    """Stop this far (m, horizontally) from the target's observed surface."""
+    stop_tolerance: float = 0.25
+    """Call STOP once within ``approach_distance + stop_tolerance`` of the surface, target in view."""
+    max_approach_attempts: int = 4
+    """Sub-goals tried toward a detected target before stopping where the agent is."""
+    max_cycles: int = 60
+    """Planning cycles before giving up (the env's step limit usually ends first)."""
+    min_waypoint_distance: float = 0.5
+    """A chosen waypoint nearer than this is replaced by a turn (nothing to drive to)."""
+    record_images: bool = True
+    """Keep every cycle's views in ``history`` (for run folders); eval may turn it off."""
+    turn_angle_deg: float = 30.0
+    """The env's turn step, for the turning panorama and facing the target."""
+
+
+@dataclass
+class CycleRecord:
+    """Everything one planning cycle saw and decided."""
+
+    index: int
+    step: int
+    pose: dict[str, float]
+    """The agent's pose in the episode frame at the cycle's start (dx right, dy forward, theta)."""
+    proposals: list[dict[str, Any]] = field(default_factory=list)
+    decision: dict[str, Any] = field(default_factory=dict)
+    controller: dict[str, Any] = field(default_factory=dict)
+    views: list[View] = field(default_factory=list, repr=False)
+    imagined: list[View] = field(default_factory=list, repr=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "index": self.index,
+            "step": self.step,
+            "pose": self.pose,
+            "proposals": self.proposals,
+            "decision": self.decision,
+            "controller": self.controller,
+        }
+
+
+def body_pose_of(view: View, pose: RelativePose) -> RelativePose:
+    """A pose given in a rig camera's frame, expressed in the body frame (rotate by its heading)."""
+    return compose(RelativePose(0.0, 0.0, view.heading_offset), pose)
+
+
+class ImagineNavAgent:
+    """habitat ``Agent``: ``reset()``, then ``act(observations) -> action id`` each step."""
+
+    def __init__(
+        self,
+        config: ImagineNavAgentConfig,
+        camera_spec: CameraSpec,
+        *,
+        proposer,
+        synthesizer,
+        planner,
+        detector,
+        controller,
+        target_name: str | None = None,
+        category_names: Mapping[int, str] | None = None,
+    ) -> None:
+        self.config = config
+        self.camera_spec = camera_spec
+        self.proposer = proposer
+        self.synthesizer = synthesizer
+        self.planner = planner
+        self.detector = detector
+        self.controller = controller
+        self.target_name = target_name
+        self.category_names = dict(category_names or {})
+        self.history: list[CycleRecord] = []
+        self.events: list[dict[str, Any]] = []
+        self._gen: Generator[int, Mapping[str, Any], None] | None = None
+        self._steps = 0
+
+    # ------------------------------------------------------------------ habitat Agent API
+    def reset(self) -> None:
+        self.history = []
+        self.events = []
+        self._gen = None
+        self._steps = 0
+
+    def act(self, observations: Mapping[str, Any]) -> int:
+        if self._gen is None:
+            self._gen = self._behaviour(observations)
+            action = next(self._gen)
+        else:
+            action = self._gen.send(observations)
+        self._steps += 1
+        return int(action)
+
+    # ------------------------------------------------------------------ behaviour
+    def _target(self, obs: Mapping[str, Any]) -> str:
+        if self.target_name is not None:
+            return self.target_name
+        goal_id = int(np.asarray(obs["objectgoal"]).reshape(-1)[0])
+        if goal_id not in self.category_names:
+            raise KeyError(f"goal id {goal_id} has no name; give the agent the dataset's category table")
+        return self.category_names[goal_id]
+
+    def _log(self, kind: str, **data: Any) -> None:
+        event = {"step": self._steps, "event": kind, **data}
+        self.events.append(event)
+        logger.debug("%s", event)
+
+    def _behaviour(self, obs: Mapping[str, Any]) -> Generator[int, Mapping[str, Any], None]:
+        cfg = self.config
+        target = self._target(obs)
+        for cycle in range(cfg.max_cycles):
+            # 1. Panorama.
+            if cfg.panorama == "turn":
+                views, obs = yield from self._turning_panorama(obs)
+            else:
+                views = views_from_observations(obs, self.camera_spec)
+            detections = self.detector.detect(target, views)
+            if detections:
+                yield from self._approach(obs, target, detections, views)
+                return
+            record = CycleRecord(index=cycle, step=self._steps, pose=agent_pose(obs).to_dict())
+            # 2-4. Proposals, imagination, choice.
+            options, proposals = self._options(views)
+            decision = self.planner.choose(target, options)
+            chosen = options[decision.choice]
+            record.proposals = proposals
+            record.decision = _decision_dict(decision)
+            if cfg.record_images:
+                record.views = views
+                record.imagined = [o.view for o in options]
+            self.history.append(record)
+            logger.info(
+                "cycle %d step %d: chose option %d (%s)%s",
+                cycle, self._steps, decision.choice + 1, decision.reason[:120], " [fallback]" if decision.fallback else "",
+            )
+            # 5. Drive there, watching for the target.
+            goal = chosen.pose
+            if goal.distance < cfg.min_waypoint_distance:
+                # Nothing to drive to: face the chosen direction instead.
+                goal = RelativePose(0.0, 0.0, chosen.pose.theta if abs(chosen.pose.theta) > 1e-3 else math.pi)
+            self.controller.reset(goal, obs)
+            steps_before = self._steps
+            while True:
+                action = self.controller.act(obs)
+                if action is None:
+                    break
+                obs = yield action
+                views_now = views_from_observations(obs, self.camera_spec)
+                detections = self.detector.detect(target, views_now)
+                if detections:
+                    record.controller = {"status": "target_seen", "steps": self._steps - steps_before}
+                    yield from self._approach(obs, target, detections, views_now)
+                    return
+            if abs(goal.theta) > 1e-6 and goal.distance < cfg.min_waypoint_distance:
+                obs = yield from self._turn_by(obs, goal.theta)
+            record.controller = {
+                "status": getattr(self.controller, "status", "done"),
+                "steps": self._steps - steps_before,
+            }
+        self._log("max_cycles")
+        yield Action.STOP
+
+    def _options(self, views: Sequence[View]) -> tuple[list[Option], list[dict[str, Any]]]:
+        cfg = self.config
+        if not cfg.imagine:
+            poses = [RelativePose.along(0.0, cfg.no_imagination_distance, theta=0.0) for _ in views]
+            pulled = [False] * len(views)
+            if hasattr(self.proposer, "pull_back"):
+                poses, pulled = zip(*(self.proposer.pull_back(v, p) for v, p in zip(views, poses)))
+        else:
+            poses = self.proposer.propose(views)
+            pulled = [bool(getattr(self.proposer, "last_pulled_back", [False] * len(views))[i]) for i in range(len(views))]
+        if cfg.imagine:
+            if hasattr(self.synthesizer, "imagine_batch"):
+                imagined = list(self.synthesizer.imagine_batch(list(views), list(poses)))
+            else:
+                imagined = [self.synthesizer.imagine(v, p) for v, p in zip(views, poses)]
+        else:
+            imagined = list(views)
+        options, proposals = [], []
+        for i, (view, pose, image) in enumerate(zip(views, poses, imagined)):
+            body = body_pose_of(view, pose)
+            options.append(Option(view=image, pose=body, label=f"{i + 1}"))
+            proposals.append(
+                {"view": i, "camera_frame": pose.to_dict(), "body_frame": body.to_dict(), "pulled_back": bool(pulled[i])}
+            )
+        return options, proposals
+
+    def _turning_panorama(self, obs):
+        """Six views by turning left in place; returns them posed as a rig would be."""
+        cfg = self.config
+        turns_per_view = max(1, round((360.0 / cfg.num_views) / cfg.turn_angle_deg))
+        views: list[View] = []
+        start_heading = agent_pose(obs).theta
+        for k in range(cfg.num_views):
+            view = views_from_observations(obs, self.camera_spec)[0]
+            view.heading_offset = wrap_angle(agent_pose(obs).theta - start_heading)
+            views.append(view)
+            if k < cfg.num_views - 1:
+                for _ in range(turns_per_view):
+                    obs = yield Action.TURN_LEFT
+        # Face the start heading again (the remaining turns of the full circle).
+        for _ in range(turns_per_view):
+            obs = yield Action.TURN_LEFT
+        return views, obs
+
+    def _turn_by(self, obs, angle: float):
+        step = math.radians(self.config.turn_angle_deg)
+        for _ in range(int(round(abs(wrap_angle(angle)) / step))):
+            obs = yield Action.TURN_LEFT if wrap_angle(angle) > 0 else Action.TURN_RIGHT
+        return obs
+
+    # ------------------------------------------------------------------ approach and stop
+    def _target_points(self, detections: Sequence[Detection], views: Sequence[View]) -> np.ndarray:
+        """Episode-frame (x, z) points of the detected target's visible surface."""
+        points = []
+        for det in detections:
+            view = views[det.view_index]
+            mask = det.mask
+            if mask is None:
+                mask = np.zeros(view.depth.shape, bool)
+                u, v = det.pixel
+                mask[max(0, v - 2) : v + 3, max(0, u - 2) : u + 3] = True
+            lo, hi = view.depth_range
+            valid = mask & (view.depth > lo + 1e-3) & (view.depth < hi - 1e-3)
+            rows, cols = np.nonzero(valid)
+            if len(rows) == 0:
+                continue
+            z = view.depth[rows, cols].astype(float)
+            k = view.intrinsics
+            x = (cols + 0.5 - k.cx) / k.fx * z
+            y = -(rows + 0.5 - k.cy) / k.fy * z
+            cam = np.stack([x, y, -z, np.ones_like(z)], axis=0)
+            world = view.camera_to_world @ cam
+            points.append(world[[0, 2]].T)
+        return np.concatenate(points) if points else np.zeros((0, 2))
+
+    def _approach(self, obs, target: str, detections, views):
+        cfg = self.config
+        self._log("target_seen", target=target, views=[d.view_index for d in detections])
+        for attempt in range(cfg.max_approach_attempts):
+            points = self._target_points(detections, views)
+            if len(points) == 0:
+                break
+            me = agent_pose(obs)
+            here = np.array([me.dx, -me.dy])  # episode-frame (x, z)
+            dists = np.linalg.norm(points - here, axis=1)
+            nearest = points[int(np.argmin(dists))]
+            distance = float(dists.min())
+            if distance <= cfg.approach_distance + cfg.stop_tolerance:
+                obs = yield from self._face(obs, nearest)
+                self._log("stop", distance=distance)
+                yield Action.STOP
+                return
+            # Stand approach_distance short of the nearest surface point, on the line to it.
+            direction = (nearest - here) / max(distance, 1e-6)
+            stand = nearest - cfg.approach_distance * direction
+            goal_in_episode = RelativePose(dx=float(stand[0]), dy=float(-stand[1]), theta=me.theta)
+            goal = relative_pose_to_goal(me, goal_in_episode)
+            self._log("approach", attempt=attempt, distance=distance, goal=goal.to_dict())
+            self.controller.reset(goal, obs)
+            while True:
+                action = self.controller.act(obs)
+                if action is None:
+                    break
+                obs = yield action
+            views = views_from_observations(obs, self.camera_spec)
+            new = self.detector.detect(target, views)
+            if new:
+                detections = new
+            else:
+                # Lost sight of it (occluded or behind): turn toward where it was seen.
+                obs = yield from self._face(obs, nearest)
+                views = views_from_observations(obs, self.camera_spec)
+                new = self.detector.detect(target, views)
+                if new:
+                    detections = new
+        self._log("stop", distance=None)
+        yield Action.STOP
+
+    def _face(self, obs, point_xz: np.ndarray):
+        me = agent_pose(obs)
+        rel = relative_pose_to_goal(me, RelativePose(dx=float(point_xz[0]), dy=float(-point_xz[1])))
+        return (yield from self._turn_by(obs, rel.bearing))
+
+
+def _decision_dict(decision: Decision) -> dict[str, Any]:
+    return {
+        "choice": int(decision.choice),
+        "reason": decision.reason,
+        "fallback": bool(decision.fallback),
+        "usage": decision.usage,
+    }

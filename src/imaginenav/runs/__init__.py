@@ -1,0 +1,1 @@
+"""Run folders: what one episode saw and decided, written for a person to look at."""

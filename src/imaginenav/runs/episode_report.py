@@ -1,0 +1,165 @@
+"""Writes one episode's run folder.
+
+Layout::
+
+    <run>/metrics.json          habitat's metrics and the episode's identity
+    <run>/run.json              resolved config, seeds, git revision, checkpoint hashes
+    <run>/events.jsonl          every cycle's record (proposals, decision, controller outcome)
+    <run>/topdown.png           trajectory over the house, waypoints and choices marked
+    <run>/cycles/cycle_NNN.png  the six imagined views, the chosen one highlighted, its reason
+    <run>/cycles/views_NNN.png  the six current views the cycle started from
+    <run>/index.html            all of it in order
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import logging
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+from PIL import Image
+
+from imaginenav.core.geometry import RelativePose, apply_relative_pose
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["write_episode_folder"]
+
+
+def _pose_label(pose: dict[str, float]) -> str:
+    return f"dx {pose['dx']:+.1f} dy {pose['dy']:+.1f} m, {np.degrees(pose['theta']):+.0f}°"
+
+
+def write_episode_folder(
+    out_dir: Path,
+    *,
+    metrics: dict[str, Any],
+    history: Sequence[Any],
+    events: Sequence[dict[str, Any]],
+    env=None,
+    run_record: dict[str, Any] | None = None,
+    target: str = "",
+) -> Path:
+    """Write the run folder of a finished episode; returns the folder."""
+    from imaginenav.vlm.stitch import stitch_options
+
+    out_dir = Path(out_dir)
+    (out_dir / "cycles").mkdir(parents=True, exist_ok=True)
+    (out_dir / "metrics.json").write_text(json.dumps(_jsonable(metrics), indent=2, sort_keys=True))
+    if run_record is not None:
+        (out_dir / "run.json").write_text(json.dumps(_jsonable(run_record), indent=2, sort_keys=True))
+    with open(out_dir / "events.jsonl", "w") as f:
+        for rec in history:
+            f.write(json.dumps(_jsonable({"type": "cycle", **rec.to_dict()})) + "\n")
+        for ev in events:
+            f.write(json.dumps(_jsonable({"type": "event", **ev})) + "\n")
+
+    cycle_rows = []
+    for rec in history:
+        if not rec.imagined:
+            continue
+        labels = [f"{i + 1}  ({_pose_label(p['body_frame'])})" for i, p in enumerate(rec.proposals)]
+        grid = stitch_options([v.rgb for v in rec.imagined], labels, highlight=rec.decision.get("choice"))
+        name = f"cycle_{rec.index:03d}.png"
+        Image.fromarray(grid).save(out_dir / "cycles" / name)
+        views_name = None
+        if rec.views:
+            views_grid = stitch_options([v.rgb for v in rec.views], [f"view {i + 1}" for i in range(len(rec.views))])
+            views_name = f"views_{rec.index:03d}.png"
+            Image.fromarray(views_grid).save(out_dir / "cycles" / views_name)
+        cycle_rows.append((rec, name, views_name))
+
+    topdown = None
+    if env is not None:
+        topdown = _write_topdown(out_dir / "topdown.png", env, history, target, metrics)
+
+    _write_html(out_dir / "index.html", metrics, cycle_rows, topdown, target)
+    return out_dir
+
+
+def _write_topdown(path: Path, env, history, target: str, metrics) -> Path | None:
+    try:
+        from imaginenav.world.topdown import draw_topdown
+    except ImportError:  # pragma: no cover - topdown is part of the package
+        return None
+    scene = env.scene
+    traj = env.trajectory
+    waypoints = []
+    for rec in history:
+        choice = rec.decision.get("choice")
+        if choice is None or not rec.proposals:
+            continue
+        start = RelativePose(**rec.pose)
+        for i, p in enumerate(rec.proposals):
+            body = RelativePose(**p["body_frame"])
+            pos_e, _ = apply_relative_pose([start.dx, 0.0, -start.dy], start.theta, body)
+            world, _ = env.episode_to_world_pose(pos_e, 0.0)
+            waypoints.append((float(world[0]), float(world[2]), i == choice))
+    view_points = None
+    try:
+        view_points = {target: scene.goal_view_points(env.dataset, target)}
+    except Exception:  # a picture should never fail a run
+        logger.debug("no view points for the picture", exc_info=True)
+    outcome = "success" if metrics.get("success") else "failure"
+    return draw_topdown(
+        scene.scene,
+        path,
+        navigable=getattr(scene.grid, "navigable", None),
+        grid_origin=getattr(scene.grid, "origin", None),
+        grid_cell=getattr(scene.grid, "cell", None),
+        view_points=view_points,
+        trajectory=traj[:, [0, 2]] if len(traj) else None,
+        waypoints=waypoints,
+        start=traj[0, [0, 2]] if len(traj) else None,
+        goal_category=target,
+        title=f"{env.current_episode.episode_id}: find {target} ({outcome}, SPL {metrics.get('spl', 0):.2f})",
+    )
+
+
+def _write_html(path: Path, metrics, cycle_rows, topdown, target: str) -> None:
+    parts = [
+        "<!doctype html><html><head><meta charset='utf-8'><title>ImagineNav run</title>",
+        "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}img{max-width:100%}"
+        "table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:2px 6px}</style></head><body>",
+        f"<h1>Find: {html.escape(target)}</h1>",
+        "<table>" + "".join(
+            f"<tr><th>{html.escape(str(k))}</th><td>{html.escape(_fmt(v))}</td></tr>" for k, v in sorted(metrics.items())
+        ) + "</table>",
+    ]
+    if topdown is not None:
+        parts.append(f"<h2>Trajectory</h2><img src='{Path(topdown).name}'>")
+    for rec, name, views_name in cycle_rows:
+        d = rec.decision
+        tag = " (fallback)" if d.get("fallback") else ""
+        parts.append(
+            f"<h3>Cycle {rec.index} (step {rec.step}): chose option {int(d.get('choice', 0)) + 1}{tag}</h3>"
+            f"<p>{html.escape(str(d.get('reason', '')))}</p>"
+        )
+        if views_name:
+            parts.append(f"<details><summary>current views</summary><img src='cycles/{views_name}'></details>")
+        parts.append(f"<img src='cycles/{name}'>")
+    parts.append("</body></html>")
+    path.write_text("\n".join(parts))
+
+
+def _fmt(v: Any) -> str:
+    return f"{v:.3f}" if isinstance(v, float) else str(v)
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.floating,)):
+        return float(obj)
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (np.bool_,)):
+        return bool(obj)
+    return obj

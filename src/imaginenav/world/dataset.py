@@ -1,0 +1,115 @@
+"""``imaginenav world make``: houses and ObjectNav episodes in habitat's layout.
+
+Layout of a dataset root::
+
+    <root>/scenes/<scene_id>.glb, <scene_id>.json    the houses (mesh + annotations)
+    <root>/<split>/<split>.json.gz                   habitat's split file
+    <root>/<split>/content/<scene_id>.json.gz        episodes and goals_by_category per house
+    <root>/<split>/manifest.json                     how it was made
+
+Splits draw their houses from disjoint seed ranges, so train and val never share a house.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from imaginenav.world.config import SimConfig
+from imaginenav.world.episodes import DatasetWriteError, ObjectNavDataset, generate_scene_dataset, write_dataset
+from imaginenav.world.house import CATEGORIES, HouseConfig, generate_house
+from imaginenav.world.io import export_scene
+from imaginenav.world.navgrid import NavGrid
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["make_dataset", "house_seed", "SPLIT_OFFSETS"]
+
+SPLIT_OFFSETS = {"train": 0, "val": 1, "test": 2, "minival": 3}
+"""Each split's block of house seeds; other split names get a block from a hash of the name."""
+_BLOCK = 100_000
+
+
+def house_seed(dataset_seed: int, split: str, index: int) -> int:
+    """The seed of house ``index`` of ``split``: disjoint blocks per (dataset seed, split)."""
+    if index >= _BLOCK:
+        raise ValueError(f"at most {_BLOCK} houses per split")
+    offset = SPLIT_OFFSETS.get(split)
+    if offset is None:
+        offset = 16 + int(hashlib.sha256(split.encode()).hexdigest(), 16) % 1000
+    return (dataset_seed * 1024 + offset) * _BLOCK + index
+
+
+def _check_writable(root: Path) -> None:
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+        probe = root / ".write_probe"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise DatasetWriteError(f"cannot write the dataset to {root}: {exc.strerror or exc}") from exc
+
+
+def make_dataset(
+    root: Path,
+    *,
+    split: str = "val",
+    num_houses: int = 10,
+    episodes_per_house: int = 10,
+    seed: int = 0,
+    house_config: HouseConfig | None = None,
+    sim: SimConfig | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Generate ``num_houses`` houses and their episodes; returns a summary (also in the manifest)."""
+    root = Path(root)
+    _check_writable(root)
+    sim = sim or SimConfig()
+    scenes_dir = root / "scenes"
+    scenes_dir.mkdir(parents=True, exist_ok=True)
+    dataset = ObjectNavDataset()
+    task_ids = {k: v for k, v in CATEGORIES.items()}
+    per_house = []
+    for index in tqdm(range(num_houses), desc=f"houses ({split})", disable=not progress, unit="house"):
+        hseed = house_seed(seed, split, index)
+        scene = generate_house(hseed, house_config)
+        export_scene(scene, scenes_dir)
+        grid = NavGrid.from_scene(scene, cell=sim.grid_cell, agent_radius=sim.agent_radius, agent_height=sim.agent_height)
+        rng = np.random.default_rng(hseed)
+        part = generate_scene_dataset(
+            scene,
+            grid,
+            num_episodes=episodes_per_house,
+            rng=rng,
+            category_to_task_category_id=task_ids,
+            scene_path=f"scenes/{scene.scene_id}.glb",
+            view_point_radius=sim.view_point_radius,
+            camera_height=sim.sensor.camera_height,
+        )
+        for episode in part.episodes:
+            episode.episode_id = f"{index}_{episode.episode_id}" if not str(episode.episode_id).startswith(f"{index}_") else episode.episode_id
+        dataset.extend(part)
+        per_house.append({"scene_id": scene.scene_id, "seed": hseed, "episodes": len(part.episodes), "triangles": scene.mesh.num_triangles})
+    write_dataset(dataset, root, split)
+    visible = [bool(e.info.get("goal_visible_from_start", False)) for e in dataset.episodes]
+    summary = {
+        "split": split,
+        "houses": num_houses,
+        "episodes": len(dataset.episodes),
+        "seed": seed,
+        "episodes_per_house": episodes_per_house,
+        "goal_not_visible_fraction": float(1.0 - np.mean(visible)) if visible else None,
+        "categories": sorted({e.object_category for e in dataset.episodes}),
+        "per_house": per_house,
+        "command": f"imaginenav world make --split {split} --houses {num_houses} --episodes-per-house {episodes_per_house} --seed {seed} --out {root}",
+    }
+    (root / split / "manifest.json").write_text(json.dumps(summary, indent=2, sort_keys=True))
+    logger.info("wrote %d episodes in %d houses to %s", len(dataset.episodes), num_houses, os.fspath(root / split))
+    return summary
