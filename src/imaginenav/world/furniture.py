@@ -1,0 +1,635 @@
+"""Furniture built from boxes and cylinders, low-poly, with colours drawn from plausible palettes.
+
+Every builder has the signature::
+
+    add_<category>(builder, center_xz, yaw, instance, category_id, rng, *, width, depth, height,
+                   base=0.0, **style) -> (aabb_center, aabb_size)
+
+and stays inside its footprint: ``width`` along its local x, ``depth`` along its local z, ``height``
+up from ``base`` (the y of its bottom; non-zero for things standing on other things). The object's
+local frame follows the agent's: at ``yaw = 0`` its front faces ``-z`` and its back (the side put
+against a wall) is ``+z``; ``yaw`` turns it counter-clockwise seen from above, as a heading. The
+returned axis-aligned box (world frame, 3-vectors) is the exact bound of what was added.
+
+``sample_size(category, rng, **style)`` draws a plausible ``(width, depth, height)`` for a category;
+``build_object(category, ...)`` dispatches to the builder by name.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+
+from imaginenav.world.scene import Material, MeshBuilder
+
+__all__ = [
+    "LocalFrame",
+    "FURNITURE_BUILDERS",
+    "SIZE_RANGES",
+    "sample_size",
+    "build_object",
+    "footprint_aabb",
+]
+
+Color = tuple[float, float, float]
+
+# Palettes: base albedos of real materials; each draw is jittered a little.
+WOOD_COLORS: tuple[Color, ...] = (
+    (0.55, 0.38, 0.22), (0.66, 0.49, 0.31), (0.42, 0.28, 0.17), (0.76, 0.62, 0.44), (0.32, 0.21, 0.13),
+    (0.85, 0.78, 0.66),
+)
+FABRIC_COLORS: tuple[Color, ...] = (
+    (0.45, 0.47, 0.50), (0.25, 0.33, 0.48), (0.36, 0.45, 0.33), (0.70, 0.63, 0.52), (0.55, 0.24, 0.22),
+    (0.30, 0.30, 0.32), (0.62, 0.55, 0.70), (0.78, 0.72, 0.60),
+)
+LINEN_COLORS: tuple[Color, ...] = ((0.92, 0.92, 0.90), (0.85, 0.88, 0.93), (0.93, 0.88, 0.80), (0.80, 0.85, 0.80))
+PAINTED_COLORS: tuple[Color, ...] = (
+    (0.92, 0.92, 0.90), (0.20, 0.22, 0.25), (0.60, 0.68, 0.72), (0.82, 0.80, 0.74), (0.45, 0.52, 0.45),
+)
+METAL_COLORS: tuple[Color, ...] = ((0.72, 0.73, 0.75), (0.55, 0.56, 0.58), (0.88, 0.88, 0.86), (0.18, 0.18, 0.19))
+CERAMIC: Color = (0.94, 0.94, 0.93)
+STONE_COLORS: tuple[Color, ...] = ((0.25, 0.25, 0.26), (0.80, 0.78, 0.74), (0.55, 0.52, 0.48), (0.93, 0.93, 0.92))
+LEAF_COLORS: tuple[Color, ...] = ((0.18, 0.45, 0.17), (0.25, 0.55, 0.20), (0.13, 0.36, 0.15), (0.35, 0.55, 0.22))
+POT_COLORS: tuple[Color, ...] = ((0.70, 0.38, 0.24), (0.90, 0.90, 0.88), (0.25, 0.25, 0.27), (0.55, 0.45, 0.35))
+BOOK_COLORS: tuple[Color, ...] = (
+    (0.60, 0.15, 0.12), (0.15, 0.25, 0.55), (0.20, 0.45, 0.25), (0.85, 0.75, 0.30), (0.90, 0.90, 0.85),
+    (0.20, 0.20, 0.22), (0.55, 0.35, 0.55),
+)
+RUG_COLORS: tuple[Color, ...] = (
+    (0.60, 0.22, 0.20), (0.25, 0.30, 0.50), (0.78, 0.72, 0.60), (0.35, 0.40, 0.35), (0.50, 0.45, 0.55),
+)
+SCREEN: Color = (0.03, 0.04, 0.07)
+DARK: Color = (0.07, 0.07, 0.08)
+
+
+def _pick(rng: np.random.Generator, palette: tuple[Color, ...], jitter: float = 0.04) -> Color:
+    base = np.asarray(palette[int(rng.integers(len(palette)))], float)
+    return tuple(float(v) for v in np.clip(base + rng.uniform(-jitter, jitter, 3), 0.0, 1.0))
+
+
+def _shade(color: Color, factor: float) -> Color:
+    return tuple(float(min(1.0, max(0.0, c * factor))) for c in color)
+
+
+class LocalFrame:
+    """Adds parts given in an object's local frame (x right, y up from ``base``, +z back) to a builder.
+
+    Keeps the exact world bound of everything it added.
+    """
+
+    def __init__(
+        self, builder: MeshBuilder, center_xz, yaw: float, base: float, instance: int, category_id: int
+    ) -> None:
+        self.builder = builder
+        self.origin = np.array([float(center_xz[0]), float(base), float(center_xz[1])])
+        self.yaw = float(yaw)
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        # Same rotation as MeshBuilder.add_box: a heading about +y.
+        self.rot = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+        self.instance = int(instance)
+        self.category_id = int(category_id)
+        self._lo = np.full(3, np.inf)
+        self._hi = np.full(3, -np.inf)
+
+    def to_world(self, local) -> np.ndarray:
+        return self.rot @ np.asarray(local, float) + self.origin
+
+    def _grow(self, points: np.ndarray) -> None:
+        self._lo = np.minimum(self._lo, points.min(axis=0))
+        self._hi = np.maximum(self._hi, points.max(axis=0))
+
+    def box(self, center, size, color: Color, material: int = Material.PLAIN, yaw: float = 0.0) -> None:
+        """A box centred at local ``center`` with local ``size``, turned by ``yaw`` about its centre."""
+        world_center = self.to_world(center)
+        total_yaw = self.yaw + yaw
+        self.builder.add_box(world_center, size, color, material, self.instance, self.category_id, yaw=total_yaw)
+        c, s = math.cos(total_yaw), math.sin(total_yaw)
+        rot = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+        half = np.asarray(size, float) / 2.0
+        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * half
+        self._grow(corners @ rot.T + world_center)
+
+    def cylinder(
+        self,
+        center_bottom,
+        radius: float,
+        height: float,
+        color: Color,
+        material: int = Material.PLAIN,
+        segments: int = 8,
+        radius_top: float | None = None,
+    ) -> None:
+        """A vertical cylinder (a frustum with ``radius_top``) standing at local ``center_bottom``."""
+        bottom = self.to_world(center_bottom)
+        self.builder.add_cylinder(
+            bottom, radius, height, color, material, self.instance, self.category_id, segments=segments,
+            radius_top=radius_top,
+        )
+        r = max(radius, radius if radius_top is None else radius_top)
+        ang = np.linspace(0.0, 2.0 * math.pi, segments + 1)[:-1]
+        ring = np.stack([bottom[0] + r * np.cos(ang), np.full_like(ang, bottom[1]), bottom[2] - r * np.sin(ang)], 1)
+        self._grow(ring)
+        self._grow((ring + np.array([0.0, height, 0.0])))
+
+    def aabb(self) -> tuple[np.ndarray, np.ndarray]:
+        """World (centre, size) of the parts added so far."""
+        return (self._lo + self._hi) / 2.0, self._hi - self._lo
+
+
+def footprint_aabb(x: float, z: float, yaw: float, width: float, depth: float) -> tuple[float, float, float, float]:
+    """(xmin, zmin, xmax, zmax) of a ``width`` x ``depth`` rectangle turned by ``yaw`` around (x, z)."""
+    c, s = abs(math.cos(yaw)), abs(math.sin(yaw))
+    # Snap the round-off of right angles so footprints of wall-aligned things are exact.
+    c = 0.0 if c < 1e-9 else (1.0 if c > 1.0 - 1e-9 else c)
+    s = 0.0 if s < 1e-9 else (1.0 if s > 1.0 - 1e-9 else s)
+    half_x = (c * width + s * depth) / 2.0
+    half_z = (s * width + c * depth) / 2.0
+    return (x - half_x, z - half_z, x + half_x, z + half_z)
+
+
+# (width, depth, height) ranges in metres, per category (and style).
+SIZE_RANGES: dict[str, tuple[tuple[float, float], tuple[float, float], tuple[float, float]]] = {
+    "chair": ((0.44, 0.50), (0.46, 0.52), (0.84, 0.95)),
+    "bed": ((1.40, 1.80), (2.00, 2.10), (0.95, 1.15)),
+    "bed_single": ((0.90, 1.00), (1.95, 2.05), (0.85, 1.00)),
+    "sofa": ((1.70, 2.20), (0.85, 0.95), (0.80, 0.90)),
+    "toilet": ((0.38, 0.42), (0.64, 0.70), (0.74, 0.80)),
+    "tv_monitor": ((0.90, 1.30), (0.20, 0.24), (0.60, 0.85)),
+    "tv_monitor_computer": ((0.48, 0.62), (0.18, 0.20), (0.38, 0.46)),
+    "plant": ((0.38, 0.55), (0.38, 0.55), (0.55, 1.30)),
+    "plant_small": ((0.20, 0.26), (0.20, 0.26), (0.25, 0.40)),
+    "table": ((1.30, 1.80), (0.80, 0.95), (0.73, 0.77)),
+    "table_small": ((0.75, 0.90), (0.75, 0.90), (0.73, 0.77)),
+    "cabinet": ((0.80, 1.20), (0.42, 0.48), (0.80, 1.00)),
+    "cabinet_tv": ((1.20, 1.70), (0.40, 0.45), (0.42, 0.55)),
+    "cabinet_low": ((0.50, 0.70), (0.30, 0.36), (0.70, 0.85)),
+    "shelf": ((0.80, 1.20), (0.30, 0.35), (1.60, 2.00)),
+    "sink": ((0.60, 0.85), (0.45, 0.50), (1.05, 1.10)),
+    "sink_kitchen": ((0.80, 0.90), (0.60, 0.62), (1.10, 1.12)),
+    "bathtub": ((1.50, 1.70), (0.70, 0.78), (0.52, 0.58)),
+    "counter": ((0.60, 1.20), (0.60, 0.62), (0.90, 0.92)),
+    "fridge": ((0.65, 0.75), (0.65, 0.70), (1.75, 1.90)),
+    "stove": ((0.60, 0.76), (0.60, 0.62), (0.98, 1.00)),
+    "lamp": ((0.35, 0.45), (0.35, 0.45), (1.40, 1.70)),
+    "lamp_table": ((0.22, 0.28), (0.22, 0.28), (0.40, 0.50)),
+    "rug": ((1.40, 2.20), (1.00, 1.60), (0.010, 0.014)),
+    "desk": ((1.10, 1.50), (0.60, 0.70), (0.73, 0.77)),
+    "nightstand": ((0.40, 0.50), (0.38, 0.42), (0.50, 0.58)),
+    "wardrobe": ((1.00, 1.60), (0.58, 0.62), (1.95, 2.10)),
+    "picture": ((0.50, 1.00), (0.03, 0.03), (0.40, 0.70)),
+}
+
+
+def sample_size(category: str, rng: np.random.Generator, variant: str | None = None) -> tuple[float, float, float]:
+    """A plausible ``(width, depth, height)`` of a ``category`` (``variant`` e.g. 'single', 'computer')."""
+    key = category if variant is None else f"{category}_{variant}"
+    if key not in SIZE_RANGES:
+        raise KeyError(f"no size range for furniture {key!r}")
+    (w0, w1), (d0, d1), (h0, h1) = SIZE_RANGES[key]
+    width = round(float(rng.uniform(w0, w1)), 3)
+    depth = round(float(rng.uniform(d0, d1)), 3)
+    height = round(float(rng.uniform(h0, h1)), 3)
+    if category == "plant":
+        depth = width  # round pots
+    return width, depth, height
+
+
+# --------------------------------------------------------------------------------------------------
+# Builders. Local frame: x in [-w/2, w/2], z in [-d/2, d/2] (front at -d/2), y in [0, h].
+
+
+def add_chair(builder, center_xz, yaw, instance, category_id, rng, *, width, depth, height, base=0.0):
+    f = LocalFrame(builder, center_xz, yaw, base, instance, category_id)
+    w, d, h = width, depth, height
+    seat_h = min(0.46, 0.55 * h)
+    wood = _pick(rng, WOOD_COLORS)
+    upholstered = rng.random() < 0.5
+    seat_color = _pick(rng, FABRIC_COLORS) if upholstered else wood
+    seat_mat = Material.FABRIC if upholstered else Material.WOOD
+    leg = 0.04
+    for sx in (-1, 1):
+        for sz in (-1, 1):
+            f.box((sx * (w / 2 - leg / 2 - 0.01), (seat_h - 0.05) / 2, sz * (d / 2 - leg / 2 - 0.01)),
+                  (leg, seat_h - 0.05, leg), wood, Material.WOOD)
+    f.box((0.0, seat_h - 0.025, 0.0), (w, 0.05, d), seat_color, seat_mat)
+    # Side stretchers between the legs.
+    for sx in (-1, 1):
+        f.box((sx * (w / 2 - leg / 2 - 0.01), 0.15, 0.0), (0.02, 0.03, d - 2 * leg - 0.02), wood, Material.WOOD)
+    back_h = h - seat_h
+    if upholstered:
+        f.box((0.0, seat_h + back_h / 2, d / 2 - 0.025), (w, back_h, 0.05), seat_color, seat_mat)
+    else:
+        # Two posts, a top rail and slats.
+        for sx in (-1, 1):
+            f.box((sx * (w / 2 - 0.02), seat_h + back_h / 2, d / 2 - 0.02), (0.04, back_h, 0.04), wood, Material.WOOD)
+        f.box((0.0, h - 0.05, d / 2 - 0.02), (w - 0.08, 0.1, 0.03), wood, Material.WOOD)
+        for k in range(3):
+            f.box(((k - 1) * (w - 0.08) / 3.2, seat_h + (back_h - 0.1) / 2, d / 2 - 0.02), (0.04, back_h - 0.1, 0.02),
+                  wood, Material.WOOD)
+    return f.aabb()
+
+
+def add_bed(builder, center_xz, yaw, instance, category_id, rng, *, width, depth, height, base=0.0):
+    f = LocalFrame(builder, center_xz, yaw, base, instance, category_id)
+    w, d, h = width, depth, height
+    wood = _pick(rng, WOOD_COLORS)
+    frame_h = 0.32
+    leg_h = 0.1
+    for sx in (-1, 1):
+        for sz in (-1, 1):
+            f.box((sx * (w / 2 - 0.05), leg_h / 2, -0.04 + sz * ((d - 0.08) / 2 - 0.05)), (0.06, leg_h, 0.06), wood, Material.WOOD)
+    f.box((0.0, leg_h + (frame_h - leg_h) / 2, -0.04), (w, frame_h - leg_h, d - 0.08), wood, Material.WOOD)
+    mattress_h = 0.22
+    linen = _pick(rng, LINEN_COLORS)
+    f.box((0.0, frame_h + mattress_h / 2, -0.02), (w - 0.06, mattress_h, d - 0.16), linen, Material.FABRIC)
+    # Duvet over the foot end, a little proud of the mattress.
+    duvet_len = 0.62 * (d - 0.16)
+    f.box((0.0, frame_h + mattress_h / 2 + 0.02, -d / 2 + 0.05 + duvet_len / 2),
+          (w - 0.02, mattress_h + 0.04, duvet_len), _pick(rng, FABRIC_COLORS), Material.FABRIC)
+    n_pillows = 2 if w > 1.2 else 1
+    pillow_w = (w - 0.2) / n_pillows - 0.06
+    for k in range(n_pillows):
+        px = -w / 2 + 0.1 + (k + 0.5) * (w - 0.2) / n_pillows
+        f.box((px, frame_h + mattress_h + 0.06, d / 2 - 0.08 - 0.22), (pillow_w, 0.12, 0.36), linen, Material.FABRIC)
+    f.box((0.0, h / 2, d / 2 - 0.04), (w, h, 0.08), _shade(wood, 0.85), Material.WOOD)
+    return f.aabb()
+
+
+def add_sofa(builder, center_xz, yaw, instance, category_id, rng, *, width, depth, height, base=0.0):
+    f = LocalFrame(builder, center_xz, yaw, base, instance, category_id)
+    w, d, h = width, depth, height
+    cloth = _pick(rng, FABRIC_COLORS)
+    feet = 0.08
+    arm_w, back_d, arm_h = 0.18, 0.22, 0.62
+    for sx in (-1, 1):
+        for sz in (-1, 1):
+            f.box((sx * (w / 2 - 0.08), feet / 2, sz * (d / 2 - 0.08)), (0.05, feet, 0.05), DARK, Material.WOOD)
+    f.box((0.0, feet + 0.17, 0.0), (w, 0.34, d), cloth, Material.FABRIC)
+    f.box((0.0, feet + 0.34 + (h - feet - 0.34) / 2, d / 2 - back_d / 2), (w, h - feet - 0.34, back_d),
+          _shade(cloth, 0.95), Material.FABRIC)
+    for sx in (-1, 1):
+        f.box((sx * (w / 2 - arm_w / 2), feet + 0.34 + (arm_h - feet - 0.34) / 2, -back_d / 2),
+              (arm_w, arm_h - feet - 0.34, d - back_d), _shade(cloth, 0.92), Material.FABRIC)
+    inner = w - 2 * arm_w
+    n_cushions = 3 if inner > 1.5 else 2
+    cushion_color = _shade(cloth, 1.08)
+    back_top = h - feet - 0.34
+    for k in range(n_cushions):
+        cx = -inner / 2 + (k + 0.5) * inner / n_cushions
+        f.box((cx, feet + 0.34 + 0.05, -back_d / 2), (inner / n_cushions - 0.02, 0.10, d - back_d - 0.02),
+              cushion_color, Material.FABRIC)
+        # Back cushions lean on the back, up to a little below its top.
+        f.box((cx, feet + 0.44 + (back_top - 0.16) / 2, d / 2 - back_d - 0.06), (inner / n_cushions - 0.03, back_top - 0.16, 0.12),
+              cushion_color, Material.FABRIC)
+    return f.aabb()
+
+
+def add_toilet(builder, center_xz, yaw, instance, category_id, rng, *, width, depth, height, base=0.0):
+    f = LocalFrame(builder, center_xz, yaw, base, instance, category_id)
+    w, d, h = width, depth, height
+    tank_d = 0.20
+    f.box((0.0, 0.40 + (h - 0.43) / 2, d / 2 - tank_d / 2), (w - 0.03, h - 0.43, tank_d - 0.03), CERAMIC)
+    r = min(w / 2, (d - tank_d) / 2 + 0.04)
+    bowl_z = -d / 2 + r
+    f.cylinder((0.0, 0.0, bowl_z), 0.62 * r, 0.38, CERAMIC, segments=10, radius_top=r)
+    f.cylinder((0.0, 0.38, bowl_z), r, 0.03, _shade(CERAMIC, 0.97), segments=10)
+    # Pedestal joining the bowl to the tank.
+    join_d = d / 2 - tank_d - bowl_z
+    if join_d > 0:
+        f.box((0.0, 0.2, bowl_z + join_d / 2), (0.7 * w, 0.38, join_d), CERAMIC)
+    f.box((0.0, h - 0.015, d / 2 - tank_d / 2), (w, 0.03, tank_d), _shade(CERAMIC, 0.97))
+    return f.aabb()
+
+
+def _add_tv(f: LocalFrame, rng, w: float, d: float, h: float, neck_frac: float) -> None:
+    bezel = _pick(rng, ((0.08, 0.08, 0.09), (0.15, 0.15, 0.16), (0.55, 0.56, 0.58)), 0.02)
+    neck_h = neck_frac * h
+    f.box((0.0, 0.01, 0.0), (min(w * 0.4, 0.45), 0.02, d), bezel, Material.METAL)
+    f.box((0.0, 0.02 + (neck_h - 0.02) / 2, 0.02), (0.05, neck_h - 0.02, 0.04), bezel, Material.METAL)
+    screen_h = h - neck_h
+    f.box((0.0, neck_h + screen_h / 2, 0.0), (w, screen_h, 0.05), bezel, Material.PLAIN)
+    f.box((0.0, neck_h + screen_h / 2, -0.0275), (w - 0.05, screen_h - 0.05, 0.005), SCREEN, Material.GLASS)
+
+
+def add_tv_monitor(builder, center_xz, yaw, instance, category_id, rng, *, width, depth, height, base=0.0):
+    f = LocalFrame(builder, center_xz, yaw, base, instance, category_id)
+    _add_tv(f, rng, width, depth, height, neck_frac=0.18 if width > 0.8 else 0.28)
+    return f.aabb()
+
+
+def add_plant(builder, center_xz, yaw, instance, category_id, rng, *, width, depth, height, base=0.0):
+    f = LocalFrame(builder, center_xz, yaw, base, instance, category_id)
+    radius = min(width, depth) / 2
+    pot_r = 0.55 * radius
+    pot_h = min(0.32, 0.35 * height)
+    f.cylinder((0.0, 0.0, 0.0), 0.75 * pot_r, pot_h, _pick(rng, POT_COLORS), segments=8, radius_top=pot_r)
+    f.cylinder((0.0, pot_h, 0.0), 0.9 * pot_r, 0.01, (0.22, 0.15, 0.10), segments=8)
+    leaf = _pick(rng, LEAF_COLORS)
+    crown_h = height - pot_h
+    if rng.random() < 0.5:
+        # Bushy: a few turned leaf clusters; a box of side s turned any way fits in a circle of s/sqrt2.
+        f.box((0.0, pot_h + 0.35 * crown_h, 0.0), (0.03, 0.7 * crown_h, 0.03), (0.30, 0.22, 0.12), Material.WOOD)
+        n = int(rng.integers(5, 9))
+        for k in range(n):
+            frac = (k + 1) / (n + 1)
+            side = radius * float(rng.uniform(0.8, 1.2)) * (1.2 - 0.5 * frac)
+            side = min(side, radius * math.sqrt(2.0) * 0.98)
+            size_y = min(0.3 * crown_h, crown_h * (1.0 - frac) + 0.05)
+            y = pot_h + frac * crown_h
+            y = min(y, height - size_y / 2)
+            f.box((0.0, y, 0.0), (side, size_y, side), _shade(leaf, float(rng.uniform(0.85, 1.15))),
+                  Material.PLAIN, yaw=float(rng.uniform(0, math.pi / 2)))
+    else:
+        # Tall: stacked cones.
+        n = 4
+        seg_h = crown_h / n
+        for k in range(n):
+            y0 = pot_h + k * seg_h * 0.85
+            cone_h = seg_h if k < n - 1 else height - y0
+            f.cylinder((0.0, y0, 0.0), radius * (1.0 - 0.18 * k), cone_h, _shade(leaf, 1.0 - 0.06 * k),
+                       segments=9, radius_top=0.02)
+    return f.aabb()
+
+
+def add_table(builder, center_xz, yaw, instance, category_id, rng, *, width, depth, height, base=0.0, round_top=False):
+    f = LocalFrame(builder, center_xz, yaw, base, instance, category_id)
+    w, d, h = width, depth, height
+    wood = _pick(rng, WOOD_COLORS)
+    if round_top:
+        r = min(w, d) / 2
+        f.cylinder((0.0, h - 0.04, 0.0), r, 0.04, wood, Material.WOOD, segments=10)
+        f.cylinder((0.0, 0.0, 0.0), 0.06, h - 0.04, _shade(wood, 0.8), Material.WOOD, segments=8)
+        f.cylinder((0.0, 0.0, 0.0), 0.5 * r, 0.03, _shade(wood, 0.8), Material.WOOD, segments=8)
+        return f.aabb()
+    f.box((0.0, h - 0.02, 0.0), (w, 0.04, d), wood, Material.WOOD)
+    # Apron under the top, between the legs.
+    for sz in (-1, 1):
+        f.box((0.0, h - 0.1, sz * (d / 2 - 0.07)), (w - 0.2, 0.12, 0.02), _shade(wood, 0.85), Material.WOOD)
+    for sx in (-1, 1):
+        f.box((sx * (w / 2 - 0.07), h - 0.1, 0.0), (0.02, 0.12, d - 0.2), _shade(wood, 0.85), Material.WOOD)
+    leg = 0.06
+    for sx in (-1, 1):
+        for sz in (-1, 1):
+            f.box((sx * (w / 2 - leg / 2 - 0.04), (h - 0.04) / 2, sz * (d / 2 - leg / 2 - 0.04)), (leg, h - 0.04, leg),
+                  _shade(wood, 0.85), Material.WOOD)
+    return f.aabb()
+
+
+def add_desk(builder, center_xz, yaw, instance, category_id, rng, *, width, depth, height, base=0.0):
+    f = LocalFrame(builder, center_xz, yaw, base, instance, category_id)
+    w, d, h = width, depth, height
+    top = _pick(rng, WOOD_COLORS + PAINTED_COLORS[:2])
+    f.box((0.0, h - 0.02, 0.0), (w, 0.04, d), top, Material.WOOD)
+    side = 1 if rng.random() < 0.5 else -1
+    panel = 0.03
+    f.box((-side * (w / 2 - panel / 2), (h - 0.04) / 2, 0.0), (panel, h - 0.04, d - 0.04), _shade(top, 0.85), Material.WOOD)
+    drawers_w = 0.42
+    f.box((side * (w / 2 - drawers_w / 2), (h - 0.04) / 2, 0.01), (drawers_w, h - 0.04, d - 0.06), _shade(top, 0.9), Material.WOOD)
+    for k in range(3):
+        y = (k + 0.5) * (h - 0.06) / 3
+        f.box((side * (w / 2 - drawers_w / 2), y, -d / 2 + 0.025), (0.12, 0.02, 0.02), METAL_COLORS[1], Material.METAL)
+    f.box((side * (panel - drawers_w) / 2, h - 0.25, d / 2 - 0.03), (w - panel - drawers_w, 0.3, 0.02), _shade(top, 0.8),
+          Material.WOOD)
+    return f.aabb()
+
+
+def _doors(f: LocalFrame, w: float, d: float, y0: float, y1: float, n: int, color: Color, material: int) -> None:
+    """Door fronts on a cabinet's face (local -z), with a small handle each."""
+    door_w = w / n
+    for k in range(n):
+        cx = -w / 2 + (k + 0.5) * door_w
+        f.box((cx, (y0 + y1) / 2, -d / 2 + 0.014), (door_w - 0.01, y1 - y0 - 0.01, 0.012), _shade(color, 1.06), material)
+        hx = cx + (door_w / 2 - 0.06) * (1 if k % 2 == 0 else -1) if n > 1 else cx + door_w / 2 - 0.06
+        f.box((hx, (y0 + y1) / 2 + 0.2 * (y1 - y0) - 0.05, -d / 2 + 0.004), (0.02, min(0.12, 0.3 * (y1 - y0)), 0.008),
+              METAL_COLORS[0], Material.METAL)
+
+
+def add_cabinet(builder, center_xz, yaw, instance, category_id, rng, *, width, depth, height, base=0.0):
+    f = LocalFrame(builder, center_xz, yaw, base, instance, category_id)
+    w, d, h = width, depth, height
+    painted = rng.random() < 0.4
+    color = _pick(rng, PAINTED_COLORS if painted else WOOD_COLORS)
+    material = Material.PAINT if painted else Material.WOOD
+    f.box((0.0, 0.04, 0.01), (w - 0.04, 0.08, d - 0.06), DARK, material)
+    f.box((0.0, 0.08 + (h - 0.1) / 2, 0.01), (w - 0.02, h - 0.1, d - 0.02), color, material)
+    f.box((0.0, h - 0.01, 0.0), (w, 0.02, d), _shade(color, 0.9), material)
+    n = 2 if w > 0.7 else 1
+    _doors(f, w - 0.02, d, 0.09, h - 0.03, n, color, material)
+    return f.aabb()
+
+
+def add_shelf(builder, center_xz, yaw, instance, category_id, rng, *, width, depth, height, base=0.0):
+    f = LocalFrame(builder, center_xz, yaw, base, instance, category_id)
+    w, d, h = width, depth, height
+    wood = _pick(rng, WOOD_COLORS + PAINTED_COLORS[:1])
+    board = 0.025
+    for sx in (-1, 1):
+        f.box((sx * (w / 2 - board / 2), h / 2, 0.0), (board, h, d), wood, Material.WOOD)
+    f.box((0.0, h / 2, d / 2 - 0.005), (w - 2 * board, h, 0.01), _shade(wood, 0.8), Material.WOOD)
+    n_levels = max(3, int(h / 0.38))
+    inner_w = w - 2 * board
+    gap = (h - board) / n_levels
+    for k in range(n_levels + 1):
+        f.box((0.0, k * gap + board / 2, 0.0), (inner_w, board, d - 0.01), wood, Material.WOOD)
+    for k in range(n_levels):
+        y0 = k * gap + board
+        x = -inner_w / 2 + 0.02 + float(rng.uniform(0.0, 0.15))
+        for _ in range(int(rng.integers(1, 4))):
+            run = float(rng.uniform(0.10, 0.30))
+            if x + run > inner_w / 2 - 0.02:
+                break
+            book_h = float(rng.uniform(0.55, 0.85)) * (gap - board)
+            f.box((x + run / 2, y0 + book_h / 2, -0.01), (run, book_h, d - 0.08), _pick(rng, BOOK_COLORS, 0.05),
+                  Material.PLAIN)
+            x += run + float(rng.uniform(0.05, 0.2))
+    return f.aabb()
+
+
+def add_sink(builder, center_xz, yaw, instance, category_id, rng, *, width, depth, height, base=0.0, kitchen=False):
+    f = LocalFrame(builder, center_xz, yaw, base, instance, category_id)
+    # ``height`` includes the tap, 0.2 m above the counter top.
+    w, d, h = width, depth, height - 0.2
+    body = _pick(rng, PAINTED_COLORS + WOOD_COLORS[:2])
+    f.box((0.0, (h - 0.04) / 2, 0.01), (w - 0.02, h - 0.04, d - 0.02), body, Material.PAINT)
+    _doors(f, w - 0.02, d, 0.1, h - 0.06, 2 if w > 0.65 else 1, body, Material.PAINT)
+    top = _pick(rng, STONE_COLORS) if kitchen else CERAMIC
+    f.box((0.0, h - 0.02, 0.0), (w, 0.04, d), top, Material.TILE if kitchen else Material.PLAIN)
+    basin_color = METAL_COLORS[0] if kitchen else _shade(CERAMIC, 0.92)
+    basin_mat = Material.METAL if kitchen else Material.PLAIN
+    # A recessed basin reads as a darker inset on the top.
+    f.box((0.0, h + 0.002, -0.02), (0.7 * w, 0.004, 0.6 * d), basin_color, basin_mat)
+    f.cylinder((0.0, h, d / 2 - 0.08), 0.02, 0.2, METAL_COLORS[0], Material.METAL, segments=8)
+    f.box((0.0, h + 0.185, d / 2 - 0.08 - 0.06), (0.03, 0.03, 0.12), METAL_COLORS[0], Material.METAL)
+    return f.aabb()
+
+
+def add_bathtub(builder, center_xz, yaw, instance, category_id, rng, *, width, depth, height, base=0.0):
+    f = LocalFrame(builder, center_xz, yaw, base, instance, category_id)
+    w, d, h = width, depth, height
+    rim = 0.08
+    f.box((0.0, 0.06, 0.0), (w, 0.12, d), CERAMIC)
+    for sx in (-1, 1):
+        f.box((sx * (w / 2 - rim / 2), 0.12 + (h - 0.12) / 2, 0.0), (rim, h - 0.12, d), CERAMIC)
+    for sz in (-1, 1):
+        f.box((0.0, 0.12 + (h - 0.12) / 2, sz * (d / 2 - rim / 2)), (w - 2 * rim, h - 0.12, rim), _shade(CERAMIC, 0.98))
+    f.box((0.0, 0.125, 0.0), (w - 2 * rim, 0.01, d - 2 * rim), (0.70, 0.82, 0.90), Material.GLASS)
+    # Tap on the inner side of one end.
+    f.box((-w / 2 + rim + 0.04, h - 0.08, 0.0), (0.08, 0.03, 0.03), METAL_COLORS[0], Material.METAL)
+    return f.aabb()
+
+
+def add_counter(builder, center_xz, yaw, instance, category_id, rng, *, width, depth, height, base=0.0):
+    f = LocalFrame(builder, center_xz, yaw, base, instance, category_id)
+    w, d, h = width, depth, height
+    body = _pick(rng, PAINTED_COLORS + WOOD_COLORS[:3])
+    f.box((0.0, 0.05, 0.03), (w, 0.10, d - 0.06), DARK, Material.PAINT)
+    f.box((0.0, 0.10 + (h - 0.14) / 2, 0.01), (w, h - 0.14, d - 0.02), body, Material.PAINT)
+    f.box((0.0, h - 0.02, 0.0), (w, 0.04, d), _pick(rng, STONE_COLORS), Material.TILE)
+    _doors(f, w, d, 0.11, h - 0.05, max(1, int(round(w / 0.45))), body, Material.PAINT)
+    return f.aabb()
+
+
+def add_fridge(builder, center_xz, yaw, instance, category_id, rng, *, width, depth, height, base=0.0):
+    f = LocalFrame(builder, center_xz, yaw, base, instance, category_id)
+    w, d, h = width, depth, height
+    body = _pick(rng, METAL_COLORS[:3], 0.02)
+    f.box((0.0, h / 2, 0.015), (w, h, d - 0.03), body, Material.METAL)
+    split = 0.62 * h
+    for y0, y1 in ((0.02, split), (split + 0.01, h - 0.01)):
+        f.box((0.0, (y0 + y1) / 2, -d / 2 + 0.02), (w - 0.01, y1 - y0, 0.02), _shade(body, 1.04), Material.METAL)
+    f.box((w / 2 - 0.06, split - 0.35, -d / 2 + 0.005), (0.025, 0.4, 0.01), METAL_COLORS[3], Material.METAL)
+    f.box((w / 2 - 0.06, split + 0.2, -d / 2 + 0.005), (0.025, 0.25, 0.01), METAL_COLORS[3], Material.METAL)
+    return f.aabb()
+
+
+def add_stove(builder, center_xz, yaw, instance, category_id, rng, *, width, depth, height, base=0.0):
+    f = LocalFrame(builder, center_xz, yaw, base, instance, category_id)
+    w, d, h = width, depth, height
+    body = _pick(rng, METAL_COLORS, 0.02)
+    top_y = 0.9
+    f.box((0.0, top_y / 2, 0.005), (w, top_y, d - 0.01), body, Material.METAL)
+    # Oven window and handle on the front face, cooktop and burners on top, a control panel behind.
+    f.box((0.0, 0.42, -d / 2 + 0.005), (w - 0.14, 0.34, 0.01), SCREEN, Material.GLASS)
+    f.box((0.0, 0.70, -d / 2 + 0.005), (w - 0.14, 0.025, 0.01), METAL_COLORS[3], Material.METAL)
+    f.box((0.0, top_y + 0.005, -0.03), (w - 0.04, 0.01, d - 0.1), DARK, Material.GLASS)
+    for sx in (-1, 1):
+        for sz in (-1, 1):
+            f.cylinder((sx * w / 4.4, top_y + 0.01, -0.03 + sz * (d - 0.1) / 4.4), 0.07 if sz < 0 else 0.055, 0.006,
+                       (0.18, 0.18, 0.18), Material.METAL, segments=8)
+    f.box((0.0, top_y + (h - top_y) / 2, d / 2 - 0.03), (w, h - top_y, 0.06), _shade(body, 0.9), Material.METAL)
+    return f.aabb()
+
+
+def add_lamp(builder, center_xz, yaw, instance, category_id, rng, *, width, depth, height, base=0.0):
+    f = LocalFrame(builder, center_xz, yaw, base, instance, category_id)
+    r = min(width, depth) / 2
+    metal = _pick(rng, METAL_COLORS, 0.02)
+    shade_h = min(0.3, 0.45 * height)
+    f.cylinder((0.0, 0.0, 0.0), 0.6 * r, 0.03, metal, Material.METAL, segments=8)
+    f.cylinder((0.0, 0.03, 0.0), 0.015 if height > 1.0 else 0.03, height - 0.03 - 0.6 * shade_h, metal, Material.METAL,
+               segments=6)
+    f.cylinder((0.0, height - shade_h, 0.0), r, shade_h, _pick(rng, LINEN_COLORS, 0.02), Material.FABRIC,
+               segments=10, radius_top=0.65 * r)
+    return f.aabb()
+
+
+def add_rug(builder, center_xz, yaw, instance, category_id, rng, *, width, depth, height, base=0.0):
+    f = LocalFrame(builder, center_xz, yaw, base, instance, category_id)
+    w, d = width, depth
+    h = min(height, 0.018)
+    color = _pick(rng, RUG_COLORS)
+    f.box((0.0, 0.6 * h / 2, 0.0), (w, 0.6 * h, d), color, Material.CARPET)
+    border = min(0.12, 0.1 * min(w, d))
+    f.box((0.0, 0.6 * h + 0.4 * h / 2, 0.0), (w - 2 * border, 0.4 * h, d - 2 * border), _shade(color, 1.25), Material.CARPET)
+    return f.aabb()
+
+
+def add_wardrobe(builder, center_xz, yaw, instance, category_id, rng, *, width, depth, height, base=0.0):
+    f = LocalFrame(builder, center_xz, yaw, base, instance, category_id)
+    w, d, h = width, depth, height
+    painted = rng.random() < 0.4
+    color = _pick(rng, PAINTED_COLORS if painted else WOOD_COLORS)
+    material = Material.PAINT if painted else Material.WOOD
+    f.box((0.0, 0.04, 0.02), (w - 0.04, 0.08, d - 0.06), DARK, material)
+    f.box((0.0, 0.08 + (h - 0.08) / 2, 0.01), (w, h - 0.08, d - 0.02), color, material)
+    _doors(f, w, d, 0.09, h - 0.02, 3 if w > 1.35 else 2, color, material)
+    return f.aabb()
+
+
+def add_nightstand(builder, center_xz, yaw, instance, category_id, rng, *, width, depth, height, base=0.0):
+    f = LocalFrame(builder, center_xz, yaw, base, instance, category_id)
+    w, d, h = width, depth, height
+    color = _pick(rng, WOOD_COLORS + PAINTED_COLORS[:1])
+    f.box((0.0, h / 2, 0.0125), (w, h, d - 0.025), color, Material.WOOD)
+    for k in range(2):
+        y = 0.04 + (k + 0.5) * (h - 0.06) / 2
+        f.box((0.0, y, -d / 2 + 0.015), (w - 0.04, (h - 0.06) / 2 - 0.02, 0.02), _shade(color, 1.07), Material.WOOD)
+        f.box((0.0, y, -d / 2 + 0.0025), (0.08, 0.02, 0.005), METAL_COLORS[1], Material.METAL)
+    return f.aabb()
+
+
+def add_picture(builder, center_xz, yaw, instance, category_id, rng, *, width, depth, height, base=0.0):
+    f = LocalFrame(builder, center_xz, yaw, base, instance, category_id)
+    w, d, h = width, depth, height
+    f.box((0.0, h / 2, 0.005), (w, h, d - 0.01), _pick(rng, WOOD_COLORS[:3] + ((0.1, 0.1, 0.1),)), Material.WOOD)
+    inner_w, inner_h = w - 0.08, h - 0.08
+    f.box((0.0, h / 2, -d / 2 + 0.0065), (inner_w, inner_h, 0.007), _pick(rng, LINEN_COLORS), Material.PAINT)
+    # Two colour blocks make an abstract painting; they differ between pictures.
+    for k in range(2):
+        bw = float(rng.uniform(0.25, 0.6)) * inner_w
+        bh = float(rng.uniform(0.25, 0.6)) * inner_h
+        bx = float(rng.uniform(-(inner_w - bw) / 2, (inner_w - bw) / 2))
+        by = h / 2 + float(rng.uniform(-(inner_h - bh) / 2, (inner_h - bh) / 2))
+        f.box((bx, by, -d / 2 + 0.0025 - 0.001 * k), (bw, bh, 0.001),
+              _pick(rng, RUG_COLORS + BOOK_COLORS, 0.08), Material.PAINT)
+    return f.aabb()
+
+
+FURNITURE_BUILDERS: dict[str, Callable[..., tuple[np.ndarray, np.ndarray]]] = {
+    "chair": add_chair,
+    "bed": add_bed,
+    "sofa": add_sofa,
+    "toilet": add_toilet,
+    "tv_monitor": add_tv_monitor,
+    "plant": add_plant,
+    "table": add_table,
+    "desk": add_desk,
+    "cabinet": add_cabinet,
+    "shelf": add_shelf,
+    "sink": add_sink,
+    "bathtub": add_bathtub,
+    "counter": add_counter,
+    "fridge": add_fridge,
+    "stove": add_stove,
+    "lamp": add_lamp,
+    "rug": add_rug,
+    "wardrobe": add_wardrobe,
+    "nightstand": add_nightstand,
+    "picture": add_picture,
+}
+"""Category name -> builder."""
+
+
+def build_object(
+    category: str,
+    builder: MeshBuilder,
+    center_xz,
+    yaw: float,
+    instance: int,
+    category_id: int,
+    rng: np.random.Generator,
+    *,
+    width: float,
+    depth: float,
+    height: float,
+    base: float = 0.0,
+    **style,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Build one object of ``category``; returns its world AABB (centre, size)."""
+    try:
+        add = FURNITURE_BUILDERS[category]
+    except KeyError:
+        raise KeyError(f"no furniture builder for category {category!r}; known: {sorted(FURNITURE_BUILDERS)}") from None
+    return add(builder, center_xz, yaw, instance, category_id, rng, width=width, depth=depth, height=height, base=base, **style)
