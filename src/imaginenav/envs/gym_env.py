@@ -31,7 +31,7 @@ def observation_space_for(env) -> spaces.Dict:
             entries[camera_key("semantic", k)] = spaces.Box(0, big, (h, w, 1), np.int32)
             entries[camera_key("category", k)] = spaces.Box(0, big, (h, w, 1), np.int32)
     entries["objectgoal"] = spaces.Box(0, max(env.category_table.values(), default=0), (1,), np.int64)
-    entries["gps"] = spaces.Box(-np.inf, np.inf, (2,), np.float32)
+    entries["gps"] = spaces.Box(-1000.0, 1000.0, (2,), np.float32)  # metres; houses are far smaller
     entries["compass"] = spaces.Box(-np.pi, np.pi, (1,), np.float32)
     return spaces.Dict(entries)
 

@@ -24,7 +24,7 @@ from tqdm import tqdm
 
 from imaginenav.world.config import SimConfig
 from imaginenav.world.episodes import DatasetWriteError, ObjectNavDataset, generate_scene_dataset, write_dataset
-from imaginenav.world.house import CATEGORIES, HouseConfig, generate_house
+from imaginenav.world.house import CATEGORIES, GOAL_CATEGORIES_HM3D, HouseConfig, generate_house
 from imaginenav.world.io import export_scene
 from imaginenav.world.navgrid import NavGrid
 
@@ -66,9 +66,14 @@ def make_dataset(
     seed: int = 0,
     house_config: HouseConfig | None = None,
     sim: SimConfig | None = None,
+    episode_categories: tuple[str, ...] | None = GOAL_CATEGORIES_HM3D,
     progress: bool = True,
 ) -> dict[str, Any]:
-    """Generate ``num_houses`` houses and their episodes; returns a summary (also in the manifest)."""
+    """Generate ``num_houses`` houses and their episodes; returns a summary (also in the manifest).
+
+    Episodes draw their goals from ``episode_categories`` (HM3D's six by default; None: any
+    category); goals of every category a house has are written, so any can be asked for.
+    """
     root = Path(root)
     _check_writable(root)
     sim = sim or SimConfig()
@@ -90,11 +95,11 @@ def make_dataset(
             rng=rng,
             category_to_task_category_id=task_ids,
             scene_path=f"scenes/{scene.scene_id}.glb",
+            episode_categories=episode_categories,
+            first_episode_id=len(dataset.episodes),
             view_point_radius=sim.view_point_radius,
             camera_height=sim.sensor.camera_height,
         )
-        for episode in part.episodes:
-            episode.episode_id = f"{index}_{episode.episode_id}" if not str(episode.episode_id).startswith(f"{index}_") else episode.episode_id
         dataset.extend(part)
         per_house.append({"scene_id": scene.scene_id, "seed": hseed, "episodes": len(part.episodes), "triangles": scene.mesh.num_triangles})
     write_dataset(dataset, root, split)

@@ -752,9 +752,14 @@ def generate_scene_dataset(
     categories: Sequence[str] | None = None,
     category_to_task_category_id: Mapping[str, int] | None = None,
     scene_path: str | None = None,
+    episode_categories: Sequence[str] | None = None,
     **generate_kwargs: Any,
 ) -> ObjectNavDataset:
     """One scene's episodes with its ``goals_by_category`` and category maps, as a dataset.
+
+    Goals are written for ``categories`` (default: every object category in the scene, so any of
+    them can be asked for later); episodes draw their goal from ``episode_categories`` where given
+    (those the scene has; e.g. HM3D's six), else from all.
 
     ``category_to_task_category_id`` defaults to the scene's own category ids; pass one table for all
     scenes of a split (the ``objectgoal`` observation must mean the same in every scene).
@@ -768,8 +773,12 @@ def generate_scene_dataset(
         view_point_radius=generate_kwargs.get("view_point_radius", 1.0),
         camera_height=generate_kwargs.get("camera_height", 0.88),
     )
+    draw_from = categories
+    if episode_categories is not None:
+        present_goals = {g[0].object_category for g in goals.values() if g}
+        draw_from = [c for c in episode_categories if c in present_goals] or None
     episodes = generate_episodes(
-        scene, grid, num_episodes=num_episodes, rng=rng, categories=categories, goals_by_category=goals, scene_path=scene_path, **generate_kwargs
+        scene, grid, num_episodes=num_episodes, rng=rng, categories=draw_from, goals_by_category=goals, scene_path=scene_path, **generate_kwargs
     )
     present = sorted({g[0].object_category for g in goals.values() if g})
     if category_to_task_category_id is None:

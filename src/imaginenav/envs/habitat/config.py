@@ -1,0 +1,231 @@
+"""habitat-lab 3.0 ObjectNav configuration from our ``HabitatEnvConfig``, built without habitat.
+
+``build_overrides(cfg)`` gives the Hydra override strings for
+``habitat.get_config(benchmark_config_path(cfg), overrides=...)`` (habitat-lab 0.3.x key names:
+``habitat.simulator.agents.main_agent.sim_sensors.rgb_sensor.width``, ``habitat.dataset.data_path``,
+``habitat.environment.max_episode_steps``, ``habitat.simulator.habitat_sim_v0.allow_sliding``, ...),
+and ``extra_sensor_specs(cfg)`` the extra simulator sensors of a camera rig (``rgb_k`` / ``depth_k``
+turned by the rig's heading offsets, and ``semantic``) that ``envs.habitat.env`` adds to
+``sim_sensors`` as structured configs (a plain override cannot add a new typed sensor node).
+Everything here is pure Python and tested without habitat.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+__all__ = [
+    "HabitatEnvConfig",
+    "BENCHMARKS",
+    "benchmark_config_path",
+    "override_dict",
+    "flatten_overrides",
+    "build_overrides",
+    "extra_sensor_specs",
+]
+
+BENCHMARKS: dict[str, dict[str, str | None]] = {
+    # habitat-lab's benchmark yaml, its episode file layout and scene folder (relative to the data root).
+    "hm3d_v2": {
+        "config": "benchmark/nav/objectnav/objectnav_hm3d.yaml",
+        "semantic_config": "benchmark/nav/objectnav/objectnav_hm3d_v2_rgbd_with_semantic.yaml",
+        "data_path": "data/datasets/objectnav/hm3d/v2/{split}/{split}.json.gz",
+        "scenes_dir": "data/scene_datasets/",
+        "scene_dataset": None,
+        "semantic_scene_dataset": "data/scene_datasets/hm3d_v0.2/hm3d_annotated_basis.scene_dataset_config.json",
+    },
+    "hssd": {
+        "config": "benchmark/nav/objectnav/objectnav_hssd-hab.yaml",
+        "semantic_config": "benchmark/nav/objectnav/objectnav_hssd-hab_with_semantic.yaml",
+        "data_path": "data/datasets/objectnav/hssd-hab/{split}/{split}.json.gz",
+        "scenes_dir": "data/scene_datasets/hssd-hab/scenes",
+        "scene_dataset": "data/scene_datasets/hssd-hab/hssd-hab.scene_dataset_config.json",
+        "semantic_scene_dataset": "data/scene_datasets/hssd-hab/hssd-hab.scene_dataset_config.json",
+    },
+}
+
+_AGENT = "habitat.simulator.agents.main_agent"
+
+
+@dataclass
+class HabitatEnvConfig:
+    """An ObjectNav evaluation in habitat-lab 3.0 (defaults: the ObjectNav-challenge-2023 setup)."""
+
+    benchmark: str = "hm3d_v2"
+    """'hm3d_v2' (HM3D-Semantics v0.2 ObjectNav) or 'hssd' (HSSD-hab ObjectNav)."""
+    config_path: str | None = None
+    """habitat-lab benchmark yaml to start from; None: the benchmark's (see ``BENCHMARKS``)."""
+    data_path: str | None = None
+    """Episode file pattern with ``{split}``; None: habitat-lab's default for the benchmark."""
+    scenes_dir: str | None = None
+    """Folder the episodes' ``scene_id`` paths are relative to; None: the benchmark's default."""
+    scene_dataset: str | None = None
+    """``*.scene_dataset_config.json`` (needed for HSSD and for HM3D semantics); None: default."""
+    split: str = "val"
+    """Dataset split, substituted for ``{split}``."""
+    content_scenes: tuple[str, ...] = ("*",)
+    """Scenes to load (``habitat.dataset.content_scenes``); ('*',) for all."""
+    width: int = 640
+    """Camera image width, pixels."""
+    height: int = 480
+    """Camera image height, pixels."""
+    hfov_deg: int = 79
+    """Horizontal field of view, whole degrees (habitat's sensor config types ``hfov`` as an int)."""
+    camera_height: float = 0.88
+    """Camera height above the agent's base, metres."""
+    min_depth: float = 0.5
+    """Depth sensor's near limit, metres."""
+    max_depth: float = 5.0
+    """Depth sensor's far limit, metres."""
+    normalize_depth: bool = False
+    """habitat's depth normalisation; False gives metres, as ``core.observations`` wants."""
+    forward_step: float = 0.25
+    """move_forward distance, metres."""
+    turn_angle_deg: int = 30
+    """turn_left / turn_right angle, degrees (habitat wants an int)."""
+    tilt_angle_deg: int = 30
+    """look_up / look_down angle, degrees."""
+    agent_radius: float = 0.18
+    """Agent cylinder radius, metres."""
+    agent_height: float = 0.88
+    """Agent cylinder height, metres."""
+    max_episode_steps: int = 500
+    """Episode step limit."""
+    allow_sliding: bool = False
+    """Whether the agent slides along obstacles (ObjectNav: no)."""
+    rig_headings_deg: tuple[float, ...] = (0.0,)
+    """Heading offsets of the cameras, CCW degrees; (0, 60, ..., 300) for the six-camera panorama rig.
+    Camera 0 is the main ``rgb``/``depth`` sensor; camera k adds ``rgb_k``/``depth_k``."""
+    semantic: bool = False
+    """Add a ``semantic`` sensor on camera 0 (needs the benchmark's semantic scene annotations)."""
+    gpu_device_id: int = 0
+    """CUDA device habitat-sim renders on."""
+    seed: int = 100
+    """habitat's seed."""
+    shuffle_episodes: bool = False
+    """Whether habitat's episode iterator shuffles (False: the file's order, reproducible)."""
+    extra_overrides: tuple[str, ...] = field(default_factory=tuple)
+    """More Hydra overrides, appended last (``"habitat.simulator.habitat_sim_v0.enable_physics=True"``)."""
+
+    def __post_init__(self) -> None:
+        if self.benchmark not in BENCHMARKS:
+            raise ValueError(f"benchmark must be one of {sorted(BENCHMARKS)}, got {self.benchmark!r}")
+        if not self.rig_headings_deg or abs(float(self.rig_headings_deg[0])) > 1e-9:
+            raise ValueError(f"rig_headings_deg must start with 0 (the main camera), got {self.rig_headings_deg!r}")
+        if float(self.hfov_deg) != int(self.hfov_deg):
+            raise ValueError(f"hfov_deg must be a whole number of degrees (habitat's config field is an int), got {self.hfov_deg}")
+        if not 0 < self.min_depth < self.max_depth:
+            raise ValueError(f"need 0 < min_depth < max_depth, got {self.min_depth}, {self.max_depth}")
+
+    @property
+    def rig_headings(self) -> tuple[float, ...]:
+        return tuple(math.radians(h) for h in self.rig_headings_deg)
+
+
+def benchmark_config_path(cfg: HabitatEnvConfig) -> str:
+    """The habitat-lab benchmark yaml the config starts from."""
+    if cfg.config_path:
+        return cfg.config_path
+    return str(BENCHMARKS[cfg.benchmark]["semantic_config" if cfg.semantic else "config"])
+
+
+def override_dict(cfg: HabitatEnvConfig) -> dict[str, Any]:
+    """The settings as a nested dict mirroring habitat-lab's config tree (``habitat: {...}``)."""
+    bench = BENCHMARKS[cfg.benchmark]
+    camera = {"width": cfg.width, "height": cfg.height, "hfov": int(cfg.hfov_deg), "position": [0.0, cfg.camera_height, 0.0]}
+    depth = dict(camera, min_depth=float(cfg.min_depth), max_depth=float(cfg.max_depth), normalize_depth=cfg.normalize_depth)
+    sensors: dict[str, Any] = {"rgb_sensor": dict(camera), "depth_sensor": depth}
+    if cfg.semantic:
+        sensors["semantic_sensor"] = dict(camera)
+    scene_dataset = cfg.scene_dataset or bench["semantic_scene_dataset" if cfg.semantic else "scene_dataset"]
+    simulator: dict[str, Any] = {
+        "forward_step_size": float(cfg.forward_step),
+        "turn_angle": int(cfg.turn_angle_deg),
+        "tilt_angle": int(cfg.tilt_angle_deg),
+        "agents": {"main_agent": {"height": float(cfg.agent_height), "radius": float(cfg.agent_radius), "sim_sensors": sensors}},
+        "habitat_sim_v0": {"allow_sliding": cfg.allow_sliding, "gpu_device_id": int(cfg.gpu_device_id)},
+    }
+    if scene_dataset:
+        simulator["scene_dataset"] = scene_dataset
+    return {
+        "habitat": {
+            "seed": int(cfg.seed),
+            "environment": {"max_episode_steps": int(cfg.max_episode_steps), "iterator_options": {"shuffle": cfg.shuffle_episodes}},
+            "simulator": simulator,
+            "dataset": {
+                "split": cfg.split,
+                "data_path": cfg.data_path or bench["data_path"],
+                "scenes_dir": cfg.scenes_dir or bench["scenes_dir"],
+                "content_scenes": list(cfg.content_scenes),
+            },
+        }
+    }
+
+
+def _format_value(value: Any) -> str:
+    """A Hydra override value: bools as True/False, lists in brackets, strings quoted."""
+    if isinstance(value, bool):
+        return "True" if value else "False"
+    if isinstance(value, (int, float)):
+        return repr(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ",".join(_format_value(v) for v in value) + "]"
+    if isinstance(value, str):
+        # Quoted, so '/', '{split}' and ',' are taken literally by Hydra's override grammar.
+        escaped = value.replace("\\", "\\\\").replace("'", "\\'")
+        return f"'{escaped}'"
+    raise TypeError(f"cannot write {type(value).__name__} {value!r} as a Hydra override")
+
+
+def flatten_overrides(tree: dict[str, Any], prefix: str = "") -> list[str]:
+    """``{"a": {"b": 1}}`` -> ``["a.b=1"]`` (lists are values, not subtrees)."""
+    out: list[str] = []
+    for key, value in tree.items():
+        path = f"{prefix}.{key}" if prefix else str(key)
+        if isinstance(value, dict):
+            out.extend(flatten_overrides(value, path))
+        else:
+            out.append(f"{path}={_format_value(value)}")
+    return out
+
+
+def build_overrides(cfg: HabitatEnvConfig) -> list[str]:
+    """Hydra overrides for ``habitat.get_config(benchmark_config_path(cfg), overrides=...)``."""
+    return flatten_overrides(override_dict(cfg)) + list(cfg.extra_overrides)
+
+
+def extra_sensor_specs(cfg: HabitatEnvConfig) -> list[dict[str, Any]]:
+    """Simulator sensors a rig adds to ``main_agent.sim_sensors``: name, type, uuid and fields.
+
+    Camera k's sensors are turned by the rig heading about +y: habitat's sensor ``orientation`` is
+    Euler ``[pitch, yaw, roll]`` in radians, and a positive yaw turns the camera left (CCW), as our
+    headings.
+    """
+    specs: list[dict[str, Any]] = []
+    for k, heading in enumerate(cfg.rig_headings):
+        if k == 0:
+            continue
+        common = {
+            "width": cfg.width,
+            "height": cfg.height,
+            "hfov": int(cfg.hfov_deg),
+            "position": [0.0, cfg.camera_height, 0.0],
+            "orientation": [0.0, float(heading), 0.0],
+        }
+        specs.append(dict(common, name=f"rgb_{k}_sensor", type="HabitatSimRGBSensor", uuid=f"rgb_{k}"))
+        specs.append(
+            dict(
+                common,
+                name=f"depth_{k}_sensor",
+                type="HabitatSimDepthSensor",
+                uuid=f"depth_{k}",
+                min_depth=float(cfg.min_depth),
+                max_depth=float(cfg.max_depth),
+                normalize_depth=cfg.normalize_depth,
+            )
+        )
+        if cfg.semantic:
+            specs.append(dict(common, name=f"semantic_{k}_sensor", type="HabitatSimSemanticSensor", uuid=f"semantic_{k}"))
+    return specs

@@ -1,0 +1,274 @@
+"""``HabitatNavEnv``: habitat-lab 3.0's ObjectNav behind our ``NavEnv`` API (``envs.base``).
+
+habitat-lab and habitat-sim are imported when an env is made, never at import time. They need
+Python 3.9/3.10 and conda (habitat-sim has no wheel for newer Pythons)::
+
+    conda create -n habitat python=3.10 cmake=3.14.0 -y && conda activate habitat
+    conda install habitat-sim=0.3 withbullet headless -c conda-forge -c aihabitat
+    pip install habitat-lab==0.3.*     # then, in this repo: pip install -e .
+
+Observations follow ``core.observations`` (depth in metres, gps/compass exactly habitat's) through
+``envs.habitat.mapping``; goal ids are habitat's shifted by one when the dataset uses 0 (HM3D's
+chair), so that 0 means "no object" in ``category`` images (``mapping.goal_id_offset``).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import make_dataclass, field
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from imaginenav.core.geometry import camera_to_world
+from imaginenav.core.observations import CameraSpec
+from imaginenav.core.registry import MissingDependencyError
+from imaginenav.core.types import Intrinsics, View
+from imaginenav.envs.base import EpisodeSpec
+from imaginenav.envs.habitat.config import HabitatEnvConfig, benchmark_config_path, build_overrides, extra_sensor_specs
+from imaginenav.envs.habitat.mapping import (
+    depth_to_metres,
+    episode_to_world,
+    goal_id_offset,
+    instance_category_lut,
+    map_metrics,
+    map_observations,
+    our_category_table,
+    quat_to_xyzw,
+    to_habitat_action,
+)
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["HabitatNavEnv", "HabitatNotInstalledError", "HABITAT_INSTALL_HINT", "import_habitat", "structured_sensor"]
+
+HABITAT_INSTALL_HINT = (
+    "habitat-sim 0.3.x and habitat-lab 0.3.x (no wheels for this Python; on Python 3.9 or 3.10: "
+    "`conda install habitat-sim -c conda-forge -c aihabitat` and `pip install habitat-lab==0.3.*`; see docs/backends.md)"
+)
+
+
+class HabitatNotInstalledError(MissingDependencyError):
+    """habitat-lab / habitat-sim are not importable."""
+
+
+def import_habitat() -> Any:
+    """``import habitat`` (and habitat_sim), or a ``HabitatNotInstalledError`` saying what to install."""
+    try:
+        import habitat  # noqa: F401
+        import habitat_sim  # noqa: F401
+    except ImportError as exc:
+        raise HabitatNotInstalledError(f"the habitat env needs {HABITAT_INSTALL_HINT} ({exc})") from exc
+    return habitat
+
+
+def _habitat_sensor_classes() -> dict[str, type]:
+    from habitat.config import default_structured_configs as dsc
+
+    return {
+        "HabitatSimRGBSensor": dsc.HabitatSimRGBSensorConfig,
+        "HabitatSimDepthSensor": dsc.HabitatSimDepthSensorConfig,
+        "HabitatSimSemanticSensor": dsc.HabitatSimSemanticSensorConfig,
+    }
+
+
+def structured_sensor(spec: Mapping[str, Any], sensor_classes: Mapping[str, type] | None = None) -> Any:
+    """A habitat-lab structured sensor config (with its own ``uuid``) from an ``extra_sensor_specs`` entry.
+
+    ``sensor_classes`` maps habitat's sensor type names to its config dataclasses (default: habitat-lab's).
+    """
+    base = (sensor_classes or _habitat_sensor_classes())[spec["type"]]
+    # habitat-lab's own HeadRGBSensorConfig etc. add a `uuid` field the same way.
+    cls = make_dataclass(f"ImagineNav{base.__name__}", [("uuid", str, field(default=spec["uuid"]))], bases=(base,))
+    values = {k: v for k, v in spec.items() if k not in ("name", "type")}
+    return cls(**values)
+
+
+class HabitatNavEnv:
+    """habitat-lab ObjectNav episodes (HM3D v2 or HSSD) as a ``NavEnv``."""
+
+    def __init__(self, config: HabitatEnvConfig | None = None):
+        self.config = config or HabitatEnvConfig()
+        habitat = import_habitat()
+        from habitat.config import read_write
+
+        cfg = self.config
+        hab_config = habitat.get_config(benchmark_config_path(cfg), overrides=build_overrides(cfg))
+        extra = extra_sensor_specs(cfg)
+        if extra:
+            with read_write(hab_config):
+                sensors = hab_config.habitat.simulator.agents.main_agent.sim_sensors
+                for spec in extra:
+                    sensors[spec["name"]] = structured_sensor(spec)
+        self.habitat_config = hab_config
+        self._env = habitat.Env(config=hab_config)
+        dataset = getattr(self._env, "_dataset", None)
+        habitat_table = dict(getattr(dataset, "category_to_task_category_id", {}) or {})
+        self._goal_offset = goal_id_offset(habitat_table)
+        self.category_table: dict[str, int] = our_category_table(habitat_table)
+        self.camera_spec = CameraSpec(
+            intrinsics=Intrinsics.from_hfov(cfg.width, cfg.height, float(cfg.hfov_deg)),
+            camera_height=cfg.camera_height,
+            min_depth=cfg.min_depth,
+            max_depth=cfg.max_depth,
+            rig_headings=cfg.rig_headings,
+        )
+        self._category_lut: np.ndarray | None = None
+        self._num_steps = 0
+        self._collisions = 0
+
+    # -- NavEnv ---------------------------------------------------------------------------------
+    def _map(self, obs: Mapping[str, Any]) -> dict[str, np.ndarray]:
+        return map_observations(
+            obs,
+            min_depth=self.config.min_depth,
+            max_depth=self.config.max_depth,
+            depth_normalized=self.config.normalize_depth,
+            num_cameras=len(self.config.rig_headings),
+            category_lut=self._category_lut,
+            goal_offset=self._goal_offset,
+        )
+
+    def _build_category_lut(self) -> None:
+        if not self.config.semantic:
+            return
+        try:
+            objects = self._env.sim.semantic_annotations().objects
+            pairs = [(int(o.semantic_id), o.category.name()) for o in objects if o is not None and o.category is not None]
+            self._category_lut = instance_category_lut(pairs, self.category_table)
+        except Exception as exc:  # noqa: BLE001 - a scene without annotations still runs, without `category`
+            logger.warning("no semantic annotations for %s (%s); observations carry no 'category'", self.current_episode.scene_id, exc)
+            self._category_lut = None
+
+    @property
+    def episodes(self) -> list[EpisodeSpec]:
+        """The loaded split's episodes, in habitat's order."""
+        return [self._episode_spec(ep) for ep in self._env.episodes]
+
+    def reset(self, episode_id: str | None = None) -> dict[str, np.ndarray]:
+        """Start habitat's next episode, or the one with ``episode_id``."""
+        if episode_id is not None:
+            matches = [ep for ep in self._env.episodes if str(ep.episode_id) == str(episode_id)]
+            if not matches:
+                raise KeyError(f"episode {episode_id!r} is not in the loaded habitat split {self.config.split!r}")
+            # habitat's Env.reset() starts the episode set through `current_episode` instead of the next one.
+            self._env.current_episode = matches[0]
+        obs = self._env.reset()
+        self._num_steps = 0
+        self._collisions = 0
+        self._build_category_lut()
+        return self._map(obs)
+
+    def step(self, action: int | Mapping[str, Any]) -> dict[str, np.ndarray]:
+        if self._env.episode_over:
+            raise RuntimeError("habitat episode is over; call reset() before step()")
+        name = to_habitat_action(action)
+        obs = self._env.step(name)
+        self._num_steps += 1
+        if name == "move_forward" and bool(getattr(self._env.sim, "previous_step_collided", False)):
+            self._collisions += 1
+        return self._map(obs)
+
+    @property
+    def episode_over(self) -> bool:
+        return bool(self._env.episode_over)
+
+    @property
+    def current_episode(self) -> EpisodeSpec:
+        return self._episode_spec(self._env.current_episode)
+
+    @staticmethod
+    def _episode_spec(ep: Any) -> EpisodeSpec:
+        return EpisodeSpec(
+            episode_id=str(ep.episode_id),
+            scene_id=str(ep.scene_id),
+            object_category=str(getattr(ep, "object_category", "")),
+            start_position=[float(v) for v in ep.start_position],
+            start_rotation=quat_to_xyzw(ep.start_rotation),
+            info=dict(getattr(ep, "info", None) or {}),
+        )
+
+    def get_metrics(self) -> dict[str, Any]:
+        metrics = map_metrics(self._env.get_metrics())
+        metrics["num_steps"] = self._num_steps
+        metrics["collisions"] = self._collisions
+        return metrics
+
+    def render_episode_pose(
+        self, position: Sequence[float], yaw: float, heading_offsets: Sequence[float] = (0.0,), pitch: float = 0.0
+    ) -> list[View]:
+        """Render the main camera at an episode-frame pose for each heading offset; the agent is restored."""
+        import habitat_sim
+        import quaternion as npq
+
+        ep = self._env.current_episode
+        agent = self._env.sim.get_agent(0)
+        saved = agent.get_state()
+        main = [u for u in ("rgb", "depth", "semantic") if u in saved.sensor_states]
+        views: list[View] = []
+        try:
+            for offset in heading_offsets:
+                world, world_yaw, quat = episode_to_world(ep.start_position, ep.start_rotation, position, yaw + offset)
+                body = npq.quaternion(quat[3], quat[0], quat[1], quat[2])
+                tilt = npq.quaternion(math.cos(pitch / 2.0), math.sin(pitch / 2.0), 0.0, 0.0)
+                state = habitat_sim.AgentState(world.astype(np.float32), body)
+                camera = (world + np.array([0.0, self.config.camera_height, 0.0])).astype(np.float32)
+                state.sensor_states = {u: habitat_sim.SixDOFPose(position=camera, rotation=body * tilt) for u in main}
+                agent.set_state(state, reset_sensors=False, infer_sensor_states=False)
+                raw = self._env.sim.get_sensor_observations()
+                views.append(self._view_from_raw(raw, position, yaw + offset, pitch, offset))
+        finally:
+            agent.set_state(saved, reset_sensors=False, infer_sensor_states=False)
+        return views
+
+    def _view_from_raw(self, raw: Mapping[str, Any], position: Sequence[float], yaw: float, pitch: float, offset: float) -> View:
+        cfg = self.config
+        # Raw habitat-sim depth is metres, unclipped; rgb is RGBA.
+        depth = depth_to_metres(raw["depth"], cfg.min_depth, cfg.max_depth, normalized=False)[:, :, 0]
+        semantic = category = None
+        if "semantic" in raw:
+            semantic = np.asarray(raw["semantic"]).astype(np.int32).reshape(depth.shape)
+            if self._category_lut is not None:
+                ids = np.clip(semantic, 0, len(self._category_lut) - 1)
+                category = np.where(semantic < len(self._category_lut), self._category_lut[ids], 0).astype(np.int32)
+        return View(
+            rgb=np.ascontiguousarray(np.asarray(raw["rgb"])[:, :, :3]).astype(np.uint8),
+            depth=depth,
+            intrinsics=self.camera_spec.intrinsics,
+            camera_to_world=camera_to_world(np.asarray(position, dtype=float), yaw, pitch, cfg.camera_height),
+            semantic=semantic,
+            category=category,
+            depth_range=(cfg.min_depth, cfg.max_depth),
+            heading_offset=float(offset),
+            meta={"source": "habitat render_episode_pose"},
+        )
+
+    def render_pose(self, position: Sequence[float], yaw: float, heading_offsets: Sequence[float] = (0.0,), pitch: float = 0.0) -> list[View]:
+        """``PoseRenderer`` face: the same as ``render_episode_pose`` (agents work in the episode frame)."""
+        return self.render_episode_pose(position, yaw, heading_offsets, pitch)
+
+    def top_down_map(self, meters_per_pixel: float = 0.05) -> dict[str, Any]:
+        """habitat's ``maps.get_topdown_map_from_sim`` at the agent's floor, with the map's world bounds."""
+        from habitat.utils.visualizations import maps
+
+        sim = self._env.sim
+        grid = maps.get_topdown_map_from_sim(sim, draw_border=True, meters_per_pixel=meters_per_pixel)
+        lower, upper = sim.pathfinder.get_bounds()
+        return {
+            "map": np.asarray(grid),
+            "meters_per_pixel": float(meters_per_pixel),
+            "lower_bound": [float(v) for v in lower],
+            "upper_bound": [float(v) for v in upper],
+        }
+
+    def close(self) -> None:
+        env, self._env = getattr(self, "_env", None), None
+        if env is not None:
+            env.close()
+
+    def __enter__(self) -> "HabitatNavEnv":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()

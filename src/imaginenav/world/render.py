@@ -1,0 +1,653 @@
+"""The built-in world's renderer: RGB, depth and instance/category ids in one pass, headless.
+
+moderngl on a headless EGL context (Mesa llvmpipe on a CPU, the driver's EGL on a GPU); no display
+is needed. Each camera is drawn once into one framebuffer with several render targets (RGBA8 colour,
+R32F z-depth, RG32I instance and category ids, and a depth buffer) and read back straight into the
+returned arrays.
+
+Speed: llvmpipe pays for every triangle it sets up and for every fragment it shades, so
+
+* the triangle soup is split at construction into chunks on a grid over the floor plane (x, z),
+  each one contiguous range of the vertex buffer, and per camera only the chunks whose bounding box
+  meets the view frustum are drawn;
+* the drawn chunks go by class (walls first, then objects, then floors and ceilings, which seldom
+  hide anything) and front to back within a class, so the early depth test rejects most hidden
+  fragments before they are shaded;
+* back faces are culled (meshes are counter-clockwise seen from outside, as ``MeshBuilder`` makes
+  them);
+* materials are shaded by one look-up in a small mipmapped texture array of procedural, tiling
+  patterns (wood planks, tile grout, paint, weave, carpet speckle, brushed metal), made once with
+  numpy, rather than by per-fragment noise.
+
+Rows come out top-down without a flip: the projection mirrors y, so GL's bottom-up framebuffer
+holds the image's top row first (and the front-face winding is mirrored to match).
+
+A context must not exist in a process that later forks workers (they hang), so nothing here makes
+one at import time; each worker makes its own ``Renderer``. Several renderers may live in one
+process: each makes its context current around its own calls.
+
+Benchmark: ``LP_NUM_THREADS=1 python -m imaginenav.world.render --frames 200 --size 256``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import logging
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from imaginenav.core.types import Intrinsics, View
+from imaginenav.world.config import SensorConfig
+from imaginenav.world.scene import Material, SceneMesh
+
+__all__ = [
+    "Renderer",
+    "RendererUnavailableError",
+    "RendererInputError",
+    "measure_fps",
+    "box_house_mesh",
+    "projection_matrix",
+    "material_patterns",
+]
+
+logger = logging.getLogger(__name__)
+
+NEAR_PLANE = 0.05
+"""Near clipping plane, metres (well inside habitat's 0.5 m depth minimum)."""
+FAR_PLANE = 50.0
+"""Far clipping plane, metres (beyond any house; depth is clipped to the sensor range anyway)."""
+
+EGL_INSTALL_HINT = (
+    "install Mesa's EGL with `apt-get install -y libegl1 libegl-mesa0 libgl1-mesa-dri` (Debian/Ubuntu); "
+    "it renders headless on the CPU (llvmpipe) and needs no display"
+)
+
+
+class RendererUnavailableError(RuntimeError):
+    """No headless EGL OpenGL 3.3 context could be made."""
+
+
+class RendererInputError(ValueError):
+    """A mesh, sensor or camera pose given to the renderer is malformed."""
+
+
+# Per-material shading: the world size of one repeat of its pattern (metres), its specular
+# strength, and a tint mixed into the albedo (rgb, amount). Indexed by ``Material`` id.
+_MATERIAL_TABLE: dict[int, tuple[float, float, tuple[float, float, float], float]] = {
+    Material.PLAIN: (1.0, 0.0, (1.0, 1.0, 1.0), 0.0),
+    Material.WOOD: (1.2, 0.0, (1.0, 1.0, 1.0), 0.0),
+    Material.TILE: (0.6, 0.0, (1.0, 1.0, 1.0), 0.0),
+    Material.PAINT: (2.4, 0.0, (1.0, 1.0, 1.0), 0.0),
+    Material.FABRIC: (0.256, 0.0, (1.0, 1.0, 1.0), 0.0),
+    Material.METAL: (1.0, 0.6, (1.0, 1.0, 1.0), 0.0),
+    Material.GLASS: (1.0, 0.4, (0.55, 0.72, 0.86), 0.55),
+    Material.CARPET: (0.5, 0.0, (1.0, 1.0, 1.0), 0.0),
+}
+_PATTERN_SIZE = 256
+"""Texels along each side of a material's (tiling) pattern."""
+
+_VERTEX_SHADER = """
+#version 330
+uniform mat4 u_world_to_clip;
+uniform vec3 u_sun_direction;  // unit, towards the light
+uniform float u_pattern_scale[NUM_MATERIALS];  // 1 / (metres per pattern repeat)
+uniform float u_specular[NUM_MATERIALS];
+uniform vec4 u_tint[NUM_MATERIALS];
+in vec3 in_position;
+in vec3 in_normal;
+in vec3 in_color;
+in ivec3 in_ids;  // material, instance, category
+out vec3 v_world;
+// Every attribute but the position is constant over a triangle (SceneMesh's contract), so the
+// per-material look-ups and the sun term are done here, once per vertex, and passed flat (flat
+// varyings cost llvmpipe no interpolation set-up).
+flat out vec3 v_normal;
+flat out vec3 v_albedo;  // tinted base colour, premultiplied by ambient + sun
+flat out vec3 v_base;    // tinted base colour, for the camera light
+flat out vec4 v_texture;  // pattern scale, pattern layer, specular, unused
+flat out ivec2 v_ids;
+void main() {
+    gl_Position = u_world_to_clip * vec4(in_position, 1.0);
+    v_world = in_position;
+    v_normal = in_normal;
+    int material = clamp(in_ids.x, 0, NUM_MATERIALS - 1);
+    vec3 base = mix(in_color, u_tint[material].rgb, u_tint[material].a);
+    v_base = base;
+    v_albedo = base * (0.32 + 0.38 * max(dot(in_normal, u_sun_direction), 0.0));
+    v_texture = vec4(u_pattern_scale[material], float(material), u_specular[material], 0.0);
+    v_ids = in_ids.yz;
+}
+"""
+
+_FRAGMENT_SHADER = """
+#version 330
+uniform sampler2DArray u_patterns;  // one tiling luminance pattern per material
+uniform vec3 u_camera_position;
+uniform vec4 u_camera_z_row;  // third row of world-to-camera: camera z of a world point
+uniform vec3 u_sun_direction;
+uniform vec2 u_depth_range;
+in vec3 v_world;
+flat in vec3 v_normal;
+flat in vec3 v_albedo;
+flat in vec3 v_base;
+flat in vec4 v_texture;
+flat in ivec2 v_ids;
+layout(location = 0) out vec4 out_color;
+layout(location = 1) out float out_depth;
+layout(location = 2) out ivec2 out_ids;
+
+void main() {
+    vec3 n = v_normal;
+    vec3 an = abs(n);
+    // Planar texture coordinates on the face's dominant plane, in pattern repeats.
+    vec2 uv = an.y >= max(an.x, an.z) ? v_world.xz : (an.x >= an.z ? v_world.zy : v_world.xy);
+    float pattern = texture(u_patterns, vec3(uv * v_texture.x, v_texture.y)).r;
+    vec3 to_camera = u_camera_position - v_world;
+    float dist2 = max(dot(to_camera, to_camera), 1e-8);
+    vec3 view_dir = to_camera * inversesqrt(dist2);
+    // Ambient + sun (per triangle, from the vertex shader) + a camera-borne point light with mild falloff.
+    float head = max(dot(n, view_dir), 0.0) / (1.0 + 0.04 * dist2);
+    vec3 rgb = pattern * (v_albedo + (0.45 * head) * v_base);
+    if (v_texture.z > 0.0) {
+        vec3 half_dir = normalize(u_sun_direction + view_dir);
+        rgb += v_texture.z * (0.5 * pow(max(dot(n, half_dir), 0.0), 40.0) + 0.5 * pow(head, 24.0));
+    }
+    out_color = vec4(min(rgb, 1.0), 1.0);
+    // z-depth along the camera axis (as habitat), not the distance to the camera centre.
+    out_depth = clamp(-dot(u_camera_z_row, vec4(v_world, 1.0)), u_depth_range.x, u_depth_range.y);
+    out_ids = v_ids;
+}
+""".replace("NUM_MATERIALS", str(len(_MATERIAL_TABLE)))
+_VERTEX_SHADER = _VERTEX_SHADER.replace("NUM_MATERIALS", str(len(_MATERIAL_TABLE)))
+
+
+def _periodic_noise(rng: np.random.Generator, size: int, max_frequency: int, falloff: float = 1.0) -> np.ndarray:
+    """Smooth noise that tiles over ``size`` texels (random spectrum up to ``max_frequency``), in [-1, 1]."""
+    freq = np.fft.fftfreq(size, 1.0 / size)
+    fy, fx = np.meshgrid(freq, np.fft.rfftfreq(size, 1.0 / size), indexing="ij")
+    radius = np.hypot(fx, fy)
+    amplitude = np.where((radius > 0) & (radius <= max_frequency), np.maximum(radius, 1.0) ** -falloff, 0.0)
+    spectrum = amplitude * (rng.normal(size=radius.shape) + 1j * rng.normal(size=radius.shape))
+    out = np.fft.irfft2(spectrum, s=(size, size))
+    return out / max(float(np.abs(out).max()), 1e-12)
+
+
+@functools.lru_cache(maxsize=4)
+def material_patterns(size: int = _PATTERN_SIZE, seed: int = 0) -> np.ndarray:
+    """(materials, size, size) float32 luminance patterns in [0, 1], one tiling repeat each.
+
+    Row index is the texture's t (second planar coordinate), column its s. Deterministic in
+    ``seed``; cached (read-only), as every renderer of a process uses the same.
+    """
+    rng = np.random.default_rng(seed)
+    n = size
+    idx = np.arange(n)
+    s_idx, t_idx = np.meshgrid(idx, idx, indexing="xy")
+    patterns = np.ones((len(_MATERIAL_TABLE), n, n))
+
+    # WOOD: 8 planks across t; each plank a board joint at a random s, its own tint, grain along s.
+    planks = 8
+    plank_width = n // planks
+    plank = t_idx // plank_width
+    joint = rng.integers(0, n, planks)
+    board = ((s_idx - joint[plank]) % n) < n // 2  # two boards per plank per repeat
+    tint = rng.uniform(0.82, 1.1, (planks, 2))[plank, board.astype(int)]
+    grain_phase = rng.uniform(0.0, 2.0 * np.pi, planks)[plank]
+    wobble = _periodic_noise(rng, n, 3)
+    grain = 0.5 + 0.5 * np.sin(2.0 * np.pi * t_idx / plank_width * 3.0 + 4.0 * wobble + grain_phase)
+    fine = _periodic_noise(rng, n, 24, falloff=0.6)
+    wood = tint * (0.82 + 0.12 * grain + 0.06 * fine)
+    seam = (t_idx % plank_width == 0) | (((s_idx - joint[plank]) % (n // 2)) == 0)
+    patterns[Material.WOOD] = np.where(seam, 0.5 * wood, wood)
+
+    # TILE: 2 x 2 tiles of 0.3 m per repeat, grout about 1 cm wide.
+    tiles = 2
+    tile_width = n // tiles
+    grout = max(1, round(0.01 / (_MATERIAL_TABLE[Material.TILE][0] / n)))
+    in_grout = ((s_idx % tile_width) < grout) | ((t_idx % tile_width) < grout)
+    tile_tint = rng.uniform(0.93, 1.05, (tiles, tiles))[t_idx // tile_width, s_idx // tile_width]
+    tile = tile_tint * (0.97 + 0.03 * _periodic_noise(rng, n, 8))
+    patterns[Material.TILE] = np.where(in_grout, 0.68, tile)
+
+    # PAINT: subtle low-frequency unevenness.
+    patterns[Material.PAINT] = 0.96 + 0.04 * _periodic_noise(rng, n, 6)
+
+    # FABRIC: a fine weave (32 threads per repeat) with some slub.
+    weave = np.sin(2.0 * np.pi * s_idx * 32 / n) * np.sin(2.0 * np.pi * t_idx * 32 / n)
+    patterns[Material.FABRIC] = 0.88 + 0.08 * weave + 0.04 * _periodic_noise(rng, n, 10)
+
+    # METAL: brushed streaks along s.
+    streak_rows = rng.uniform(-1.0, 1.0, n)
+    streaks = (streak_rows + np.roll(streak_rows, 1) + np.roll(streak_rows, -1)) / 3.0
+    patterns[Material.METAL] = 0.93 + 0.05 * streaks[t_idx] + 0.02 * _periodic_noise(rng, n, 4)
+
+    # CARPET: speckle, lightly blurred.
+    speckle = rng.uniform(-1.0, 1.0, (n, n))
+    speckle = (speckle + np.roll(speckle, 1, 0) + np.roll(speckle, 1, 1)) / 3.0
+    patterns[Material.CARPET] = 0.9 + 0.12 * speckle + 0.04 * _periodic_noise(rng, n, 6)
+
+    patterns = np.clip(patterns, 0.0, 1.0).astype(np.float32)
+    patterns.flags.writeable = False
+    return patterns
+
+
+def projection_matrix(intrinsics: Intrinsics, near: float = NEAR_PLANE, far: float = FAR_PLANE, flip_y: bool = False) -> np.ndarray:
+    """OpenGL projection (camera looks down -z) of a pinhole camera with these intrinsics.
+
+    Pixel ``(u, v)`` with ``v`` down maps to NDC ``x = 2u/W - 1``, ``y = 1 - 2v/H``; with ``flip_y``
+    NDC ``y = 2v/H - 1``, so GL's bottom-up rows come out top-down.
+    """
+    w, h = float(intrinsics.width), float(intrinsics.height)
+    proj = np.zeros((4, 4))
+    proj[0, 0] = 2.0 * intrinsics.fx / w
+    proj[0, 2] = 1.0 - 2.0 * intrinsics.cx / w
+    proj[1, 1] = 2.0 * intrinsics.fy / h
+    proj[1, 2] = 2.0 * intrinsics.cy / h - 1.0
+    if flip_y:
+        proj[1] *= -1.0
+    proj[2, 2] = -(far + near) / (far - near)
+    proj[2, 3] = -2.0 * far * near / (far - near)
+    proj[3, 2] = -1.0
+    return proj
+
+
+def _invert_affine(matrix: np.ndarray) -> np.ndarray:
+    """Inverse of a 4x4 affine matrix, by the 3x3 adjugate (no LAPACK call, whose thread pool
+    competes with llvmpipe for the cores)."""
+    a = matrix[:3, :3]
+    cofactor_rows = np.stack([np.cross(a[:, 1], a[:, 2]), np.cross(a[:, 2], a[:, 0]), np.cross(a[:, 0], a[:, 1])])
+    det = float(a[:, 0] @ cofactor_rows[0])
+    if abs(det) < 1e-12:
+        raise RendererInputError("camera pose has a singular rotation part")
+    inverse = np.eye(4)
+    inverse[:3, :3] = cofactor_rows / det
+    inverse[:3, 3] = -inverse[:3, :3] @ matrix[:3, 3]
+    return inverse
+
+
+def _validate_mesh(mesh: SceneMesh) -> None:
+    n = mesh.positions.shape[0] if mesh.positions.ndim == 2 else -1
+    if mesh.positions.ndim != 2 or mesh.positions.shape[1] != 3 or n % 3 != 0:
+        raise RendererInputError(f"mesh positions must be (3T, 3), got {mesh.positions.shape}")
+    for name in ("normals", "colors"):
+        arr = getattr(mesh, name)
+        if arr.shape != (n, 3):
+            raise RendererInputError(f"mesh {name} must be ({n}, 3) like its positions, got {arr.shape}")
+    for name in ("material", "instance", "category"):
+        arr = getattr(mesh, name)
+        if arr.shape != (n,):
+            raise RendererInputError(f"mesh {name} must be ({n},) like its positions, got {arr.shape}")
+    if n and not np.isfinite(mesh.positions).all():
+        raise RendererInputError("mesh positions contain NaN or infinite values")
+
+
+def _validate_sensor(sensor: SensorConfig) -> None:
+    if int(sensor.width) <= 0 or int(sensor.height) <= 0:
+        raise RendererInputError(f"sensor size must be positive, got {sensor.width}x{sensor.height}")
+    if not 0.0 < float(sensor.hfov_deg) < 180.0:
+        raise RendererInputError(f"sensor hfov_deg must be in (0, 180), got {sensor.hfov_deg}")
+    if not 0.0 <= float(sensor.min_depth) < float(sensor.max_depth):
+        raise RendererInputError(f"sensor depth range must satisfy 0 <= min < max, got ({sensor.min_depth}, {sensor.max_depth})")
+
+
+class Renderer:
+    """Renders a ``SceneMesh`` from camera poses into ``View``s (rgb, depth, instance and category ids).
+
+    ``cull`` turns the per-camera frustum culling of chunks off (for tests: the images must not
+    change); ``chunk_size`` is the floor-plane grid cell of those chunks, metres.
+    """
+
+    def __init__(self, mesh: SceneMesh, sensor: SensorConfig, cull: bool = True, chunk_size: float = 2.0) -> None:
+        _validate_mesh(mesh)
+        _validate_sensor(sensor)
+        if not chunk_size > 0.0:
+            raise RendererInputError(f"chunk_size must be positive, got {chunk_size}")
+        self._sensor = sensor
+        self._intrinsics = Intrinsics.from_hfov(int(sensor.width), int(sensor.height), float(sensor.hfov_deg))
+        self._depth_range = (float(sensor.min_depth), float(sensor.max_depth))
+        self._cull = bool(cull)
+        self._projection = projection_matrix(self._intrinsics, flip_y=True)
+        self._ctx: Any = None
+        self._closed = False
+        self._ctx = self._create_context()
+        try:
+            # Several renderers may share a process (and thread): each makes its own context
+            # current around its GL calls, and restores the previous one after.
+            with self._ctx:
+                self._build_pipeline()
+                self._upload_mesh(mesh, float(chunk_size))
+        except Exception:
+            self.close()
+            raise
+
+    # -- setup ---------------------------------------------------------------------------------
+
+    @staticmethod
+    def _create_context() -> Any:
+        try:
+            import moderngl
+        except ImportError as exc:
+            raise RendererUnavailableError(f"moderngl is not installed ({exc}); `pip install moderngl`, then {EGL_INSTALL_HINT}") from exc
+        try:
+            ctx = moderngl.create_standalone_context(backend="egl", require=330)
+        except Exception as exc:
+            raise RendererUnavailableError(f"no headless EGL OpenGL 3.3 context could be made ({exc}); {EGL_INSTALL_HINT}") from exc
+        logger.debug("EGL context: %s, GL %s", ctx.info.get("GL_RENDERER"), ctx.version_code)
+        return ctx
+
+    def _build_pipeline(self) -> None:
+        import moderngl
+
+        ctx = self._ctx
+        w, h = self._intrinsics.width, self._intrinsics.height
+        self._program = ctx.program(vertex_shader=_VERTEX_SHADER, fragment_shader=_FRAGMENT_SHADER)
+        self._color_target = ctx.renderbuffer((w, h), components=4, dtype="f1")
+        self._depth_target = ctx.renderbuffer((w, h), components=1, dtype="f4")
+        self._id_target = ctx.renderbuffer((w, h), components=2, dtype="i4")
+        self._depth_buffer = ctx.depth_renderbuffer((w, h))
+        self._fbo = ctx.framebuffer(
+            color_attachments=[self._color_target, self._depth_target, self._id_target], depth_attachment=self._depth_buffer
+        )
+        # A second framebuffer over the depth target alone, so it can be cleared to max_depth (no
+        # geometry reads as the far limit, as habitat) while colour and ids clear to zero.
+        self._depth_clear_fbo = ctx.framebuffer(color_attachments=[self._depth_target])
+        self._fbo.use()
+        ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+        ctx.cull_face = "back"
+        # The projection mirrors y (top-down rows), which mirrors the winding too.
+        ctx.front_face = "cw"
+        sun = np.array([0.35, 0.85, 0.4])
+        self._program["u_sun_direction"].value = tuple(sun / np.linalg.norm(sun))
+        self._program["u_depth_range"].value = self._depth_range
+        table = [_MATERIAL_TABLE[k] for k in range(len(_MATERIAL_TABLE))]
+        self._program["u_pattern_scale"].value = [1.0 / period for period, _, _, _ in table]
+        self._program["u_specular"].value = [specular for _, specular, _, _ in table]
+        self._program["u_tint"].value = [(*tint, amount) for _, _, tint, amount in table]
+        patterns = (material_patterns() * 255.0 + 0.5).astype(np.uint8)
+        self._patterns = ctx.texture_array((_PATTERN_SIZE, _PATTERN_SIZE, len(patterns)), 1, patterns.tobytes())
+        self._patterns.build_mipmaps()
+        # Mipmapped so distant, grazing surfaces do not shimmer from pixel to pixel.
+        self._patterns.filter = (moderngl.LINEAR_MIPMAP_NEAREST, moderngl.LINEAR)
+        self._patterns.use(location=0)
+        self._program["u_patterns"].value = 0
+        self._uniform_world_to_clip = self._program["u_world_to_clip"]
+        self._uniform_camera_z_row = self._program["u_camera_z_row"]
+        self._uniform_camera_position = self._program["u_camera_position"]
+        self._ids_scratch = np.empty((h, w, 2), np.int32)
+        self._triangles_mode = moderngl.TRIANGLES
+
+    def _upload_mesh(self, mesh: SceneMesh, chunk_size: float) -> None:
+        num_triangles = mesh.num_triangles
+        self._num_triangles = num_triangles
+        tris = mesh.positions.reshape(-1, 3, 3).astype(np.float64)
+        if num_triangles:
+            # Draw classes, drawn in this order so that what hides most is drawn first and the
+            # cheap early depth test rejects what it hides: 0 upright structure (walls), 1 objects,
+            # 2 horizontal structure (floors, ceilings; they rarely hide anything else).
+            instance = mesh.instance[::3]
+            horizontal = np.abs(mesh.normals[::3, 1]) > 0.9
+            draw_class = np.where(instance != 0, 1, np.where(horizontal, 2, 0)).astype(np.int64)
+            # Grid cell of each triangle's centroid on the floor plane; boustrophedon order, so
+            # neighbouring cells (which cameras see together) are neighbouring ranges.
+            centroid = tris.mean(axis=1)
+            origin = centroid.min(axis=0)
+            cell = np.floor((centroid[:, [0, 2]] - origin[[0, 2]]) / chunk_size).astype(np.int64)
+            nx, nz = int(cell[:, 0].max()) + 1, int(cell[:, 1].max()) + 1
+            iz = np.where(cell[:, 0] % 2 == 1, nz - 1 - cell[:, 1], cell[:, 1])
+            key = (draw_class * nx + cell[:, 0]) * nz + iz
+            order = np.argsort(key, kind="stable")  # stable: keeps the mesh's own order inside a chunk
+            key = key[order]
+            starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+            sorted_tris = tris[order]
+            tri_min = sorted_tris.min(axis=1)
+            tri_max = sorted_tris.max(axis=1)
+            chunk_min = np.minimum.reduceat(tri_min, starts, axis=0)
+            chunk_max = np.maximum.reduceat(tri_max, starts, axis=0)
+            self._chunk_class = draw_class[order][starts]
+            vertex_order = (order[:, None] * 3 + np.arange(3)).reshape(-1)
+        else:
+            starts = np.zeros(0, np.int64)
+            chunk_min = chunk_max = np.zeros((0, 3))
+            self._chunk_class = np.zeros(0, np.int64)
+            vertex_order = np.zeros(0, np.int64)
+        self._chunk_first = starts * 3  # first vertex of each chunk
+        self._chunk_end = np.r_[starts[1:], num_triangles].astype(np.int64) * 3
+        self._chunk_center = (chunk_min + chunk_max) / 2.0
+        self._chunk_half = (chunk_max - chunk_min) / 2.0
+        logger.debug("renderer: %d triangles in %d chunks", num_triangles, len(starts))
+
+        vertices = np.empty(max(len(vertex_order), 1), dtype=[("p", "f4", 3), ("n", "f4", 3), ("c", "f4", 3), ("i", "i4", 3)])
+        if len(vertex_order):
+            vertices["p"] = mesh.positions[vertex_order]
+            vertices["n"] = mesh.normals[vertex_order]
+            vertices["c"] = mesh.colors[vertex_order]
+            vertices["i"] = np.stack([mesh.material, mesh.instance, mesh.category], axis=1)[vertex_order]
+        else:
+            vertices[:] = np.zeros(1, vertices.dtype)  # moderngl refuses empty buffers; never drawn
+        self._vbo = self._ctx.buffer(vertices.tobytes())
+        self._vao = self._ctx.vertex_array(
+            self._program, [(self._vbo, "3f 3f 3f 3i", "in_position", "in_normal", "in_color", "in_ids")]
+        )
+
+    # -- public API ----------------------------------------------------------------------------
+
+    @property
+    def intrinsics(self) -> Intrinsics:
+        return self._intrinsics
+
+    @property
+    def sensor(self) -> SensorConfig:
+        return self._sensor
+
+    @property
+    def num_triangles(self) -> int:
+        return self._num_triangles
+
+    @property
+    def num_chunks(self) -> int:
+        return int(len(self._chunk_first))
+
+    def render(self, camera_to_worlds: Sequence[np.ndarray], heading_offsets: Sequence[float] | None = None) -> list[View]:
+        """One ``View`` per 4x4 camera-to-world pose (OpenGL camera axes: looks down -z, +y up).
+
+        ``heading_offsets`` (radians CCW, one per camera) are recorded in the views, not applied:
+        the poses already carry them.
+        """
+        if self._closed:
+            raise RendererInputError("this Renderer is closed")
+        poses = [self._check_pose(k, m) for k, m in enumerate(camera_to_worlds)]
+        if heading_offsets is None:
+            offsets = [0.0] * len(poses)
+        else:
+            offsets = [float(v) for v in heading_offsets]
+            if len(offsets) != len(poses):
+                raise RendererInputError(f"got {len(offsets)} heading offsets for {len(poses)} camera poses")
+        with self._ctx:
+            return [self._render_one(pose, offset) for pose, offset in zip(poses, offsets)]
+
+    def visible_ranges(self, camera_to_world: np.ndarray) -> list[tuple[int, int]]:
+        """The (first vertex, vertex count) ranges drawn for this camera, after frustum culling."""
+        pose = self._check_pose(0, camera_to_world)
+        return self._draw_ranges(self._projection @ _invert_affine(pose), pose[:3, 3])
+
+    def close(self) -> None:
+        """Release the GL objects and the context. Safe to call twice."""
+        if self._closed:
+            return
+        self._closed = True
+        if self._ctx is None:
+            return
+        with self._ctx:
+            for name in ("_vao", "_vbo", "_patterns", "_fbo", "_depth_clear_fbo", "_color_target", "_depth_target", "_id_target", "_depth_buffer", "_program"):
+                obj = getattr(self, name, None)
+                if obj is not None:
+                    obj.release()
+                    setattr(self, name, None)
+        self._ctx.release()
+        self._ctx = None
+
+    def __enter__(self) -> "Renderer":
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+    # -- internals -----------------------------------------------------------------------------
+
+    @staticmethod
+    def _check_pose(index: int, matrix: np.ndarray) -> np.ndarray:
+        pose = np.asarray(matrix, dtype=np.float64)
+        if pose.shape != (4, 4):
+            raise RendererInputError(f"camera pose {index} must be a 4x4 camera-to-world matrix, got shape {pose.shape}")
+        if not np.isfinite(pose).all():
+            raise RendererInputError(f"camera pose {index} contains NaN or infinite values")
+        if not np.allclose(pose[3], (0.0, 0.0, 0.0, 1.0)):
+            raise RendererInputError(f"camera pose {index} has bottom row {pose[3].tolist()}, expected [0, 0, 0, 1]")
+        return pose
+
+    def _draw_ranges(self, world_to_clip: np.ndarray, camera_position: np.ndarray) -> list[tuple[int, int]]:
+        if not len(self._chunk_first):
+            return []
+        if self._cull:
+            # Frustum planes from the clip matrix (Gribb & Hartmann); inside is a.x + d >= 0.
+            r = world_to_clip
+            planes = np.stack([r[3] + r[0], r[3] - r[0], r[3] + r[1], r[3] - r[1], r[3] + r[2], r[3] - r[2]])
+            normals, offsets = planes[:, :3], planes[:, 3]
+            # A box is outside a plane when even its corner farthest along the normal is behind it.
+            reach = self._chunk_center @ normals.T + self._chunk_half @ np.abs(normals).T + offsets
+            visible = np.flatnonzero((reach >= 0.0).all(axis=1))
+        else:
+            visible = np.arange(len(self._chunk_first))
+        if not len(visible):
+            return []
+        # By draw class, then front to back (squared distance from the camera to each box), so the
+        # early depth test spares the shading of most hidden fragments.
+        gap = np.maximum(np.abs(self._chunk_center[visible] - camera_position) - self._chunk_half[visible], 0.0)
+        distance = np.einsum("ij,ij->i", gap, gap)
+        visible = visible[np.lexsort((distance, self._chunk_class[visible]))]
+        # Merge chunks that follow each other in the buffer into single draws.
+        firsts = self._chunk_first[visible]
+        ends = self._chunk_end[visible]
+        breaks = np.flatnonzero(firsts[1:] != ends[:-1]) + 1
+        run_first = firsts[np.r_[0, breaks]]
+        run_end = ends[np.r_[breaks - 1, len(visible) - 1]]
+        return [(int(f), int(e - f)) for f, e in zip(run_first, run_end)]
+
+    def _render_one(self, camera_to_world: np.ndarray, heading_offset: float) -> View:
+        world_to_camera = _invert_affine(camera_to_world)
+        world_to_clip = self._projection @ world_to_camera
+        self._fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        self._depth_clear_fbo.clear(self._depth_range[1], 0.0, 0.0, 0.0)
+        self._fbo.use()
+        # Column-major for GL: the transpose's bytes in C order.
+        self._uniform_world_to_clip.write(world_to_clip.T.astype(np.float32).tobytes())
+        self._uniform_camera_z_row.value = tuple(world_to_camera[2])
+        self._uniform_camera_position.value = tuple(camera_to_world[:3, 3])
+        for first, count in self._draw_ranges(world_to_clip, camera_to_world[:3, 3]):
+            self._vao.render(self._triangles_mode, vertices=count, first=first)
+
+        h, w = self._intrinsics.height, self._intrinsics.width
+        rgb = np.empty((h, w, 3), np.uint8)
+        depth = np.empty((h, w), np.float32)
+        self._fbo.read_into(rgb, components=3, attachment=0, dtype="f1")
+        self._fbo.read_into(depth, components=1, attachment=1, dtype="f4")
+        self._fbo.read_into(self._ids_scratch, components=2, attachment=2, dtype="i4")
+        semantic = np.ascontiguousarray(self._ids_scratch[:, :, 0])
+        category = np.ascontiguousarray(self._ids_scratch[:, :, 1])
+        return View(
+            rgb=rgb,
+            depth=depth,
+            intrinsics=self._intrinsics,
+            camera_to_world=camera_to_world.copy(),
+            semantic=semantic,
+            category=category,
+            depth_range=self._depth_range,
+            heading_offset=heading_offset,
+        )
+
+
+def box_house_mesh(rooms: tuple[int, int] = (3, 3), room_size: float = 4.0, objects_per_room: int = 24, seed: int = 0) -> SceneMesh:
+    """A benchmark house made of boxes: a grid of rooms with doorways, and table-like objects of
+    five boxes each along the walls (about 13.5k triangles with the defaults)."""
+    from imaginenav.world.scene import MeshBuilder
+
+    rng = np.random.default_rng(seed)
+    builder = MeshBuilder()
+    width, depth, height, thickness, door = rooms[0] * room_size, rooms[1] * room_size, 2.6, 0.1, 1.0
+    builder.add_box([width / 2, -0.05, depth / 2], [width, 0.1, depth], (0.55, 0.42, 0.3), Material.WOOD)
+    builder.add_box([width / 2, height + 0.05, depth / 2], [width, 0.1, depth], (0.92, 0.92, 0.9), Material.PAINT)
+    for axis in (0, 1):  # axis 0: walls at x = const running along z; axis 1: the other way
+        count_across, count_along = (rooms[0], rooms[1]) if axis == 0 else (rooms[1], rooms[0])
+        for i in range(count_across + 1):
+            for j in range(count_along):
+                lo, hi = j * room_size, (j + 1) * room_size
+                inner = 0 < i < count_across
+                pieces = [(lo, (lo + hi - door) / 2, height / 2, height), ((lo + hi + door) / 2, hi, height / 2, height)] if inner else [(lo, hi, height / 2, height)]
+                if inner:
+                    pieces.append(((lo + hi - door) / 2, (lo + hi + door) / 2, height - 0.3, 0.6))  # lintel
+                material = Material.TILE if axis == 1 and inner else Material.PAINT
+                for a, b, y, h in pieces:
+                    along, across = (a + b) / 2, i * room_size
+                    center = [across, y, along] if axis == 0 else [along, y, across]
+                    size = [thickness, h, b - a] if axis == 0 else [b - a, h, thickness]
+                    builder.add_box(center, size, (0.82, 0.82, 0.78), material)
+    instance = 0
+    for i in range(rooms[0]):
+        for j in range(rooms[1]):
+            for _ in range(objects_per_room):
+                instance += 1
+                side = int(rng.integers(4))
+                along, off = rng.uniform(0.5, room_size - 0.5), rng.uniform(0.35, 1.0)
+                cx = i * room_size + (along if side < 2 else (off if side == 2 else room_size - off))
+                cz = j * room_size + (along if side >= 2 else (off if side == 0 else room_size - off))
+                sx, sz, sy = rng.uniform(0.3, 0.8), rng.uniform(0.3, 0.8), rng.uniform(0.4, 1.0)
+                color = rng.uniform(0.2, 0.9, 3)
+                material, category = int(rng.integers(8)), int(rng.integers(1, 20))
+                builder.add_box([cx, sy, cz], [sx, 0.05, sz], color, material, instance, category)
+                for dx in (-1, 1):
+                    for dz in (-1, 1):
+                        leg = [cx + dx * (sx / 2 - 0.03), sy / 2, cz + dz * (sz / 2 - 0.03)]
+                        builder.add_box(leg, [0.04, sy, 0.04], color, material, instance, category)
+    return builder.build()
+
+
+def measure_fps(mesh: SceneMesh, sensor: SensorConfig, n: int = 200) -> float:
+    """Frames per second of ``Renderer.render`` (rgb + depth + ids, read back), one camera per frame.
+
+    The camera stands at the mesh's bounding-box centre at camera height above its lowest point
+    and turns through a full circle over the ``n`` frames (after a few warm-up frames).
+    """
+    from imaginenav.core.geometry import camera_to_world
+
+    if n <= 0:
+        raise RendererInputError(f"n must be positive, got {n}")
+    lo, hi = mesh.bounds()
+    position = [(lo[0] + hi[0]) / 2.0, float(lo[1]) + sensor.camera_height, (lo[2] + hi[2]) / 2.0]
+    poses = [camera_to_world(position, 2.0 * np.pi * k / n) for k in range(n)]
+    with Renderer(mesh, sensor) as renderer:
+        renderer.render(poses[:5])
+        start = time.perf_counter()
+        for pose in poses:
+            renderer.render([pose])
+        elapsed = time.perf_counter() - start
+    return n / elapsed
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Benchmark: ``LP_NUM_THREADS=1 python -m imaginenav.world.render --frames 200 --size 256``."""
+    parser = argparse.ArgumentParser(description="Frames per second of the built-in renderer on a box house.")
+    parser.add_argument("--frames", type=int, default=200)
+    parser.add_argument("--size", type=int, default=256, help="square image side, pixels")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    mesh = box_house_mesh(seed=args.seed)
+    fps = measure_fps(mesh, SensorConfig(width=args.size, height=args.size), n=args.frames)
+    print(f"{mesh.num_triangles} triangles, {args.size}x{args.size} rgb+depth+ids: {fps:.0f} frames/s")
+
+
+if __name__ == "__main__":
+    main()

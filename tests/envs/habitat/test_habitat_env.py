@@ -1,0 +1,285 @@
+"""HabitatNavEnv: its wiring against a stand-in for habitat-lab's API, and for real where habitat is installed.
+
+The real-habitat test needs habitat-sim/habitat-lab 0.3.x (conda, Python 3.9/3.10) and ObjectNav data:
+set IMAGINENAV_HABITAT_DATA to a folder holding ``data/datasets/objectnav/hm3d/v2/val`` and
+``data/scene_datasets/hm3d_v0.2`` (see docs/backends.md).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib.util
+import math
+import os
+import sys
+import types
+from dataclasses import dataclass, field
+from typing import Dict, List
+
+import numpy as np
+import pytest
+
+from imaginenav.core.geometry import gps_compass, quat_from_yaw, yaw_from_quat
+from imaginenav.core.observations import views_from_observations
+from imaginenav.envs.base import NavEnv
+from imaginenav.envs.habitat.config import HabitatEnvConfig
+from imaginenav.envs.habitat.env import HABITAT_INSTALL_HINT, HabitatNavEnv, HabitatNotInstalledError
+
+HABITAT_PRESENT = importlib.util.find_spec("habitat") is not None and importlib.util.find_spec("habitat_sim") is not None
+
+
+@pytest.mark.skipif(HABITAT_PRESENT, reason="habitat is installed here, so the missing-habitat error cannot occur")
+def test_missing_habitat_says_what_to_install():
+    with pytest.raises(HabitatNotInstalledError) as err:
+        HabitatNavEnv(HabitatEnvConfig())
+    text = str(err.value)
+    assert "conda install habitat-sim -c conda-forge -c aihabitat" in text and "pip install habitat-lab==0.3" in text
+    assert "Python 3.9 or 3.10" in HABITAT_INSTALL_HINT
+
+
+# ------------------------------------------------------------------------------ a stand-in habitat
+class FakeQuat:
+    def __init__(self, w, x, y, z):
+        self.w, self.x, self.y, self.z = float(w), float(x), float(y), float(z)
+
+    def __mul__(self, o):
+        return FakeQuat(
+            self.w * o.w - self.x * o.x - self.y * o.y - self.z * o.z,
+            self.w * o.x + self.x * o.w + self.y * o.z - self.z * o.y,
+            self.w * o.y - self.x * o.z + self.y * o.w + self.z * o.x,
+            self.w * o.z + self.x * o.y - self.y * o.x + self.z * o.w,
+        )
+
+
+class AgentState:
+    def __init__(self, position=None, rotation=None):
+        self.position = np.asarray(position, dtype=np.float32)
+        self.rotation = rotation
+        self.sensor_states = {}
+
+
+class SixDOFPose:
+    def __init__(self, position=None, rotation=None):
+        self.position, self.rotation = np.asarray(position), rotation
+
+
+class FakeAgent:
+    def __init__(self, state):
+        self.state = state
+        self.set_calls = []
+
+    def get_state(self):
+        return self.state
+
+    def set_state(self, state, reset_sensors=True, infer_sensor_states=True):
+        self.set_calls.append((reset_sensors, infer_sensor_states))
+        self.state = state
+
+
+class FakeSim:
+    def __init__(self, start):
+        state = AgentState(start, FakeQuat(1, 0, 0, 0))
+        state.sensor_states = {u: SixDOFPose(np.asarray(start) + [0, 0.88, 0], FakeQuat(1, 0, 0, 0)) for u in ("rgb", "depth")}
+        self.agent = FakeAgent(state)
+        self.previous_step_collided = False
+        self.pathfinder = types.SimpleNamespace(get_bounds=lambda: (np.array([-1.0, 0, -2]), np.array([3.0, 1, 4])))
+
+    def get_agent(self, i):
+        assert i == 0
+        return self.agent
+
+    def get_sensor_observations(self):
+        # Encodes the rgb camera's world pose in the image, so the test can read what was set.
+        pose = self.agent.state.sensor_states["rgb"]
+        q = pose.rotation
+        yaw = yaw_from_quat([q.x, q.y, q.z, q.w])
+        rgb = np.zeros((48, 64, 4), np.uint8)
+        rgb[..., 0] = int(round(math.degrees(yaw))) % 256
+        depth = np.full((48, 64), float(pose.position[1]) + 7.0, np.float32)  # 7.88 -> clipped to 5
+        depth[0, 0] = 0.1
+        return {"rgb": rgb, "depth": depth}
+
+    def semantic_annotations(self):
+        raise RuntimeError("no annotations in this stand-in")
+
+
+class FakeEnv:
+    def __init__(self, config=None):
+        self.config = config
+        self._dataset = types.SimpleNamespace(category_to_task_category_id={"chair": 0, "bed": 1, "tv_monitor": 4})
+        self.current_episode = types.SimpleNamespace(
+            episode_id=7, scene_id="hm3d/val/x.basis.glb", object_category="bed",
+            start_position=[1.0, 0.2, 3.0], start_rotation=quat_from_yaw(math.pi / 2), info={"geodesic_distance": 4.2},
+        )
+        other = types.SimpleNamespace(**vars(self.current_episode))
+        other.episode_id, other.object_category = 8, "chair"
+        self.episodes = [self.current_episode, other]
+        self.sim = FakeSim(self.current_episode.start_position)
+        self.episode_over = False
+        self.actions = []
+        self.closed = False
+
+    def _obs(self):
+        return {
+            "rgb": np.zeros((48, 64, 3), np.uint8),
+            "depth": np.full((48, 64, 1), 0.5, np.float32),  # normalised (the config says so below)
+            "objectgoal": np.array([1]),
+            "gps": np.zeros(2, np.float32),
+            "compass": np.zeros(1, np.float32),
+        }
+
+    def reset(self):
+        self.actions.clear()
+        self.episode_over = False
+        return self._obs()
+
+    def step(self, action):
+        self.actions.append(action)
+        self.sim.previous_step_collided = len(self.actions) == 2
+        if action == "stop":
+            self.episode_over = True
+        return self._obs()
+
+    def get_metrics(self):
+        return {"distance_to_goal": 2.0, "success": 0.0, "spl": 0.0, "soft_spl": 0.3, "top_down_map": None}
+
+    def close(self):
+        self.closed = True
+
+
+@dataclass
+class _SensorBase:
+    type: str = "?"
+    height: int = 480
+    width: int = 640
+    hfov: int = 90
+    position: List[float] = field(default_factory=list)
+    orientation: List[float] = field(default_factory=list)
+    min_depth: float = 0.0
+    max_depth: float = 10.0
+    normalize_depth: bool = True
+
+
+@pytest.fixture
+def fake_habitat(monkeypatch):
+    calls = {}
+
+    def get_config(path, overrides=None):
+        calls["config"] = (path, list(overrides or []))
+        sensors: Dict[str, object] = {}
+        agent = types.SimpleNamespace(sim_sensors=sensors)
+        return types.SimpleNamespace(habitat=types.SimpleNamespace(simulator=types.SimpleNamespace(agents=types.SimpleNamespace(main_agent=agent))))
+
+    habitat = types.ModuleType("habitat")
+    habitat.get_config = get_config
+    habitat.Env = FakeEnv
+    config_mod = types.ModuleType("habitat.config")
+    config_mod.read_write = lambda cfg: contextlib.nullcontext(cfg)
+    dsc = types.ModuleType("habitat.config.default_structured_configs")
+    for name in ("HabitatSimRGBSensorConfig", "HabitatSimDepthSensorConfig", "HabitatSimSemanticSensorConfig"):
+        setattr(dsc, name, dataclass(type(name, (_SensorBase,), {})))
+    maps = types.ModuleType("habitat.utils.visualizations.maps")
+    maps.get_topdown_map_from_sim = lambda sim, map_resolution=1024, draw_border=True, meters_per_pixel=None: np.ones((8, 9), np.uint8)
+    habitat_sim = types.ModuleType("habitat_sim")
+    habitat_sim.AgentState = AgentState
+    habitat_sim.SixDOFPose = SixDOFPose
+    npq = types.ModuleType("quaternion")
+    npq.quaternion = FakeQuat
+    for name, mod in {
+        "habitat": habitat, "habitat.config": config_mod, "habitat.config.default_structured_configs": dsc,
+        "habitat.utils": types.ModuleType("habitat.utils"), "habitat.utils.visualizations": types.ModuleType("habitat.utils.visualizations"),
+        "habitat.utils.visualizations.maps": maps, "habitat_sim": habitat_sim, "quaternion": npq,
+    }.items():
+        monkeypatch.setitem(sys.modules, name, mod)
+    config_mod.default_structured_configs = dsc
+    habitat.config = config_mod
+    return calls
+
+
+def test_env_wiring_against_habitats_api(fake_habitat):
+    cfg = HabitatEnvConfig(rig_headings_deg=(0, 120, 240), normalize_depth=True)
+    env = HabitatNavEnv(cfg)
+    assert isinstance(env, NavEnv)
+    path, overrides = fake_habitat["config"]
+    assert path == "benchmark/nav/objectnav/objectnav_hm3d.yaml" and "habitat.environment.max_episode_steps=500" in overrides
+    sensors = env.habitat_config.habitat.simulator.agents.main_agent.sim_sensors
+    assert sorted(sensors) == ["depth_1_sensor", "depth_2_sensor", "rgb_1_sensor", "rgb_2_sensor"]
+    assert sensors["depth_2_sensor"].uuid == "depth_2" and sensors["rgb_1_sensor"].orientation == pytest.approx([0, math.radians(120), 0])
+    # HM3D's table has chair = 0: shifted by one so that 0 means "no object".
+    assert env.category_table == {"chair": 1, "bed": 2, "tv_monitor": 5}
+    assert env.camera_spec.rig_headings == pytest.approx((0.0, math.radians(120), math.radians(240)))
+    assert env.camera_spec.intrinsics.width == 640 and env.camera_spec.intrinsics.hfov_deg == pytest.approx(79.0)
+
+    obs = env.reset()
+    assert obs["objectgoal"].tolist() == [2] and obs["depth"][0, 0, 0] == pytest.approx(2.75)
+    env.step(1)
+    env.step({"action": 1})
+    env.step(2)
+    assert env._env.actions == ["move_forward", "move_forward", "turn_left"]
+    m = env.get_metrics()
+    assert m["num_steps"] == 3 and m["collisions"] == 1 and m["soft_spl"] == 0.3 and "top_down_map" not in m
+    ep = env.current_episode
+    assert ep.episode_id == "7" and ep.object_category == "bed" and ep.info["geodesic_distance"] == 4.2
+    assert ep.start_rotation == pytest.approx(quat_from_yaw(math.pi / 2))
+    env.step(0)
+    assert env.episode_over
+    with pytest.raises(RuntimeError, match="episode is over"):
+        env.step(1)
+    assert [e.episode_id for e in env.episodes] == ["7", "8"]
+    env.reset(episode_id="8")
+    assert env.current_episode.object_category == "chair" and not env.episode_over
+    with pytest.raises(KeyError, match="episode '99' is not in"):
+        env.reset(episode_id="99")
+    top = env.top_down_map(0.1)
+    assert top["map"].shape == (8, 9) and top["lower_bound"] == [-1.0, 0.0, -2.0]
+    env.close()
+
+
+def test_render_episode_pose_sets_and_restores_the_agent(fake_habitat):
+    env = HabitatNavEnv(HabitatEnvConfig())
+    env.reset()
+    agent = env._env.sim.agent
+    saved = agent.state
+    views = env.render_episode_pose([0.0, 0.0, -2.0], 0.0, heading_offsets=(0.0, math.radians(90)), pitch=0.0)
+    assert agent.state is saved, "the agent's state is restored"
+    assert all(call == (False, False) for call in agent.set_calls)
+    # World heading = start heading (90°) + episode heading + offset, read back from the image.
+    assert [int(v.rgb[0, 0, 0]) for v in views] == [90, 180]
+    assert views[0].depth.shape == (48, 64) and views[0].depth.max() == 5.0 and views[0].depth.min() == 0.5
+    assert views[1].heading_offset == pytest.approx(math.radians(90))
+    # Views are posed in the episode frame: 2 m ahead of the start, at camera height.
+    np.testing.assert_allclose(views[0].camera_to_world[:3, 3], [0.0, 0.88, -2.0], atol=1e-9)
+    # And they agree with views_from_observations of an agent standing there.
+    gps, compass = gps_compass([0, 0, 0], 0.0, [0.0, 0.0, -2.0], 0.0)
+    obs = {"rgb": views[0].rgb, "depth": views[0].depth[..., None], "gps": gps, "compass": np.array([compass])}
+    np.testing.assert_allclose(views_from_observations(obs, env.camera_spec)[0].camera_to_world, views[0].camera_to_world, atol=1e-6)
+
+
+# ------------------------------------------------------------------------------ real habitat
+def _habitat_data_root() -> str:
+    root = os.environ.get("IMAGINENAV_HABITAT_DATA")
+    if not root or not os.path.isdir(os.path.join(root, "data", "datasets", "objectnav", "hm3d", "v2", "val")):
+        pytest.skip("set IMAGINENAV_HABITAT_DATA to a folder with data/datasets/objectnav/hm3d/v2/val and data/scene_datasets/hm3d_v0.2")
+    return root
+
+
+def test_real_habitat_episode_and_render():
+    pytest.importorskip("habitat_sim", reason=f"needs {HABITAT_INSTALL_HINT}")
+    pytest.importorskip("habitat", reason=f"needs {HABITAT_INSTALL_HINT}")
+    root = _habitat_data_root()
+    cwd = os.getcwd()
+    os.chdir(root)
+    try:
+        env = HabitatNavEnv(HabitatEnvConfig(split="val"))
+        obs = env.reset()
+        assert obs["rgb"].shape == (480, 640, 3) and obs["depth"].shape == (480, 640, 1)
+        assert obs["depth"].min() >= 0.5 and obs["depth"].max() <= 5.0
+        np.testing.assert_allclose(obs["gps"], [0.0, 0.0], atol=1e-5)
+        view = env.render_episode_pose([0.0, 0.0, 0.0], 0.0)[0]
+        assert np.mean(np.abs(view.rgb.astype(int) - obs["rgb"].astype(int))) < 2.0
+        after = env.step(2)  # turn left: the render did not move the agent
+        assert float(after["compass"][0]) == pytest.approx(math.radians(30), abs=1e-3)
+        assert {"distance_to_goal", "success", "spl", "soft_spl", "num_steps"} <= set(env.get_metrics())
+        env.close()
+    finally:
+        os.chdir(cwd)

@@ -1,0 +1,91 @@
+"""The built-in env: conformance, habitat's rules, the Gymnasium face, the Benchmark loop."""
+
+import math
+
+import numpy as np
+import pytest
+
+from imaginenav.agents.baselines import ShortestPathOracleAgent
+from imaginenav.core.types import Action
+from imaginenav.envs.builtin import Benchmark, BuiltinEnvConfig, BuiltinNavEnv
+from imaginenav.envs.conformance import check_gym_env, check_nav_env
+from imaginenav.envs.gym_env import ObjectNavGymEnv
+from imaginenav.world.config import SensorConfig, SimConfig
+
+pytestmark = pytest.mark.gl
+
+
+def make_env(root, rig=False, **kw):
+    sensor = SensorConfig(width=64, height=64, rig_headings_deg=SensorConfig.panorama_headings(6) if rig else (0.0,))
+    return BuiltinNavEnv(BuiltinEnvConfig(dataset_root=str(root), split="val", sim=SimConfig(sensor=sensor), **kw))
+
+
+@pytest.mark.parametrize("rig", [False, True])
+def test_builtin_env_conforms(builtin_dataset, rig):
+    env = make_env(builtin_dataset, rig=rig)
+    check_nav_env(env)
+    env.close()
+
+
+def test_gym_face_passes_gymnasium_check_env(builtin_dataset):
+    env = ObjectNavGymEnv(make_env(builtin_dataset))
+    check_gym_env(env)
+    obs, info = env.reset(seed=3)
+    obs2, info2 = env.reset(seed=3)
+    assert info["episode_id"] == info2["episode_id"] and np.array_equal(obs["rgb"], obs2["rgb"])
+    _, _, terminated, truncated, _ = env.step(int(Action.STOP))
+    assert terminated and not truncated
+    env.close()
+
+
+def test_walking_into_a_wall_never_passes_or_slides(builtin_dataset):
+    env = make_env(builtin_dataset)
+    env.reset()
+    grid = env.scene.grid
+    collided_once = False
+    for _ in range(60):
+        before = env.agent_state.position.copy()
+        env.step(int(Action.MOVE_FORWARD))
+        after = env.agent_state.position
+        moved = np.linalg.norm(after - before)
+        assert grid.is_navigable(after), "agent left the navigable area"
+        assert moved <= 0.25 + 1e-6
+        if env.get_metrics()["collisions"] and moved < 0.25 - 1e-6:
+            collided_once = True
+            # No sliding: a shortened step stays on the line it was taken along.
+            forward = np.array([-math.sin(env.agent_state.yaw), 0, -math.cos(env.agent_state.yaw)])
+            lateral = (after - before) - np.dot(after - before, forward) * forward
+            assert np.linalg.norm(lateral) < 1e-6
+    assert collided_once, "60 steps straight ahead never hit a wall"
+    env.close()
+
+
+def test_step_limit_ends_the_episode(builtin_dataset):
+    sensor = SensorConfig(width=32, height=32)
+    env = BuiltinNavEnv(BuiltinEnvConfig(dataset_root=str(builtin_dataset), sim=SimConfig(sensor=sensor, max_steps=5)))
+    env.reset()
+    for _ in range(5):
+        env.step(int(Action.TURN_LEFT))
+    assert env.episode_over and env.get_metrics()["success"] == 0
+    env.close()
+
+
+def test_goal_override_and_unknown_goal(builtin_dataset):
+    env = make_env(builtin_dataset)
+    episode = env.episodes[0]
+    other = [c for c in env.dataset.categories_in_scene(episode.scene_id) if c != episode.object_category][0]
+    obs = env.reset(episode_id=episode.episode_id, goal=other)
+    assert env.current_episode.object_category == other
+    assert int(obs["objectgoal"][0]) == env.category_table[other]
+    with pytest.raises(LookupError, match="it has"):
+        env.reset(episode_id=episode.episode_id, goal="spaceship")
+    env.close()
+
+
+def test_shortest_path_oracle_solves_every_episode(builtin_dataset):
+    env = make_env(builtin_dataset)
+    results = Benchmark(env).run(ShortestPathOracleAgent(env))
+    assert len(results) == len(env.episodes)
+    assert all(r["success"] == 1.0 for r in results), [(r["episode_id"], r["distance_to_goal"]) for r in results]
+    assert np.mean([r["spl"] for r in results]) >= 0.9
+    env.close()
