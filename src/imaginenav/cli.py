@@ -25,9 +25,10 @@ __all__ = ["main"]
 
 
 def _setup_logging(verbose: int) -> None:
-    level = logging.WARNING - 10 * verbose
-    logging.basicConfig(level=max(level, logging.DEBUG), format="%(levelname)s %(name)s: %(message)s")
-    logging.getLogger("imaginenav").setLevel(max(logging.INFO - 10 * max(verbose - 1, 0), logging.DEBUG))
+    """0: warnings only; 1 (default): imaginenav's INFO; 2+: DEBUG."""
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    level = {0: logging.WARNING, 1: logging.INFO}.get(verbose, logging.DEBUG)
+    logging.getLogger("imaginenav").setLevel(level)
 
 
 class CLIError(Exception):

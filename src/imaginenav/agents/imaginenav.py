@@ -56,7 +56,15 @@ class ImagineNavAgentConfig:
     max_cycles: int = 60
     """Planning cycles before giving up (the env's step limit usually ends first)."""
     min_waypoint_distance: float = 0.5
-    """A chosen waypoint nearer than this is replaced by a turn (nothing to drive to)."""
+    """Options whose waypoint (after the pull-back) is nearer than this are not offered: there is
+    nothing to drive to. If none is left the agent turns around."""
+    revisit_radius: float = 0.75
+    """Options whose waypoint lies within this distance (m) of where a recent cycle started are not
+    offered, unless nothing else is left; 0 disables it. The paper's agent has no memory and says it
+    gets "trapped in local optima"; a greedy planner (the semantic stand-in) shuttles between two
+    open directions without this. Every method of the ablation shares it."""
+    revisit_memory: int = 12
+    """How many recent cycle starts ``revisit_radius`` remembers (odometry only, no map)."""
     record_images: bool = True
     """Keep every cycle's views in ``history`` (for run folders); eval may turn it off."""
     turn_angle_deg: float = 30.0
@@ -122,6 +130,7 @@ class ImagineNavAgent:
         self.events: list[dict[str, Any]] = []
         self._gen: Generator[int, Mapping[str, Any], None] | None = None
         self._steps = 0
+        self._visited: list[tuple[float, float]] = []
 
     # ------------------------------------------------------------------ habitat Agent API
     def reset(self) -> None:
@@ -129,6 +138,7 @@ class ImagineNavAgent:
         self.events = []
         self._gen = None
         self._steps = 0
+        self._visited = []
 
     def act(self, observations: Mapping[str, Any]) -> int:
         if self._gen is None:
@@ -166,26 +176,33 @@ class ImagineNavAgent:
             if detections:
                 yield from self._approach(obs, target, detections, views)
                 return
-            record = CycleRecord(index=cycle, step=self._steps, pose=agent_pose(obs).to_dict())
-            # 2-4. Proposals, imagination, choice.
+            here = agent_pose(obs)
+            record = CycleRecord(index=cycle, step=self._steps, pose=here.to_dict())
+            # 2-4. Proposals, imagination, choice among the options worth driving to.
             options, proposals = self._options(views)
-            decision = self.planner.choose(target, options)
-            chosen = options[decision.choice]
+            offered = self._offered(options, here)
             record.proposals = proposals
-            record.decision = _decision_dict(decision)
             if cfg.record_images:
                 record.views = views
                 record.imagined = [o.view for o in options]
             self.history.append(record)
+            self._visited.append((here.dx, here.dy))
+            if not offered:
+                record.decision = {"choice": None, "reason": "no option leads anywhere: turning around", "fallback": True, "usage": {}}
+                obs = yield from self._turn_by(obs, math.pi)
+                record.controller = {"status": "turned_around", "steps": 6}
+                continue
+            decision = self.planner.choose(target, [options[i] for i in offered])
+            chosen_index = offered[decision.choice]
+            chosen = options[chosen_index]
+            record.decision = {**_decision_dict(decision), "choice": chosen_index, "offered": offered}
             logger.info(
-                "cycle %d step %d: chose option %d (%s)%s",
-                cycle, self._steps, decision.choice + 1, decision.reason[:120], " [fallback]" if decision.fallback else "",
+                "cycle %d step %d: chose option %d of %s (%s)%s",
+                cycle, self._steps, chosen_index + 1, [i + 1 for i in offered], decision.reason[:120],
+                " [fallback]" if decision.fallback else "",
             )
             # 5. Drive there, watching for the target.
             goal = chosen.pose
-            if goal.distance < cfg.min_waypoint_distance:
-                # Nothing to drive to: face the chosen direction instead.
-                goal = RelativePose(0.0, 0.0, chosen.pose.theta if abs(chosen.pose.theta) > 1e-3 else math.pi)
             self.controller.reset(goal, obs)
             steps_before = self._steps
             while True:
@@ -199,14 +216,27 @@ class ImagineNavAgent:
                     record.controller = {"status": "target_seen", "steps": self._steps - steps_before}
                     yield from self._approach(obs, target, detections, views_now)
                     return
-            if abs(goal.theta) > 1e-6 and goal.distance < cfg.min_waypoint_distance:
-                obs = yield from self._turn_by(obs, goal.theta)
             record.controller = {
                 "status": getattr(self.controller, "status", "done"),
                 "steps": self._steps - steps_before,
             }
         self._log("max_cycles")
         yield Action.STOP
+
+    def _offered(self, options: Sequence[Option], here: RelativePose) -> list[int]:
+        """Indices of the options worth offering: far enough to drive to, and not back to where a
+        recent cycle started (unless nothing else is left)."""
+        cfg = self.config
+        far = [i for i, o in enumerate(options) if o.pose.distance >= cfg.min_waypoint_distance]
+        if cfg.revisit_radius <= 0 or not self._visited:
+            return far
+        recent = np.asarray(self._visited[-cfg.revisit_memory :])
+        fresh = []
+        for i in far:
+            goal = compose(here, options[i].pose)
+            if np.min(np.hypot(recent[:, 0] - goal.dx, recent[:, 1] - goal.dy)) >= cfg.revisit_radius:
+                fresh.append(i)
+        return fresh or far
 
     def _options(self, views: Sequence[View]) -> tuple[list[Option], list[dict[str, Any]]]:
         cfg = self.config

@@ -92,12 +92,12 @@ def _write_topdown(path: Path, env, history, target: str, metrics) -> Path | Non
         choice = rec.decision.get("choice")
         if choice is None or not rec.proposals:
             continue
+        # The chosen waypoint of every cycle (all six proposals of every cycle would hide the map).
         start = RelativePose(**rec.pose)
-        for i, p in enumerate(rec.proposals):
-            body = RelativePose(**p["body_frame"])
-            pos_e, _ = apply_relative_pose([start.dx, 0.0, -start.dy], start.theta, body)
-            world, _ = env.episode_to_world_pose(pos_e, 0.0)
-            waypoints.append((float(world[0]), float(world[2]), i == choice))
+        body = RelativePose(**rec.proposals[choice]["body_frame"])
+        pos_e, _ = apply_relative_pose([start.dx, 0.0, -start.dy], start.theta, body)
+        world, _ = env.episode_to_world_pose(pos_e, 0.0)
+        waypoints.append((float(world[0]), float(world[2]), True))
     view_points = None
     try:
         view_points = {target: scene.goal_view_points(env.dataset, target)}

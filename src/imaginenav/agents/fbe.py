@@ -1,0 +1,709 @@
+"""Frontier-based exploration (FBE; Yamauchi, "A frontier-based approach for autonomous exploration",
+CIRA 1997): the paper's table 1 baseline row "FBE".
+
+The agent keeps a 2D occupancy map of the episode frame built from depth alone, and repeatedly drives to
+the nearest *frontier*, the boundary between seen free space and unseen space:
+
+1. **Map.** Depth from every rig camera present in ``obs`` is back-projected (the geometric
+   controller's per-column evidence: points in a height band above the floor are obstacle hits, each
+   image column's ray is free up to its nearest hit or its farthest point). A cell is occupied when
+   its hits outweigh half its free sightings; it is *known* once seen at all. Small unseen holes
+   between far rays are closed morphologically. The agent's footprint is free. A forward move that
+   did not move the agent (a collision) marks the cells just ahead as occupied for good.
+2. **Frontiers.** Known free cells 4-adjacent to unknown cells (unknown cells hugging an obstacle do
+   not count: they are the unseen backs of walls), 8-connected clusters from ``scipy.ndimage.label``,
+   clusters shorter than ``min_frontier_size`` dropped.
+3. **Nearest frontier.** Dijkstra from the agent over known free cells inflated by the agent radius
+   (the geometric controller's cost model and grid graph). A cluster's goal is its nearest reachable
+   passable cell within ``frontier_goal_radius``; the cluster with the nearest goal wins.
+4. **Driving.** Turn toward the path point ``lookahead`` ahead when the heading error exceeds
+   ``turn_threshold_deg``, else move forward 0.25 m. Replan when the goal is reached, its frontier
+   vanished, the path got blocked, or the goal's step budget ran out; a goal reached while its frontier
+   remains (or given up on) is blacklisted.
+5. **Target.** With a detector, every observation is checked; once the target is detected, exploration
+   stops and the agent approaches it exactly as the ImagineNav agent does (its ``_approach``: stand
+   ``approach_distance`` from the target's observed surface points, face it, STOP). Without one (or
+   when no reachable frontier remains) it STOPs once everything reachable is explored.
+
+The map uses the geometric controller's conventions: (right, forward) metres in the episode frame,
+row index along forward, column along right.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Generator, Mapping, Sequence
+
+import numpy as np
+from scipy import ndimage
+from scipy.sparse.csgraph import dijkstra
+
+from imaginenav.agents.imaginenav import ImagineNavAgent, ImagineNavAgentConfig
+from imaginenav.controllers.geometric import GeometricController, GeometricControllerConfig
+from imaginenav.core.geometry import RelativePose, camera_to_world, relative_pose_to_goal
+from imaginenav.core.observations import CameraSpec, agent_pose, camera_key, episode_position, views_from_observations
+from imaginenav.core.types import Action
+
+__all__ = ["FBEAgentConfig", "FrontierExplorationAgent", "OccupancyMap", "FBEInputError"]
+
+logger = logging.getLogger(__name__)
+
+_FOUR_CONNECTED = ndimage.generate_binary_structure(2, 1)
+_EIGHT_CONNECTED = ndimage.generate_binary_structure(2, 2)
+_COLLISION_WEIGHT = 10_000
+"""Hits added to a cell a collision revealed: no number of free sightings outweighs them."""
+
+
+class FBEInputError(ValueError):
+    """Observations or settings the FBE agent cannot use (no gps/compass/depth, wrong shapes, no target name)."""
+
+
+@dataclass
+class FBEAgentConfig:
+    """Settings of the frontier-based exploration agent."""
+
+    cell_size: float = 0.05
+    """Map cell side, metres."""
+    map_size: float = 40.0
+    """Side of the square map centred on the start, metres (evidence beyond it is dropped)."""
+    agent_radius: float = 0.18
+    """The agent's radius, metres (habitat's ObjectNav agent): nearer an obstacle is impassable."""
+    clearance_margin: float = 0.07
+    """Cells within agent_radius + this of an obstacle are passable at a high cost."""
+    soft_clearance: float = 0.45
+    """Below this distance to an obstacle (metres) a small extra cost keeps paths off walls."""
+    inflation_cost: float = 30.0
+    """Extra cost per metre inside the clearance margin."""
+    soft_cost: float = 2.0
+    """Largest extra cost per metre of the soft clearance."""
+    obstacle_min_height: float = 0.10
+    """Depth points higher than this above the floor are obstacles, metres."""
+    obstacle_max_height: float = 1.0
+    """Depth points higher than this (overhangs the 0.88 m agent passes under) are not, metres."""
+    pixel_stride: int = 4
+    """Use every n-th depth pixel along each axis (speed: 64 x 64 of a 256 x 256 view)."""
+    close_holes: bool = True
+    """Close one-cell unseen gaps between far rays (morphological closing of the seen mask)."""
+    min_frontier_size: float = 0.4
+    """Frontier clusters with fewer cells than this length (metres) are dropped as noise."""
+    frontier_goal_radius: float = 0.5
+    """A frontier's goal is a passable cell within this of it, metres (frontiers hug walls and doorframes)."""
+    reach_distance: float = 0.3
+    """A frontier goal counts as reached within this distance, metres."""
+    blacklist_radius: float = 0.5
+    """Goal cells within this of a blacklisted goal (reached with the frontier left, or given up) are skipped."""
+    goal_steps_base: int = 20
+    """Step budget of one frontier goal: this many steps ..."""
+    goal_steps_per_metre: float = 10.0
+    """... plus this many per metre of its geodesic distance; past it the goal is blacklisted."""
+    lookahead: float = 0.5
+    """The path point this far along the path is steered to, metres."""
+    turn_threshold_deg: float = 15.0
+    """Turn when the heading error to the lookahead point exceeds this, degrees."""
+    turn_hysteresis_deg: float = 10.0
+    """Extra heading error needed to undo the previous turn, degrees (no left-right dithering)."""
+    forward_step: float = 0.25
+    """The env's move_forward distance, metres."""
+    turn_angle_deg: float = 30.0
+    """The env's turn angle, degrees."""
+    collision_min_motion: float = 0.05
+    """A forward move that moved the agent less than this (metres) was a collision."""
+    initial_spin: bool | None = None
+    """Turn a full circle before exploring; None: only when the rig's cameras do not see all around."""
+    face_frontier: bool | None = None
+    """On reaching a goal whose frontier remains, turn to look at it before moving on; None: only when
+    the rig does not see all around."""
+    approach_distance: float = 0.8
+    """With a detector: stop this far (m, horizontally) from the target's observed surface."""
+    stop_tolerance: float = 0.25
+    """Call STOP within approach_distance + this of the surface, target in view."""
+    max_approach_attempts: int = 4
+    """Sub-goals tried toward a detected target before stopping where the agent is."""
+    stop_when_explored: bool = True
+    """STOP when no reachable frontier remains (False: turn in place until the env's step limit)."""
+
+
+class OccupancyMap:
+    """Hit and free-sighting counts on a square grid of the episode frame, (right, forward) metres.
+
+    Cell ``[row, col]`` spans ``origin + (col, row) * cell_size`` (right, forward) and one cell on.
+    """
+
+    def __init__(self, size: float, cell_size: float) -> None:
+        self.cell_size = float(cell_size)
+        self.cells = int(math.ceil(size / cell_size))
+        self.origin = np.full(2, -self.cells * self.cell_size / 2.0)
+        self.hits = np.zeros((self.cells, self.cells), dtype=np.int32)
+        self.frees = np.zeros_like(self.hits)
+        self.lo = np.array([self.cells, self.cells])
+        """Smallest (row, col) touched so far; with ``hi`` bounds the part of the map in use."""
+        self.hi = np.array([-1, -1])
+        self.dropped_points = 0
+
+    def index(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Row, column of (N, 2) (right, forward) points and which lie inside the map."""
+        ij = np.floor((np.asarray(xy, float).reshape(-1, 2) - self.origin) / self.cell_size).astype(np.int64)
+        col, row = ij[:, 0], ij[:, 1]
+        inside = (row >= 0) & (row < self.cells) & (col >= 0) & (col < self.cells)
+        return row, col, inside
+
+    def centre(self, row: np.ndarray, col: np.ndarray) -> np.ndarray:
+        """(N, 2) (right, forward) centres of cells."""
+        c = self.cell_size
+        return np.stack([self.origin[0] + (np.asarray(col) + 0.5) * c, self.origin[1] + (np.asarray(row) + 0.5) * c], -1)
+
+    def add(self, grid: np.ndarray, xy: np.ndarray, amount: int = 1) -> None:
+        """Add ``amount`` once per cell that any of the points fall in."""
+        row, col, inside = self.index(xy)
+        self.dropped_points += int(np.count_nonzero(~inside))
+        if not inside.any():
+            return
+        row, col = row[inside], col[inside]
+        grid[row, col] += amount
+        self.lo = np.minimum(self.lo, [row.min(), col.min()])
+        self.hi = np.maximum(self.hi, [row.max(), col.max()])
+
+    def occupied(self, window: tuple[slice, slice] | None = None) -> np.ndarray:
+        """Bool map (or window of it): hits outweigh half the free sightings."""
+        hits, frees = (self.hits, self.frees) if window is None else (self.hits[window], self.frees[window])
+        return (hits > 0) & (2 * hits >= frees)
+
+    def seen(self, window: tuple[slice, slice] | None = None) -> np.ndarray:
+        """Bool map (or window of it): any evidence at all."""
+        hits, frees = (self.hits, self.frees) if window is None else (self.hits[window], self.frees[window])
+        return (hits > 0) | (frees > 0)
+
+    def free(self, window: tuple[slice, slice] | None = None) -> np.ndarray:
+        """Bool map (or window of it): seen and not occupied."""
+        return self.seen(window) & ~self.occupied(window)
+
+    def lookup(self, mask: np.ndarray, xy: np.ndarray) -> np.ndarray:
+        """``mask`` at (N, 2) (right, forward) points; False outside the map."""
+        row, col, inside = self.index(xy)
+        out = np.zeros(len(row), bool)
+        out[inside] = mask[row[inside], col[inside]]
+        return out
+
+    def window(self, margin: int) -> tuple[slice, slice]:
+        """A square part of the map around everything touched, ``margin`` cells beyond it.
+
+        Square because the geometric controller's grid graph is square.
+        """
+        if (self.hi < 0).any():
+            c = self.cells // 2
+            lo, hi = np.array([c, c]), np.array([c, c])
+        else:
+            lo, hi = self.lo, self.hi
+        side = min(self.cells, int((hi - lo).max()) + 1 + 2 * margin)
+        centre = (lo + hi + 1) // 2
+        start = np.clip(centre - side // 2, 0, self.cells - side)
+        return slice(int(start[0]), int(start[0]) + side), slice(int(start[1]), int(start[1]) + side)
+
+
+@dataclass
+class _Goal:
+    """The frontier goal being driven to."""
+
+    cell: tuple[int, int]
+    """Map (row, col) of the goal cell."""
+    point: np.ndarray
+    """Its centre, (right, forward) metres."""
+    frontier_point: np.ndarray
+    """The frontier cell nearest to the goal, (right, forward) metres (what to look at on arrival)."""
+    path: np.ndarray
+    """(K, 2) (right, forward) metres from the agent to the goal."""
+    distance: float
+    """Geodesic cost-weighted distance at planning time, metres."""
+    budget: int
+    steps: int = 0
+    progress: int = 0
+    """Index of the path point last passed."""
+
+
+class FrontierExplorationAgent:
+    """habitat ``Agent``: ``reset()``, then ``act(observations) -> action id`` (see the module docstring)."""
+
+    name = "fbe"
+
+    def __init__(
+        self,
+        config: FBEAgentConfig | None = None,
+        camera_spec: CameraSpec | None = None,
+        detector=None,
+        category_names: Mapping[int, str] | None = None,
+    ) -> None:
+        self.config = config or FBEAgentConfig()
+        if camera_spec is None:
+            raise FBEInputError("FrontierExplorationAgent needs the env's CameraSpec (camera_spec=env.camera_spec)")
+        cfg = self.config
+        if cfg.pixel_stride < 1:
+            raise FBEInputError(f"pixel_stride must be >= 1, got {cfg.pixel_stride}")
+        if cfg.cell_size <= 0 or cfg.map_size <= 4 * cfg.cell_size:
+            raise FBEInputError(f"cell_size {cfg.cell_size} and map_size {cfg.map_size} make no map")
+        self.camera_spec = camera_spec
+        self.detector = detector
+        self.category_names = {int(k): str(v) for k, v in (category_names or {}).items()}
+        # The geometric controller's depth evidence and grid graph, with this map's cell and height band.
+        self._geometry = GeometricController(
+            GeometricControllerConfig(
+                cell_size=cfg.cell_size,
+                agent_radius=cfg.agent_radius,
+                obstacle_min_height=cfg.obstacle_min_height,
+                obstacle_max_height=cfg.obstacle_max_height,
+                pixel_stride=cfg.pixel_stride,
+            ),
+            camera_spec=camera_spec,
+        )
+        self._sees_all_around = _rig_sees_all_around(camera_spec)
+        self.map = OccupancyMap(cfg.map_size, cfg.cell_size)
+        self.events: list[dict[str, Any]] = []
+        self.stats: dict[str, Any] = {}
+        self.status = "exploring"
+        """'exploring', 'approaching' (target seen), 'explored' (no frontier left) or 'stopped'."""
+        self.goal: _Goal | None = None
+        self.trajectory: list[np.ndarray] = []
+        """The agent's (right, forward) positions, one per ``act``."""
+        self.reset()
+
+    # ------------------------------------------------------------------ habitat Agent API
+    def reset(self) -> None:
+        cfg = self.config
+        self.map = OccupancyMap(cfg.map_size, cfg.cell_size)
+        self.events = []
+        self.stats = {
+            "steps": 0,
+            "replans": 0,
+            "goals_reached": 0,
+            "goals_blacklisted": 0,
+            "collisions": 0,
+            "act_seconds": 0.0,
+            "plan_seconds": 0.0,
+        }
+        self.status = "exploring"
+        self.goal = None
+        self.trajectory = []
+        self._blacklist: list[np.ndarray] = []
+        self._last_action: int | None = None
+        self._last_position: np.ndarray | None = None
+        spin = cfg.initial_spin if cfg.initial_spin is not None else not self._sees_all_around
+        self._spin_left = int(round(360.0 / cfg.turn_angle_deg)) if spin else 0
+        self._face_target: np.ndarray | None = None
+        """A frontier point to turn toward before planning again (one-camera rigs)."""
+        self._face_goal = np.zeros(2)
+        self._face_turns = 0
+        self._approach: Generator[int, Mapping[str, Any], None] | None = None
+        self._approacher: ImagineNavAgent | None = None
+
+    def act(self, observations: Mapping[str, Any]) -> int:
+        t0 = time.perf_counter()
+        action = int(self._act(observations))
+        self._last_action = action
+        self.stats["steps"] += 1
+        self.stats["act_seconds"] += time.perf_counter() - t0
+        return action
+
+    # ------------------------------------------------------------------ one step
+    def _act(self, obs: Mapping[str, Any]) -> int:
+        missing = [key for key in ("gps", "compass") if key not in obs]
+        if missing:
+            raise FBEInputError(f"observation lacks {missing}: the FBE agent maps in the episode frame by odometry")
+        pose = agent_pose(obs)
+        position = np.array([pose.dx, pose.dy])
+        self.trajectory.append(position)
+        cfg = self.config
+        if self._last_action == Action.MOVE_FORWARD and self._last_position is not None:
+            if np.linalg.norm(position - self._last_position) < cfg.collision_min_motion:
+                self.stats["collisions"] += 1
+                self._mark_collision(position, pose.theta)
+        self._last_position = position
+        self._integrate(obs, pose, position)
+
+        if self.status == "stopped":
+            return Action.STOP
+        if self._approach is not None:
+            return self._continue_approach(obs)
+        if self.detector is not None:
+            target = self._target(obs)
+            views = views_from_observations(obs, self.camera_spec)
+            detections = self.detector.detect(target, views)
+            if detections:
+                self.status = "approaching"
+                self._log("target_seen", target=target, views=[d.view_index for d in detections])
+                self._approacher = self._make_approacher()
+                self._approacher._steps = self.stats["steps"]
+                self._approach = self._approacher._approach(obs, target, detections, views)
+                return self._continue_approach(obs, first=True)
+        if self.status == "explored":
+            return self._explored_action()
+        if self._spin_left > 0:
+            self._spin_left -= 1
+            return Action.TURN_LEFT
+        return self._explore(pose, position)
+
+    def _explore(self, pose: RelativePose, position: np.ndarray) -> int:
+        cfg = self.config
+        rows, cols = self.map.window(margin=int(math.ceil(1.0 / cfg.cell_size)))
+        occupied = self.map.occupied((rows, cols))
+        seen = self.map.seen((rows, cols))
+        if cfg.close_holes:
+            seen |= _erode(_dilate(seen, 3), 3)
+        free = seen & ~occupied
+        clearance = _clearance(occupied, cfg.cell_size)
+        frontier = self._frontier(free, seen, occupied)
+        offset = np.array([rows.start, cols.start])
+
+        goal = self.goal
+        if self._face_target is not None:
+            action = self._face(pose, frontier, offset)
+            if action is not None:
+                return action
+        if goal is not None:
+            reason = self._goal_invalid(goal, position, frontier, free, clearance, offset)
+            if reason is not None:
+                self.goal = None
+                if reason == "reached" and self._should_face() and self._frontier_near(goal, frontier, offset):
+                    # Look at the frontier before giving up on it: one camera may not have seen it yet.
+                    self.stats["goals_reached"] += 1
+                    self._log("goal_reached", goal=goal.point.tolist(), steps=goal.steps, facing=True)
+                    self._face_target = goal.frontier_point
+                    self._face_goal = goal.point.copy()
+                    self._face_turns = 0
+                    action = self._face(pose, frontier, offset)
+                    if action is not None:
+                        return action
+                else:
+                    self._finish_goal(goal, reason, frontier, offset)
+                goal = None
+        if goal is None:
+            goal = self.goal = self._plan(position, free, clearance, frontier, offset)
+            if goal is None:
+                self.status = "explored"
+                self._log("explored", coverage_cells=int(np.count_nonzero(seen)))
+                return self._explored_action()
+        goal.steps += 1
+        return int(self._steer(position, pose, goal, clearance, offset))
+
+    def _explored_action(self) -> int:
+        if self.config.stop_when_explored:
+            self.status = "stopped"
+            return Action.STOP
+        return Action.TURN_LEFT
+
+    # ------------------------------------------------------------------ map
+    def _integrate(self, obs: Mapping[str, Any], pose: RelativePose, position: np.ndarray) -> None:
+        spec, cfg = self.camera_spec, self.config
+        world_position = episode_position(pose)
+        stride = cfg.pixel_stride
+        hits_xy, free_xy = [], []
+        for k, offset in enumerate(spec.rig_headings):
+            key = camera_key("depth", k)
+            if key not in obs:
+                if k == 0:
+                    raise FBEInputError("observation has no 'depth': the FBE agent maps from depth")
+                break
+            depth = np.asarray(obs[key], dtype=np.float32)
+            depth = depth.reshape(depth.shape[:2])
+            if depth.shape != (spec.intrinsics.height, spec.intrinsics.width):
+                raise FBEInputError(
+                    f"{key} is {depth.shape[1]}x{depth.shape[0]} but the CameraSpec says "
+                    f"{spec.intrinsics.width}x{spec.intrinsics.height}"
+                )
+            pose_matrix = camera_to_world(world_position, pose.theta + offset, spec.pitch, spec.camera_height)
+            hit, free = self._geometry._column_evidence(depth[::stride, ::stride], pose_matrix)
+            hits_xy.append(hit)
+            free_xy.append(free)
+        free_xy.append(self._footprint(position))
+        self.map.add(self.map.frees, np.concatenate(free_xy))
+        self.map.add(self.map.hits, np.concatenate(hits_xy))
+        # The agent stands here, so nothing does: no hits under its body.
+        row, col, inside = self.map.index(self._footprint(position, shrink=cfg.cell_size))
+        self.map.hits[row[inside], col[inside]] = 0
+
+    def _footprint(self, position: np.ndarray, shrink: float = 0.0) -> np.ndarray:
+        cfg = self.config
+        r = max(cfg.agent_radius - shrink, 0.0)
+        n = int(math.ceil(r / cfg.cell_size)) + 1
+        offsets = np.arange(-n, n + 1) * cfg.cell_size
+        ox, oy = np.meshgrid(offsets, offsets)
+        disk = np.stack([ox.ravel(), oy.ravel()], -1)
+        return position + disk[np.hypot(disk[:, 0], disk[:, 1]) <= r]
+
+    def _mark_collision(self, position: np.ndarray, heading: float) -> None:
+        """Cells just ahead of a blocked agent are obstacles the cameras missed."""
+        cfg = self.config
+        forward = np.array([-math.sin(heading), math.cos(heading)])
+        right = np.array([math.cos(heading), math.sin(heading)])
+        ahead = position + forward * (cfg.agent_radius + cfg.cell_size)
+        lateral = np.linspace(-cfg.agent_radius, cfg.agent_radius, 9)[:, None] * right
+        self.map.add(self.map.hits, ahead + lateral, amount=_COLLISION_WEIGHT)
+        self.goal = None  # replan around it
+        self._log("collision", position=position.tolist())
+
+    # ------------------------------------------------------------------ frontiers and planning
+    def _frontier(self, free: np.ndarray, seen: np.ndarray, occupied: np.ndarray) -> np.ndarray:
+        """Labelled frontier clusters (0: none) of the window, small ones dropped."""
+        cfg = self.config
+        # Unseen cells next to an obstacle are the backs of walls, not openings.
+        near_obstacle = _dilate(occupied, 5)
+        unknown = ~seen & ~near_obstacle
+        frontier = free & ndimage.binary_dilation(unknown, structure=_FOUR_CONNECTED)
+        labels, count = ndimage.label(frontier, structure=_EIGHT_CONNECTED)
+        if count == 0:
+            return labels
+        sizes = np.bincount(labels.ravel(), minlength=count + 1)
+        small = sizes < max(1, int(math.ceil(cfg.min_frontier_size / cfg.cell_size)))
+        small[0] = True
+        labels[small[labels]] = 0
+        return labels
+
+    def _frontier_near(self, goal: _Goal, frontier: np.ndarray, offset: np.ndarray, radius: float | None = None) -> bool:
+        cfg = self.config
+        radius = 1.5 * cfg.frontier_goal_radius if radius is None else radius
+        n = int(math.ceil(radius / cfg.cell_size))
+        r, c = goal.cell[0] - offset[0], goal.cell[1] - offset[1]
+        patch = frontier[max(0, r - n) : r + n + 1, max(0, c - n) : c + n + 1]
+        return bool(patch.any())
+
+    def _goal_invalid(
+        self, goal: _Goal, position: np.ndarray, frontier: np.ndarray, free: np.ndarray, clearance: np.ndarray, offset: np.ndarray
+    ) -> str | None:
+        """Why the current goal must be replaced, or None."""
+        cfg = self.config
+        if np.linalg.norm(position - goal.point) <= cfg.reach_distance:
+            return "reached"
+        if not self._frontier_near(goal, frontier, offset):
+            return "vanished"
+        if goal.steps >= goal.budget:
+            return "budget"
+        # The rest of the path must stay passable (new obstacles seen, a collision).
+        rest = goal.path[goal.progress + 1 :]
+        if len(rest):
+            row, col, inside = self.map.index(rest)
+            row, col = row - offset[0], col - offset[1]
+            ok = inside & (row >= 0) & (row < free.shape[0]) & (col >= 0) & (col < free.shape[1])
+            if not ok.all() or (clearance[row, col] < cfg.agent_radius).any():
+                return "blocked"
+        return None
+
+    def _finish_goal(self, goal: _Goal, reason: str, frontier: np.ndarray, offset: np.ndarray) -> None:
+        if reason == "reached":
+            self.stats["goals_reached"] += 1
+        if reason == "budget" or (reason == "reached" and self._frontier_near(goal, frontier, offset)):
+            # Reached (or failed to reach) and the frontier is still there: it cannot be resolved from here.
+            self._blacklist.append(goal.point.copy())
+            self.stats["goals_blacklisted"] += 1
+        self._log("goal_" + reason, goal=goal.point.tolist(), steps=goal.steps)
+
+    def _plan(
+        self, position: np.ndarray, free: np.ndarray, clearance: np.ndarray, frontier: np.ndarray, offset: np.ndarray
+    ) -> _Goal | None:
+        """The path to the nearest reachable frontier goal (Dijkstra from the agent), or None."""
+        t0 = time.perf_counter()
+        self.stats["replans"] += 1
+        cfg = self.config
+        n = free.shape[0]
+        row, col, inside = self.map.index(position[None])
+        start_rc = np.array([row[0], col[0]]) - offset
+        if not inside[0] or (start_rc < 0).any() or (start_rc >= n).any():
+            logger.warning("FBE agent left its %.0f m map; stopping exploration", cfg.map_size)
+            return None
+        if not frontier.any():
+            return None
+        passable = free & (clearance >= cfg.agent_radius)
+        inner = cfg.agent_radius + cfg.clearance_margin
+        soft = np.clip((cfg.soft_clearance - clearance) / max(cfg.soft_clearance - inner, 1e-6), 0.0, 1.0)
+        cost = 1.0 + np.where(clearance < inner, cfg.inflation_cost, cfg.soft_cost * soft)
+        start = int(start_rc[0] * n + start_rc[1])
+        graph = self._geometry._graph(cost, passable)
+        distances, predecessors = dijkstra(graph, indices=start, return_predecessors=True)
+        distances = distances.reshape(n, n)
+
+        # Each candidate goal cell belongs to the frontier cluster nearest to it.
+        to_frontier, (near_r, near_c) = ndimage.distance_transform_edt(frontier == 0, return_indices=True)
+        candidate = passable & np.isfinite(distances) & (to_frontier * cfg.cell_size <= cfg.frontier_goal_radius)
+        cand_r, cand_c = np.nonzero(candidate)
+        centres = self.map.centre(cand_r + offset[0], cand_c + offset[1])
+        # A goal within reach now would be "reached" at once: nothing to drive to.
+        keep = np.linalg.norm(centres - position, axis=1) > cfg.reach_distance
+        if self._blacklist:
+            black = np.asarray(self._blacklist)
+            d2 = ((centres[:, None, :] - black[None, :, :]) ** 2).sum(-1)
+            keep &= d2.min(axis=1) > cfg.blacklist_radius**2
+        cand_r, cand_c = cand_r[keep], cand_c[keep]
+        self.stats["plan_seconds"] += time.perf_counter() - t0
+        if len(cand_r) == 0:
+            return None
+        best = int(np.argmin(distances[cand_r, cand_c]))
+        goal_r, goal_c = int(cand_r[best]), int(cand_c[best])
+        chain = [goal_r * n + goal_c]
+        while chain[-1] != start:
+            node = int(predecessors[chain[-1]])
+            if node < 0:
+                return None
+            chain.append(node)
+        chain_arr = np.asarray(chain[::-1])
+        path = self.map.centre(chain_arr // n + offset[0], chain_arr % n + offset[1])
+        path[0] = position
+        distance = float(distances[goal_r, goal_c])
+        frontier_point = self.map.centre(
+            np.array([near_r[goal_r, goal_c] + offset[0]]), np.array([near_c[goal_r, goal_c] + offset[1]])
+        )[0]
+        goal = _Goal(
+            cell=(goal_r + int(offset[0]), goal_c + int(offset[1])),
+            point=path[-1].copy(),
+            frontier_point=frontier_point,
+            path=path,
+            distance=distance,
+            budget=int(math.ceil(cfg.goal_steps_base + cfg.goal_steps_per_metre * distance)),
+        )
+        self._log("goal", goal=goal.point.tolist(), distance=distance, clusters=int(len(np.unique(frontier)) - 1))
+        return goal
+
+    # ------------------------------------------------------------------ steering
+    def _steer(self, position: np.ndarray, pose: RelativePose, goal: _Goal, clearance: np.ndarray, offset: np.ndarray) -> Action:
+        cfg = self.config
+        path = goal.path
+        # Progress: the path point nearest the agent, never going back.
+        ahead = path[goal.progress :]
+        goal.progress += int(np.argmin(np.linalg.norm(ahead - position, axis=1)))
+        rest = np.vstack([position, path[goal.progress + 1 :]]) if goal.progress + 1 < len(path) else np.vstack([position, path[-1]])
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(rest, axis=0), axis=1))])
+        point = rest[min(int(np.searchsorted(arc, cfg.lookahead)), len(rest) - 1)]
+        bearing = _bearing(pose, point)
+        turn = Action.TURN_LEFT if bearing > 0 else Action.TURN_RIGHT
+        threshold = cfg.turn_threshold_deg
+        if {turn, self._last_action} == {Action.TURN_LEFT, Action.TURN_RIGHT}:
+            threshold += cfg.turn_hysteresis_deg
+        if abs(bearing) > math.radians(threshold):
+            return turn
+        if self._step_is_clear(position, pose.theta, clearance, offset):
+            return Action.MOVE_FORWARD
+        return Action.TURN_LEFT if bearing >= 0 else Action.TURN_RIGHT
+
+    def _step_is_clear(self, position: np.ndarray, heading: float, clearance: np.ndarray, offset: np.ndarray) -> bool:
+        cfg = self.config
+        forward = np.array([-math.sin(heading), math.cos(heading)])
+        samples = position + forward * np.linspace(cfg.cell_size, cfg.forward_step, 6)[:, None]
+        row, col, inside = self.map.index(np.vstack([position, samples]))
+        row, col = row - offset[0], col - offset[1]
+        n = clearance.shape[0]
+        if not (inside & (row >= 0) & (row < n) & (col >= 0) & (col < n)).all():
+            return True
+        here, ahead = clearance[row[0], col[0]], clearance[row[1:], col[1:]]
+        return bool((ahead >= min(cfg.agent_radius, here - 1e-6)).all())
+
+    def _face(self, pose: RelativePose, frontier: np.ndarray, offset: np.ndarray) -> int | None:
+        """Turn toward ``_face_target`` (at most half a circle); None once facing it."""
+        cfg = self.config
+        target = self._face_target
+        bearing = _bearing(pose, target)
+        max_turns = int(round(180.0 / cfg.turn_angle_deg))
+        if abs(bearing) > math.radians(cfg.turn_threshold_deg) and self._face_turns < max_turns:
+            self._face_turns += 1
+            return int(Action.TURN_LEFT if bearing > 0 else Action.TURN_RIGHT)
+        # Facing it: if its frontier is still there, it cannot be seen from here.
+        row, col, _ = self.map.index(target[None])
+        probe = _Goal(cell=(int(row[0]), int(col[0])), point=target, frontier_point=target, path=target[None], distance=0.0, budget=0)
+        if self._frontier_near(probe, frontier, offset, radius=self.config.frontier_goal_radius):
+            self._blacklist.append(self._face_goal)
+            self.stats["goals_blacklisted"] += 1
+        self._face_target = None
+        return None
+
+    def _should_face(self) -> bool:
+        face = self.config.face_frontier
+        return face if face is not None else not self._sees_all_around
+
+    # ------------------------------------------------------------------ target
+    def _target(self, obs: Mapping[str, Any]) -> str:
+        if "objectgoal" not in obs:
+            raise FBEInputError("observation lacks 'objectgoal': the detector needs the goal category")
+        goal_id = int(np.asarray(obs["objectgoal"]).reshape(-1)[0])
+        if goal_id not in self.category_names:
+            raise FBEInputError(
+                f"goal id {goal_id} has no name; give the agent category_names (id -> name, e.g. from env.category_table)"
+            )
+        return self.category_names[goal_id]
+
+    def _make_approacher(self) -> ImagineNavAgent:
+        """The ImagineNav agent's approach-and-stop behaviour, with its geometric controller."""
+        cfg = self.config
+        return ImagineNavAgent(
+            ImagineNavAgentConfig(
+                approach_distance=cfg.approach_distance,
+                stop_tolerance=cfg.stop_tolerance,
+                max_approach_attempts=cfg.max_approach_attempts,
+                turn_angle_deg=cfg.turn_angle_deg,
+                record_images=False,
+            ),
+            self.camera_spec,
+            proposer=None,
+            synthesizer=None,
+            planner=None,
+            detector=self.detector,
+            controller=GeometricController(GeometricControllerConfig(agent_radius=cfg.agent_radius), camera_spec=self.camera_spec),
+            category_names=self.category_names,
+        )
+
+    def _continue_approach(self, obs: Mapping[str, Any], first: bool = False) -> int:
+        approacher = self._approacher
+        assert approacher is not None and self._approach is not None
+        approacher._steps = self.stats["steps"]
+        events_before = len(approacher.events)
+        try:
+            action = next(self._approach) if first else self._approach.send(obs)
+        except StopIteration:
+            action = Action.STOP
+        self.events.extend(approacher.events[events_before:])
+        if int(action) == Action.STOP:
+            self.status = "stopped"
+            self._approach = None
+        return int(action)
+
+    def _log(self, kind: str, **data: Any) -> None:
+        event = {"step": self.stats["steps"], "event": kind, **data}
+        self.events.append(event)
+        logger.debug("%s", event)
+
+    # ------------------------------------------------------------------ introspection
+    def known_free(self, xy: np.ndarray) -> np.ndarray:
+        """Whether the map holds (N, 2) (right, forward) points as seen and free."""
+        return self.map.lookup(self.map.free(), xy)
+
+    def seen(self, xy: np.ndarray) -> np.ndarray:
+        """Whether the map has any evidence at (N, 2) (right, forward) points."""
+        return self.map.lookup(self.map.seen(), xy)
+
+
+def _dilate(mask: np.ndarray, size: int) -> np.ndarray:
+    """Binary dilation by a size x size square (separable max filter: faster than binary_dilation)."""
+    return ndimage.maximum_filter(mask.view(np.uint8), size=size, mode="constant", cval=0).view(bool)
+
+
+def _erode(mask: np.ndarray, size: int) -> np.ndarray:
+    """Binary erosion by a size x size square; outside the array counts as set (no border loss)."""
+    return ndimage.minimum_filter(mask.view(np.uint8), size=size, mode="constant", cval=1).view(bool)
+
+
+def _clearance(occupied: np.ndarray, cell_size: float) -> np.ndarray:
+    """Distance from each cell centre to the nearest occupied cell, metres."""
+    if not occupied.any():
+        return np.full(occupied.shape, np.inf)
+    return ndimage.distance_transform_edt(~occupied) * cell_size
+
+
+def _bearing(pose: RelativePose, point_xy: np.ndarray) -> float:
+    """Direction of an episode-frame (right, forward) point from the agent, CCW positive."""
+    rel = relative_pose_to_goal(pose, RelativePose(float(point_xy[0]), float(point_xy[1]), 0.0))
+    return math.atan2(-rel.dx, rel.dy)
+
+
+def _rig_sees_all_around(spec: CameraSpec) -> bool:
+    """Whether the rig's horizontal fields of view together cover the full circle."""
+    hfov = math.radians(spec.intrinsics.hfov_deg)
+    headings = sorted(h % (2 * math.pi) for h in spec.rig_headings)
+    gaps = [b - a for a, b in zip(headings, headings[1:])] + [headings[0] + 2 * math.pi - headings[-1]]
+    return max(gaps) <= hfov + 1e-6
