@@ -60,6 +60,8 @@ def test_wrapper_depth_in_metres_passes_through():
 
 
 def test_wrapper_is_a_habitat_agent_when_habitat_is_installed():
-    habitat = pytest.importorskip("habitat", reason="habitat-lab 0.3.x not installed (pip install habitat-lab==0.3.*, Python 3.9/3.10)")
+    habitat = pytest.importorskip(
+        "habitat", reason="habitat-lab 0.3.x not installed (pip install habitat-lab==0.3.*, Python 3.9/3.10)"
+    )
     assert HABITAT_AGENT_AVAILABLE
     assert isinstance(HabitatAgentWrapper(RecordingAgent([])), habitat.Agent)

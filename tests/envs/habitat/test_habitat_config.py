@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Dict, List, Optional
+from typing import Dict, List
 
 import pytest
 
@@ -61,14 +61,19 @@ def test_default_overrides_are_the_objectnav_challenge_setup():
 def test_hssd_and_semantic_and_user_paths():
     cfg = HabitatEnvConfig(benchmark="hssd", split="val", data_path="/data/hssd/{split}.json.gz", semantic=True)
     overrides = build_overrides(cfg)
-    assert "habitat.simulator.scene_dataset='data/scene_datasets/hssd-hab/hssd-hab.scene_dataset_config.json'" in overrides
+    assert (
+        "habitat.simulator.scene_dataset='data/scene_datasets/hssd-hab/hssd-hab.scene_dataset_config.json'" in overrides
+    )
     assert "habitat.dataset.data_path='/data/hssd/{split}.json.gz'" in overrides
     assert "habitat.dataset.scenes_dir='data/scene_datasets/hssd-hab/scenes'" in overrides
     assert f"{S}.sim_sensors.semantic_sensor.hfov=79" in overrides
     assert benchmark_config_path(cfg) == "benchmark/nav/objectnav/objectnav_hssd-hab_with_semantic.yaml"
     hm3d_sem = HabitatEnvConfig(semantic=True, scenes_dir="/mnt/scenes", extra_overrides=("habitat.seed=7",))
     o = build_overrides(hm3d_sem)
-    assert "habitat.simulator.scene_dataset='data/scene_datasets/hm3d_v0.2/hm3d_annotated_basis.scene_dataset_config.json'" in o
+    assert (
+        "habitat.simulator.scene_dataset='data/scene_datasets/hm3d_v0.2/hm3d_annotated_basis.scene_dataset_config.json'"
+        in o
+    )
     assert "habitat.dataset.scenes_dir='/mnt/scenes'" in o and o[-1] == "habitat.seed=7"
 
 
@@ -203,12 +208,17 @@ class Root:
 
 
 def _benchmark_like_config():
-    omegaconf = pytest.importorskip("omegaconf", reason="pip install hydra-core to check overrides against Hydra's grammar")
+    omegaconf = pytest.importorskip(
+        "omegaconf", reason="pip install hydra-core to check overrides against Hydra's grammar"
+    )
     cfg = omegaconf.OmegaConf.structured(Root)
     # What objectnav_hm3d.yaml's defaults list puts in place (rgbd_agent: rgb_sensor + depth_sensor).
     cfg.habitat.simulator.agents["main_agent"] = AgentConfig(
-        sim_sensors={"rgb_sensor": HabitatSimRGBSensorConfig(), "depth_sensor": HabitatSimDepthSensorConfig(),
-                     "semantic_sensor": HabitatSimSemanticSensorConfig()}
+        sim_sensors={
+            "rgb_sensor": HabitatSimRGBSensorConfig(),
+            "depth_sensor": HabitatSimDepthSensorConfig(),
+            "semantic_sensor": HabitatSimSemanticSensorConfig(),
+        }
     )
     omegaconf.OmegaConf.set_struct(cfg, True)
     return omegaconf, cfg

@@ -25,7 +25,9 @@ from imaginenav.envs.base import NavEnv
 from imaginenav.envs.habitat.config import HabitatEnvConfig
 from imaginenav.envs.habitat.env import HABITAT_INSTALL_HINT, HabitatNavEnv, HabitatNotInstalledError
 
-HABITAT_PRESENT = importlib.util.find_spec("habitat") is not None and importlib.util.find_spec("habitat_sim") is not None
+HABITAT_PRESENT = (
+    importlib.util.find_spec("habitat") is not None and importlib.util.find_spec("habitat_sim") is not None
+)
 
 
 @pytest.mark.skipif(HABITAT_PRESENT, reason="habitat is installed here, so the missing-habitat error cannot occur")
@@ -79,7 +81,9 @@ class FakeAgent:
 class FakeSim:
     def __init__(self, start):
         state = AgentState(start, FakeQuat(1, 0, 0, 0))
-        state.sensor_states = {u: SixDOFPose(np.asarray(start) + [0, 0.88, 0], FakeQuat(1, 0, 0, 0)) for u in ("rgb", "depth")}
+        state.sensor_states = {
+            u: SixDOFPose(np.asarray(start) + [0, 0.88, 0], FakeQuat(1, 0, 0, 0)) for u in ("rgb", "depth")
+        }
         self.agent = FakeAgent(state)
         self.previous_step_collided = False
         self.pathfinder = types.SimpleNamespace(get_bounds=lambda: (np.array([-1.0, 0, -2]), np.array([3.0, 1, 4])))
@@ -108,8 +112,12 @@ class FakeEnv:
         self.config = config
         self._dataset = types.SimpleNamespace(category_to_task_category_id={"chair": 0, "bed": 1, "tv_monitor": 4})
         self.current_episode = types.SimpleNamespace(
-            episode_id=7, scene_id="hm3d/val/x.basis.glb", object_category="bed",
-            start_position=[1.0, 0.2, 3.0], start_rotation=quat_from_yaw(math.pi / 2), info={"geodesic_distance": 4.2},
+            episode_id=7,
+            scene_id="hm3d/val/x.basis.glb",
+            object_category="bed",
+            start_position=[1.0, 0.2, 3.0],
+            start_rotation=quat_from_yaw(math.pi / 2),
+            info={"geodesic_distance": 4.2},
         )
         other = types.SimpleNamespace(**vars(self.current_episode))
         other.episode_id, other.object_category = 8, "chair"
@@ -168,7 +176,11 @@ def fake_habitat(monkeypatch):
         calls["config"] = (path, list(overrides or []))
         sensors: Dict[str, object] = {}
         agent = types.SimpleNamespace(sim_sensors=sensors)
-        return types.SimpleNamespace(habitat=types.SimpleNamespace(simulator=types.SimpleNamespace(agents=types.SimpleNamespace(main_agent=agent))))
+        return types.SimpleNamespace(
+            habitat=types.SimpleNamespace(
+                simulator=types.SimpleNamespace(agents=types.SimpleNamespace(main_agent=agent))
+            )
+        )
 
     habitat = types.ModuleType("habitat")
     habitat.get_config = get_config
@@ -179,16 +191,23 @@ def fake_habitat(monkeypatch):
     for name in ("HabitatSimRGBSensorConfig", "HabitatSimDepthSensorConfig", "HabitatSimSemanticSensorConfig"):
         setattr(dsc, name, dataclass(type(name, (_SensorBase,), {})))
     maps = types.ModuleType("habitat.utils.visualizations.maps")
-    maps.get_topdown_map_from_sim = lambda sim, map_resolution=1024, draw_border=True, meters_per_pixel=None: np.ones((8, 9), np.uint8)
+    maps.get_topdown_map_from_sim = lambda sim, map_resolution=1024, draw_border=True, meters_per_pixel=None: np.ones(
+        (8, 9), np.uint8
+    )
     habitat_sim = types.ModuleType("habitat_sim")
     habitat_sim.AgentState = AgentState
     habitat_sim.SixDOFPose = SixDOFPose
     npq = types.ModuleType("quaternion")
     npq.quaternion = FakeQuat
     for name, mod in {
-        "habitat": habitat, "habitat.config": config_mod, "habitat.config.default_structured_configs": dsc,
-        "habitat.utils": types.ModuleType("habitat.utils"), "habitat.utils.visualizations": types.ModuleType("habitat.utils.visualizations"),
-        "habitat.utils.visualizations.maps": maps, "habitat_sim": habitat_sim, "quaternion": npq,
+        "habitat": habitat,
+        "habitat.config": config_mod,
+        "habitat.config.default_structured_configs": dsc,
+        "habitat.utils": types.ModuleType("habitat.utils"),
+        "habitat.utils.visualizations": types.ModuleType("habitat.utils.visualizations"),
+        "habitat.utils.visualizations.maps": maps,
+        "habitat_sim": habitat_sim,
+        "quaternion": npq,
     }.items():
         monkeypatch.setitem(sys.modules, name, mod)
     config_mod.default_structured_configs = dsc
@@ -201,10 +220,15 @@ def test_env_wiring_against_habitats_api(fake_habitat):
     env = HabitatNavEnv(cfg)
     assert isinstance(env, NavEnv)
     path, overrides = fake_habitat["config"]
-    assert path == "benchmark/nav/objectnav/objectnav_hm3d.yaml" and "habitat.environment.max_episode_steps=500" in overrides
+    assert (
+        path == "benchmark/nav/objectnav/objectnav_hm3d.yaml"
+        and "habitat.environment.max_episode_steps=500" in overrides
+    )
     sensors = env.habitat_config.habitat.simulator.agents.main_agent.sim_sensors
     assert sorted(sensors) == ["depth_1_sensor", "depth_2_sensor", "rgb_1_sensor", "rgb_2_sensor"]
-    assert sensors["depth_2_sensor"].uuid == "depth_2" and sensors["rgb_1_sensor"].orientation == pytest.approx([0, math.radians(120), 0])
+    assert sensors["depth_2_sensor"].uuid == "depth_2" and sensors["rgb_1_sensor"].orientation == pytest.approx(
+        [0, math.radians(120), 0]
+    )
     # HM3D's table has chair = 0: shifted by one so that 0 means "no object".
     assert env.category_table == {"chair": 1, "bed": 2, "tv_monitor": 5}
     assert env.camera_spec.rig_headings == pytest.approx((0.0, math.radians(120), math.radians(240)))
@@ -252,14 +276,18 @@ def test_render_episode_pose_sets_and_restores_the_agent(fake_habitat):
     # And they agree with views_from_observations of an agent standing there.
     gps, compass = gps_compass([0, 0, 0], 0.0, [0.0, 0.0, -2.0], 0.0)
     obs = {"rgb": views[0].rgb, "depth": views[0].depth[..., None], "gps": gps, "compass": np.array([compass])}
-    np.testing.assert_allclose(views_from_observations(obs, env.camera_spec)[0].camera_to_world, views[0].camera_to_world, atol=1e-6)
+    np.testing.assert_allclose(
+        views_from_observations(obs, env.camera_spec)[0].camera_to_world, views[0].camera_to_world, atol=1e-6
+    )
 
 
 # ------------------------------------------------------------------------------ real habitat
 def _habitat_data_root() -> str:
     root = os.environ.get("IMAGINENAV_HABITAT_DATA")
     if not root or not os.path.isdir(os.path.join(root, "data", "datasets", "objectnav", "hm3d", "v2", "val")):
-        pytest.skip("set IMAGINENAV_HABITAT_DATA to a folder with data/datasets/objectnav/hm3d/v2/val and data/scene_datasets/hm3d_v0.2")
+        pytest.skip(
+            "set IMAGINENAV_HABITAT_DATA to a folder with data/datasets/objectnav/hm3d/v2/val and data/scene_datasets/hm3d_v0.2"
+        )
     return root
 
 
@@ -280,6 +308,9 @@ def test_real_habitat_episode_and_render():
         after = env.step(2)  # turn left: the render did not move the agent
         assert float(after["compass"][0]) == pytest.approx(math.radians(30), abs=1e-3)
         assert {"distance_to_goal", "success", "spl", "soft_spl", "num_steps"} <= set(env.get_metrics())
+        from imaginenav.envs.conformance import check_nav_env
+
+        check_nav_env(env)
         env.close()
     finally:
         os.chdir(cwd)

@@ -52,7 +52,9 @@ def test_depth_to_metres():
     assert m.shape == (2, 2, 1) and m.dtype == np.float32
     np.testing.assert_allclose(m[..., 0], [[0.5, 2.75], [5.0, 1.625]])
     raw = np.array([[0.0, 2.0], [9.0, np.float32(4.999)]], np.float32)[..., None]
-    np.testing.assert_allclose(depth_to_metres(raw, 0.5, 5.0, normalized=False)[..., 0], [[0.5, 2.0], [5.0, 4.999]], rtol=1e-6)
+    np.testing.assert_allclose(
+        depth_to_metres(raw, 0.5, 5.0, normalized=False)[..., 0], [[0.5, 2.0], [5.0, 4.999]], rtol=1e-6
+    )
     with pytest.raises(ValueError, match="depth must be"):
         depth_to_metres(np.zeros((2, 2, 3)), 0.5, 5.0, False)
 
@@ -95,7 +97,15 @@ def test_goal_ids_are_shifted_off_zero_in_one_place():
 
 
 def test_map_metrics():
-    got = map_metrics({"distance_to_goal": 1.25, "success": 1.0, "spl": np.float32(0.5), "top_down_map": {"map": 1}, "collisions": {"count": 2}})
+    got = map_metrics(
+        {
+            "distance_to_goal": 1.25,
+            "success": 1.0,
+            "spl": np.float32(0.5),
+            "top_down_map": {"map": 1},
+            "collisions": {"count": 2},
+        }
+    )
     assert got["distance_to_goal"] == 1.25 and got["success"] == 1.0 and got["spl"] == 0.5
     assert math.isnan(got["soft_spl"])
     assert "top_down_map" not in got and "collisions" not in got
@@ -172,6 +182,8 @@ def test_gps_compass_match_habitats_sensors():
 
 def test_instance_category_lut():
     ours = our_category_table(HM3D_TABLE)
-    lut = instance_category_lut([(1, "chair"), (2, "TV"), (5, "Couch"), (3, "wall"), (4, "potted plant"), (6, "tv_monitor")], ours)
+    lut = instance_category_lut(
+        [(1, "chair"), (2, "TV"), (5, "Couch"), (3, "wall"), (4, "potted plant"), (6, "tv_monitor")], ours
+    )
     assert lut.tolist() == [0, 1, 5, 0, 3, 6, 5]
     assert instance_category_lut([], ours).tolist() == [0]

@@ -115,7 +115,9 @@ class HabitatEnvConfig:
         if not self.rig_headings_deg or abs(float(self.rig_headings_deg[0])) > 1e-9:
             raise ValueError(f"rig_headings_deg must start with 0 (the main camera), got {self.rig_headings_deg!r}")
         if float(self.hfov_deg) != int(self.hfov_deg):
-            raise ValueError(f"hfov_deg must be a whole number of degrees (habitat's config field is an int), got {self.hfov_deg}")
+            raise ValueError(
+                f"hfov_deg must be a whole number of degrees (habitat's config field is an int), got {self.hfov_deg}"
+            )
         if not 0 < self.min_depth < self.max_depth:
             raise ValueError(f"need 0 < min_depth < max_depth, got {self.min_depth}, {self.max_depth}")
 
@@ -134,8 +136,15 @@ def benchmark_config_path(cfg: HabitatEnvConfig) -> str:
 def override_dict(cfg: HabitatEnvConfig) -> dict[str, Any]:
     """The settings as a nested dict mirroring habitat-lab's config tree (``habitat: {...}``)."""
     bench = BENCHMARKS[cfg.benchmark]
-    camera = {"width": cfg.width, "height": cfg.height, "hfov": int(cfg.hfov_deg), "position": [0.0, cfg.camera_height, 0.0]}
-    depth = dict(camera, min_depth=float(cfg.min_depth), max_depth=float(cfg.max_depth), normalize_depth=cfg.normalize_depth)
+    camera = {
+        "width": cfg.width,
+        "height": cfg.height,
+        "hfov": int(cfg.hfov_deg),
+        "position": [0.0, cfg.camera_height, 0.0],
+    }
+    depth = dict(
+        camera, min_depth=float(cfg.min_depth), max_depth=float(cfg.max_depth), normalize_depth=cfg.normalize_depth
+    )
     sensors: dict[str, Any] = {"rgb_sensor": dict(camera), "depth_sensor": depth}
     if cfg.semantic:
         sensors["semantic_sensor"] = dict(camera)
@@ -144,7 +153,9 @@ def override_dict(cfg: HabitatEnvConfig) -> dict[str, Any]:
         "forward_step_size": float(cfg.forward_step),
         "turn_angle": int(cfg.turn_angle_deg),
         "tilt_angle": int(cfg.tilt_angle_deg),
-        "agents": {"main_agent": {"height": float(cfg.agent_height), "radius": float(cfg.agent_radius), "sim_sensors": sensors}},
+        "agents": {
+            "main_agent": {"height": float(cfg.agent_height), "radius": float(cfg.agent_radius), "sim_sensors": sensors}
+        },
         "habitat_sim_v0": {"allow_sliding": cfg.allow_sliding, "gpu_device_id": int(cfg.gpu_device_id)},
     }
     if scene_dataset:
@@ -152,7 +163,10 @@ def override_dict(cfg: HabitatEnvConfig) -> dict[str, Any]:
     return {
         "habitat": {
             "seed": int(cfg.seed),
-            "environment": {"max_episode_steps": int(cfg.max_episode_steps), "iterator_options": {"shuffle": cfg.shuffle_episodes}},
+            "environment": {
+                "max_episode_steps": int(cfg.max_episode_steps),
+                "iterator_options": {"shuffle": cfg.shuffle_episodes},
+            },
             "simulator": simulator,
             "dataset": {
                 "split": cfg.split,
@@ -227,5 +241,7 @@ def extra_sensor_specs(cfg: HabitatEnvConfig) -> list[dict[str, Any]]:
             )
         )
         if cfg.semantic:
-            specs.append(dict(common, name=f"semantic_{k}_sensor", type="HabitatSimSemanticSensor", uuid=f"semantic_{k}"))
+            specs.append(
+                dict(common, name=f"semantic_{k}_sensor", type="HabitatSimSemanticSensor", uuid=f"semantic_{k}")
+            )
     return specs

@@ -135,10 +135,16 @@ class HabitatNavEnv:
             return
         try:
             objects = self._env.sim.semantic_annotations().objects
-            pairs = [(int(o.semantic_id), o.category.name()) for o in objects if o is not None and o.category is not None]
+            pairs = [
+                (int(o.semantic_id), o.category.name()) for o in objects if o is not None and o.category is not None
+            ]
             self._category_lut = instance_category_lut(pairs, self.category_table)
         except Exception as exc:  # noqa: BLE001 - a scene without annotations still runs, without `category`
-            logger.warning("no semantic annotations for %s (%s); observations carry no 'category'", self.current_episode.scene_id, exc)
+            logger.warning(
+                "no semantic annotations for %s (%s); observations carry no 'category'",
+                self.current_episode.scene_id,
+                exc,
+            )
             self._category_lut = None
 
     @property
@@ -222,7 +228,9 @@ class HabitatNavEnv:
             agent.set_state(saved, reset_sensors=False, infer_sensor_states=False)
         return views
 
-    def _view_from_raw(self, raw: Mapping[str, Any], position: Sequence[float], yaw: float, pitch: float, offset: float) -> View:
+    def _view_from_raw(
+        self, raw: Mapping[str, Any], position: Sequence[float], yaw: float, pitch: float, offset: float
+    ) -> View:
         cfg = self.config
         # Raw habitat-sim depth is metres, unclipped; rgb is RGBA.
         depth = depth_to_metres(raw["depth"], cfg.min_depth, cfg.max_depth, normalized=False)[:, :, 0]
@@ -244,7 +252,9 @@ class HabitatNavEnv:
             meta={"source": "habitat render_episode_pose"},
         )
 
-    def render_pose(self, position: Sequence[float], yaw: float, heading_offsets: Sequence[float] = (0.0,), pitch: float = 0.0) -> list[View]:
+    def render_pose(
+        self, position: Sequence[float], yaw: float, heading_offsets: Sequence[float] = (0.0,), pitch: float = 0.0
+    ) -> list[View]:
         """``PoseRenderer`` face: the same as ``render_episode_pose`` (agents work in the episode frame)."""
         return self.render_episode_pose(position, yaw, heading_offsets, pitch)
 

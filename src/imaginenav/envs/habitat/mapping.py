@@ -143,7 +143,9 @@ def map_observations(
             out[sem_key] = sem
             if category_lut is not None:
                 ids = np.clip(sem, 0, len(category_lut) - 1)
-                out[camera_key("category", k)] = np.where(sem < len(category_lut), category_lut[ids], 0).astype(np.int32)
+                out[camera_key("category", k)] = np.where(sem < len(category_lut), category_lut[ids], 0).astype(
+                    np.int32
+                )
     if "objectgoal" in obs:
         out["objectgoal"] = np.asarray(obs["objectgoal"]).reshape(1).astype(np.int64) + int(goal_offset)
     if "gps" in obs:
@@ -157,7 +159,9 @@ def map_metrics(metrics: Mapping[str, Any]) -> dict[str, float]:
     """habitat-lab's ``get_metrics()`` -> our scalar metrics (habitat's names; non-scalars dropped)."""
     out: dict[str, float] = {}
     for key, value in metrics.items():
-        if isinstance(value, (bool, int, float, np.integer, np.floating)) or (isinstance(value, np.ndarray) and value.size == 1):
+        if isinstance(value, (bool, int, float, np.integer, np.floating)) or (
+            isinstance(value, np.ndarray) and value.size == 1
+        ):
             out[key] = float(np.asarray(value).reshape(-1)[0])
     for key in HABITAT_METRIC_KEYS:
         out.setdefault(key, float("nan"))
@@ -182,7 +186,9 @@ def agent_state_to_world(position: Sequence[float], rotation: Any) -> tuple[np.n
     return np.asarray(position, dtype=float).reshape(3), yaw_from_quat(quat_to_xyzw(rotation))
 
 
-def world_to_episode(start_position: Sequence[float], start_rotation: Any, position: Sequence[float], yaw: float) -> tuple[np.ndarray, float]:
+def world_to_episode(
+    start_position: Sequence[float], start_rotation: Any, position: Sequence[float], yaw: float
+) -> tuple[np.ndarray, float]:
     """World (position, heading) -> episode frame (position ``(right, up, -forward)``, heading)."""
     start = np.asarray(start_position, dtype=float)
     start_yaw = yaw_from_quat(quat_to_xyzw(start_rotation))
@@ -204,7 +210,9 @@ def episode_to_world(
     return world, world_yaw, quat_from_yaw(world_yaw)
 
 
-def episode_gps_compass(start_position: Sequence[float], start_rotation: Any, position: Sequence[float], rotation: Any) -> tuple[np.ndarray, float]:
+def episode_gps_compass(
+    start_position: Sequence[float], start_rotation: Any, position: Sequence[float], rotation: Any
+) -> tuple[np.ndarray, float]:
     """What habitat's ``gps`` and ``compass`` sensors read for an agent state (``core.geometry.gps_compass``)."""
     start_yaw = yaw_from_quat(quat_to_xyzw(start_rotation))
     pos, yaw = agent_state_to_world(position, rotation)
@@ -247,4 +255,3 @@ def instance_category_lut(objects: Iterable[tuple[int, str]], category_table: Ma
         if instance >= 0:
             lut[instance] = cat
     return lut
-
