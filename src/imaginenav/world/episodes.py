@@ -434,17 +434,40 @@ def _floats(value: Any, n: int, where: str, name: str) -> list[float]:
     return [float(v) if isinstance(v, float) else v for v in value]
 
 
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _parse_view_points_fast(raws: list) -> list[ObjectViewLocation] | None:
+    """The common, well-formed case in one pass (a house has tens of thousands of view points);
+    None when anything is off, so that the careful parser names the problem."""
+    out = []
+    try:
+        for vraw in raws:
+            state = vraw["agent_state"]
+            pos, rot = state["position"], state.get("rotation")
+            if len(pos) != 3 or not all(map(_is_number, pos)):
+                return None
+            if rot is not None and (len(rot) != 4 or not all(map(_is_number, rot))):
+                return None
+            out.append(ObjectViewLocation(AgentState(list(pos), None if rot is None else list(rot)), vraw.get("iou")))
+    except (KeyError, TypeError, AttributeError):
+        return None
+    return out
+
+
 def _parse_goal(raw: Any, where: str) -> ObjectGoal:
     position = _floats(_require(raw, "position", where), 3, where, "position")
     object_id = _require(raw, "object_id", where)
-    view_points = []
-    for k, vraw in enumerate(raw.get("view_points") or []):
+    view_points = _parse_view_points_fast(raw.get("view_points") or [])
+    for k, vraw in enumerate(raw.get("view_points") or [] if view_points is None else []):
         vwhere = f"{where} view point {k}"
         state = _require(vraw, "agent_state", vwhere)
         pos = _floats(_require(state, "position", vwhere), 3, vwhere, "agent_state.position")
         rot = state.get("rotation")
         if rot is not None:
             rot = _floats(rot, 4, vwhere, "agent_state.rotation")
+        view_points = view_points or []
         view_points.append(ObjectViewLocation(AgentState(pos, rot), vraw.get("iou")))
     return ObjectGoal(
         position=position,

@@ -93,6 +93,8 @@ _PATTERN_SIZE = 256
 _VERTEX_SHADER = """
 #version 330
 uniform mat4 u_world_to_clip;
+uniform vec3 u_camera_position;
+uniform vec4 u_camera_z_row;  // third row of world-to-camera: camera z of a world point
 uniform vec3 u_sun_direction;  // unit, towards the light
 uniform float u_pattern_scale[NUM_MATERIALS];  // 1 / (metres per pattern repeat)
 uniform float u_specular[NUM_MATERIALS];
@@ -101,24 +103,43 @@ in vec3 in_position;
 in vec3 in_normal;
 in vec3 in_color;
 in ivec3 in_ids;  // material, instance, category
-out vec3 v_world;
-// Every attribute but the position is constant over a triangle (SceneMesh's contract), so the
-// per-material look-ups and the sun term are done here, once per vertex, and passed flat (flat
-// varyings cost llvmpipe no interpolation set-up).
+// Whatever can be is worked out here, per vertex, rather than per fragment (llvmpipe's cost is in
+// the fragments): everything affine in the position is interpolated exactly; everything constant
+// over a triangle (SceneMesh's contract) is passed flat, which costs no interpolation.
+out vec3 v_to_camera;
+out vec2 v_uv;        // planar pattern coordinates, in pattern repeats
+out float v_depth;    // z-depth along the camera axis (as habitat), not the distance to the camera
+out float v_specular;
 flat out vec3 v_normal;
-flat out vec3 v_albedo;  // tinted base colour, premultiplied by ambient + sun
+flat out vec3 v_albedo;  // tinted base colour times (ambient + sun)
 flat out vec3 v_base;    // tinted base colour, for the camera light
-flat out vec4 v_texture;  // pattern scale, pattern layer, specular, unused
+flat out float v_layer;  // the material's pattern layer
 flat out ivec2 v_ids;
 void main() {
-    gl_Position = u_world_to_clip * vec4(in_position, 1.0);
-    v_world = in_position;
-    v_normal = in_normal;
+    vec4 p = vec4(in_position, 1.0);
+    gl_Position = u_world_to_clip * p;
     int material = clamp(in_ids.x, 0, NUM_MATERIALS - 1);
+    vec3 n = in_normal;
+    vec3 an = abs(n);
+    // Planar coordinates on the face's dominant plane.
+    vec2 plane = an.y >= max(an.x, an.z) ? in_position.xz : (an.x >= an.z ? in_position.zy : in_position.xy);
+    v_uv = plane * u_pattern_scale[material];
+    v_to_camera = u_camera_position - in_position;
+    v_depth = -dot(u_camera_z_row, p);
     vec3 base = mix(in_color, u_tint[material].rgb, u_tint[material].a);
     v_base = base;
-    v_albedo = base * (0.32 + 0.38 * max(dot(in_normal, u_sun_direction), 0.0));
-    v_texture = vec4(u_pattern_scale[material], float(material), u_specular[material], 0.0);
+    v_albedo = base * (0.32 + 0.38 * max(dot(n, u_sun_direction), 0.0));
+    // Specular highlights (metal, glass) per vertex: cheap, and those are small objects' faces.
+    float specular = u_specular[material];
+    if (specular > 0.0) {
+        vec3 view_dir = normalize(v_to_camera);
+        float facing = max(dot(n, view_dir), 0.0);
+        vec3 half_dir = normalize(u_sun_direction + view_dir);
+        specular *= 0.5 * pow(max(dot(n, half_dir), 0.0), 40.0) + 0.5 * pow(facing, 24.0);
+    }
+    v_specular = specular;
+    v_normal = n;
+    v_layer = float(material);
     v_ids = in_ids.yz;
 }
 """
@@ -126,39 +147,28 @@ void main() {
 _FRAGMENT_SHADER = """
 #version 330
 uniform sampler2DArray u_patterns;  // one tiling luminance pattern per material
-uniform vec3 u_camera_position;
-uniform vec4 u_camera_z_row;  // third row of world-to-camera: camera z of a world point
-uniform vec3 u_sun_direction;
 uniform vec2 u_depth_range;
-in vec3 v_world;
+in vec3 v_to_camera;
+in vec2 v_uv;
+in float v_depth;
+in float v_specular;
 flat in vec3 v_normal;
 flat in vec3 v_albedo;
 flat in vec3 v_base;
-flat in vec4 v_texture;
+flat in float v_layer;
 flat in ivec2 v_ids;
 layout(location = 0) out vec4 out_color;
 layout(location = 1) out float out_depth;
 layout(location = 2) out ivec2 out_ids;
 
 void main() {
-    vec3 n = v_normal;
-    vec3 an = abs(n);
-    // Planar texture coordinates on the face's dominant plane, in pattern repeats.
-    vec2 uv = an.y >= max(an.x, an.z) ? v_world.xz : (an.x >= an.z ? v_world.zy : v_world.xy);
-    float pattern = texture(u_patterns, vec3(uv * v_texture.x, v_texture.y)).r;
-    vec3 to_camera = u_camera_position - v_world;
-    float dist2 = max(dot(to_camera, to_camera), 1e-8);
-    vec3 view_dir = to_camera * inversesqrt(dist2);
-    // Ambient + sun (per triangle, from the vertex shader) + a camera-borne point light with mild falloff.
-    float head = max(dot(n, view_dir), 0.0) / (1.0 + 0.04 * dist2);
-    vec3 rgb = pattern * (v_albedo + (0.45 * head) * v_base);
-    if (v_texture.z > 0.0) {
-        vec3 half_dir = normalize(u_sun_direction + view_dir);
-        rgb += v_texture.z * (0.5 * pow(max(dot(n, half_dir), 0.0), 40.0) + 0.5 * pow(head, 24.0));
-    }
+    float pattern = texture(u_patterns, vec3(v_uv, v_layer)).r;
+    // Ambient + sun (per triangle) + a camera-borne point light with mild falloff.
+    float dist2 = max(dot(v_to_camera, v_to_camera), 1e-8);
+    float head = max(dot(v_normal, v_to_camera), 0.0) * inversesqrt(dist2) / (1.0 + 0.04 * dist2);
+    vec3 rgb = pattern * (v_albedo + (0.45 * head) * v_base) + v_specular;
     out_color = vec4(min(rgb, 1.0), 1.0);
-    // z-depth along the camera axis (as habitat), not the distance to the camera centre.
-    out_depth = clamp(-dot(u_camera_z_row, vec4(v_world, 1.0)), u_depth_range.x, u_depth_range.y);
+    out_depth = clamp(v_depth, u_depth_range.x, u_depth_range.y);
     out_ids = v_ids;
 }
 """.replace("NUM_MATERIALS", str(len(_MATERIAL_TABLE)))
@@ -256,17 +266,25 @@ def projection_matrix(intrinsics: Intrinsics, near: float = NEAR_PLANE, far: flo
 
 
 def _invert_affine(matrix: np.ndarray) -> np.ndarray:
-    """Inverse of a 4x4 affine matrix, by the 3x3 adjugate (no LAPACK call, whose thread pool
-    competes with llvmpipe for the cores)."""
-    a = matrix[:3, :3]
-    cofactor_rows = np.stack([np.cross(a[:, 1], a[:, 2]), np.cross(a[:, 2], a[:, 0]), np.cross(a[:, 0], a[:, 1])])
-    det = float(a[:, 0] @ cofactor_rows[0])
-    if abs(det) < 1e-12:
-        raise RendererInputError("camera pose has a singular rotation part")
+    """Inverse of a 4x4 affine matrix; a rigid one (the usual camera pose) by transposition."""
+    rotation = matrix[:3, :3]
     inverse = np.eye(4)
-    inverse[:3, :3] = cofactor_rows / det
+    if np.abs(rotation.T @ rotation - _IDENTITY3).max() < 1e-6:
+        inverse[:3, :3] = rotation.T
+    else:
+        if abs(np.linalg.det(rotation)) < 1e-12:
+            raise RendererInputError("camera pose has a singular rotation part")
+        inverse[:3, :3] = np.linalg.inv(rotation)
     inverse[:3, 3] = -inverse[:3, :3] @ matrix[:3, 3]
     return inverse
+
+
+_IDENTITY3 = np.eye(3)
+_BOTTOM_ROW = np.array([0.0, 0.0, 0.0, 1.0])
+# Clip-matrix row combinations giving the frustum planes: left, right, bottom, top, near, far.
+_FRUSTUM_ROWS = np.array(
+    [[1, 0, 0, 1], [-1, 0, 0, 1], [0, 1, 0, 1], [0, -1, 0, 1], [0, 0, 1, 1], [0, 0, -1, 1]], dtype=float
+)
 
 
 def _validate_mesh(mesh: SceneMesh) -> None:
@@ -418,6 +436,9 @@ class Renderer:
         self._chunk_end = np.r_[starts[1:], num_triangles].astype(np.int64) * 3
         self._chunk_center = (chunk_min + chunk_max) / 2.0
         self._chunk_half = (chunk_max - chunk_min) / 2.0
+        self._all_chunks = np.arange(len(starts))
+        # Sorting by class first: a class offset beyond any squared distance a camera could have.
+        self._chunk_class_offset = self._chunk_class * 1e9
         logger.debug("renderer: %d triangles in %d chunks", num_triangles, len(starts))
 
         vertices = np.empty(max(len(vertex_order), 1), dtype=[("p", "f4", 3), ("n", "f4", 3), ("c", "f4", 3), ("i", "i4", 3)])
@@ -505,7 +526,7 @@ class Renderer:
             raise RendererInputError(f"camera pose {index} must be a 4x4 camera-to-world matrix, got shape {pose.shape}")
         if not np.isfinite(pose).all():
             raise RendererInputError(f"camera pose {index} contains NaN or infinite values")
-        if not np.allclose(pose[3], (0.0, 0.0, 0.0, 1.0)):
+        if np.abs(pose[3] - _BOTTOM_ROW).max() > 1e-9:
             raise RendererInputError(f"camera pose {index} has bottom row {pose[3].tolist()}, expected [0, 0, 0, 1]")
         return pose
 
@@ -514,28 +535,26 @@ class Renderer:
             return []
         if self._cull:
             # Frustum planes from the clip matrix (Gribb & Hartmann); inside is a.x + d >= 0.
-            r = world_to_clip
-            planes = np.stack([r[3] + r[0], r[3] - r[0], r[3] + r[1], r[3] - r[1], r[3] + r[2], r[3] - r[2]])
-            normals, offsets = planes[:, :3], planes[:, 3]
+            planes = _FRUSTUM_ROWS @ world_to_clip
             # A box is outside a plane when even its corner farthest along the normal is behind it.
-            reach = self._chunk_center @ normals.T + self._chunk_half @ np.abs(normals).T + offsets
-            visible = np.flatnonzero((reach >= 0.0).all(axis=1))
+            reach = self._chunk_center @ planes[:, :3].T + self._chunk_half @ np.abs(planes[:, :3]).T
+            visible = np.flatnonzero((reach >= -planes[:, 3]).all(axis=1))
+            if not len(visible):
+                return []
         else:
-            visible = np.arange(len(self._chunk_first))
-        if not len(visible):
-            return []
+            visible = self._all_chunks
         # By draw class, then front to back (squared distance from the camera to each box), so the
         # early depth test spares the shading of most hidden fragments.
         gap = np.maximum(np.abs(self._chunk_center[visible] - camera_position) - self._chunk_half[visible], 0.0)
-        distance = np.einsum("ij,ij->i", gap, gap)
-        visible = visible[np.lexsort((distance, self._chunk_class[visible]))]
+        key = (gap * gap).sum(axis=1) + self._chunk_class_offset[visible]
+        visible = visible[np.argsort(key, kind="stable")]
         # Merge chunks that follow each other in the buffer into single draws.
         firsts = self._chunk_first[visible]
         ends = self._chunk_end[visible]
         breaks = np.flatnonzero(firsts[1:] != ends[:-1]) + 1
-        run_first = firsts[np.r_[0, breaks]]
-        run_end = ends[np.r_[breaks - 1, len(visible) - 1]]
-        return [(int(f), int(e - f)) for f, e in zip(run_first, run_end)]
+        run_first = firsts[np.r_[0, breaks]].tolist()
+        run_end = ends[np.r_[breaks - 1, len(visible) - 1]].tolist()
+        return [(f, e - f) for f, e in zip(run_first, run_end)]
 
     def _render_one(self, camera_to_world: np.ndarray, heading_offset: float) -> View:
         world_to_camera = _invert_affine(camera_to_world)
