@@ -1,0 +1,129 @@
+"""The Where2Imagine proposer (paper section 3.2): a learned waypoint for each view.
+
+Each view's RGB is resized as the training shards were (PIL to the dataset's image size, then
+the model's own resize to its input size), the six views go through the network in one batch, the predicted
+``(dx, dy, theta)`` (in that view's camera frame) is pulled back to the free space the view's depth
+shows, and one ``RelativePose`` per view comes back.
+
+Train a checkpoint with ``imaginenav train where2imagine`` (see ``imaginenav.where2imagine.train``);
+the package looks for a shipped one at ``imaginenav/checkpoints/where2imagine_t11.safetensors``.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from imaginenav.core.geometry import RelativePose
+from imaginenav.core.types import View
+from imaginenav.proposers.common import pull_back_to_free
+from imaginenav.where2imagine.checkpoint import MissingCheckpointError
+
+__all__ = ["Where2ImagineProposer", "MissingCheckpointError", "default_checkpoint_path", "DEFAULT_CHECKPOINT_NAME"]
+
+log = logging.getLogger(__name__)
+
+DEFAULT_CHECKPOINT_NAME = "where2imagine_t11.safetensors"
+
+
+def default_checkpoint_path() -> Path:
+    """Where the package-shipped checkpoint lives (it may not exist)."""
+    from importlib.resources import files
+
+    return Path(str(files("imaginenav"))) / "checkpoints" / DEFAULT_CHECKPOINT_NAME
+
+
+class Where2ImagineProposer:
+    """Learned waypoints: one network forward over all views, then the depth pull-back."""
+
+    uses_imagination: bool = True
+
+    def __init__(
+        self,
+        checkpoint: str | os.PathLike | None = None,
+        device: str = "cpu",
+        threads: int | None = None,
+        *,
+        pull_back: bool = True,
+        margin: float = 0.3,
+        agent_radius: float = 0.18,
+        camera_height: float | None = None,
+    ) -> None:
+        import torch
+
+        from imaginenav.where2imagine.checkpoint import checkpoint_paths, load_checkpoint
+
+        path = Path(checkpoint) if checkpoint is not None else default_checkpoint_path()
+        weights, _ = checkpoint_paths(path)
+        if not weights.is_file():
+            raise MissingCheckpointError(
+                f"Where2Imagine checkpoint not found at {weights}; train one with "
+                f"`imaginenav train where2imagine --data-dir DATASET --out-dir OUT` and pass "
+                f"checkpoint=OUT/where2imagine_t11.safetensors (or choose the 'uniform' proposer)"
+            )
+        if threads:
+            torch.set_num_threads(int(threads))
+        self.device = torch.device(device)
+        self.model, self.config = load_checkpoint(weights, device=self.device)
+        self.checkpoint_path = weights
+        self.input_size = int(self.config["input_size"])
+        # Resize as the training shards were made (PIL to the dataset's size); the model resizes on.
+        self.image_size = int((self.config.get("extra") or {}).get("dataset_image_size") or self.input_size)
+        self.pull_back_enabled = bool(pull_back)
+        self.margin = float(margin)
+        self.agent_radius = float(agent_radius)
+        self.camera_height = camera_height
+        self.last_pulled_back: list[bool] = []
+        self.last_raw: list[RelativePose] = []
+        log.info(
+            "Where2Imagine proposer: %s (%s, %d px, T=%s) on %s",
+            weights.name,
+            self.config.get("backbone"),
+            self.input_size,
+            self.config.get("T"),
+            self.device,
+        )
+
+    def describe(self) -> dict[str, Any]:
+        """Provenance for run records."""
+        from imaginenav.where2imagine.checkpoint import sha256_of
+
+        return {
+            "checkpoint": str(self.checkpoint_path),
+            "sha256": sha256_of(self.checkpoint_path),
+            "backbone": self.config.get("backbone"),
+            "input_size": self.input_size,
+            "T": self.config.get("T"),
+        }
+
+    def predict(self, views: Sequence[View]) -> list[RelativePose]:
+        """The network's poses for the views, before any pull-back."""
+        from imaginenav.where2imagine.model import resize_rgb
+
+        if not views:
+            return []
+        batch = np.stack([resize_rgb(v.rgb, self.image_size) for v in views])
+        poses = self.model.predict(batch).cpu().numpy().astype(float)
+        return [RelativePose(float(dx), float(dy), float(theta)) for dx, dy, theta in poses]
+
+    def pull_back(self, view: View, pose: RelativePose) -> tuple[RelativePose, bool]:
+        if not self.pull_back_enabled:
+            return pose, False
+        return pull_back_to_free(
+            view, pose, margin=self.margin, agent_radius=self.agent_radius, camera_height=self.camera_height
+        )
+
+    def propose(self, views: Sequence[View]) -> list[RelativePose]:
+        raw = self.predict(views)
+        poses, pulled = [], []
+        for view, pose in zip(views, raw):
+            pose, moved = self.pull_back(view, pose)
+            poses.append(pose)
+            pulled.append(moved)
+        self.last_raw = raw
+        self.last_pulled_back = pulled
+        return poses

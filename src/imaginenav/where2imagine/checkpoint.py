@@ -1,0 +1,191 @@
+"""Where2Imagine checkpoints: ``<name>.safetensors`` (weights) + ``<name>.json`` (how it was made).
+
+The JSON beside the weights records the backbone, input size, the target normalisation (mean/std
+of the training targets, in ``dx, dy, theta`` order), ``T``, the sha256 of the dataset manifest,
+the training steps and the git revision of the code. A copy of the same JSON sits in the
+safetensors header (``__metadata__["config"]``), so a lone weights file still loads.
+
+``fp16=True`` stores the floating-point weights as float16 (a ResNet-18 is then about 22 MB);
+they are cast back to float32 on load.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import json
+import logging
+import os
+import subprocess
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from imaginenav.where2imagine.model import Where2ImagineNet
+
+__all__ = [
+    "CHECKPOINT_FORMAT",
+    "CheckpointError",
+    "MissingCheckpointError",
+    "checkpoint_paths",
+    "save_checkpoint",
+    "load_checkpoint",
+    "read_checkpoint_config",
+    "sha256_of",
+    "git_revision",
+]
+
+log = logging.getLogger(__name__)
+
+CHECKPOINT_FORMAT = "imaginenav.where2imagine/v1"
+
+
+class CheckpointError(RuntimeError):
+    """A Where2Imagine checkpoint that is missing, unreadable or does not fit the model."""
+
+
+class MissingCheckpointError(CheckpointError, FileNotFoundError):
+    """No checkpoint file where one was looked for."""
+
+
+def checkpoint_paths(path: str | os.PathLike) -> tuple[Path, Path]:
+    """``(weights, config)`` paths of a checkpoint named with or without its extension."""
+    path = Path(path)
+    if path.suffix in (".safetensors", ".json"):
+        stem = path.with_suffix("")
+    else:
+        stem = path
+    return stem.with_name(stem.name + ".safetensors"), stem.with_name(stem.name + ".json")
+
+
+def sha256_of(path: str | os.PathLike, chunk_size: int = 1 << 20) -> str:
+    """Hex sha256 of a file's bytes (for run records)."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for chunk in iter(lambda: handle.read(chunk_size), b""):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def git_revision(start: str | os.PathLike | None = None) -> str | None:
+    """The git commit of the checkout holding ``start`` (default: this package), or None."""
+    where = Path(start) if start is not None else Path(__file__).resolve().parent
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=where, capture_output=True, text=True, timeout=5, check=False
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    revision = out.stdout.strip()
+    return revision if out.returncode == 0 and revision else None
+
+
+def _atomic_write_bytes(path: Path, data: bytes) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
+
+
+def save_checkpoint(
+    model: Where2ImagineNet,
+    path: str | os.PathLike,
+    *,
+    fp16: bool = False,
+    T: int | None = None,
+    dataset_manifest_sha256: str | None = None,
+    train_steps: int | None = None,
+    extra: dict[str, Any] | None = None,
+) -> Path:
+    """Write ``<path>.safetensors`` and ``<path>.json``; returns the weights path."""
+    from safetensors.torch import save
+
+    weights_path, config_path = checkpoint_paths(path)
+    weights_path.parent.mkdir(parents=True, exist_ok=True)
+    tensors: dict[str, torch.Tensor] = {}
+    for name, tensor in model.state_dict().items():
+        tensor = tensor.detach().to("cpu")
+        # The normalisation buffers stay float32: they are tiny and their precision matters.
+        if fp16 and tensor.is_floating_point() and not name.startswith(("target_", "image_")):
+            tensor = tensor.to(torch.float16)
+        tensors[name] = tensor.contiguous().clone()
+    config: dict[str, Any] = {
+        "format": CHECKPOINT_FORMAT,
+        **model.config(),
+        "T": T,
+        "dataset_manifest_sha256": dataset_manifest_sha256,
+        "train_steps": train_steps,
+        "dtype": "float16" if fp16 else "float32",
+        "git_revision": git_revision(),
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "outputs": ["dx (m, right)", "dy (m, forward)", "theta (rad, CCW)"],
+    }
+    if extra:
+        config["extra"] = extra
+    config_text = json.dumps(config, indent=2, sort_keys=True)
+    _atomic_write_bytes(weights_path, save(tensors, metadata={"format": "pt", "config": config_text}))
+    _atomic_write_bytes(config_path, (config_text + "\n").encode("utf-8"))
+    log.info("wrote Where2Imagine checkpoint %s (%s)", weights_path, config["dtype"])
+    return weights_path
+
+
+def read_checkpoint_config(path: str | os.PathLike) -> dict[str, Any]:
+    """The JSON config of a checkpoint (the sidecar file, else the copy in the weights header)."""
+    weights_path, config_path = checkpoint_paths(path)
+    if not weights_path.is_file():
+        raise MissingCheckpointError(f"Where2Imagine checkpoint not found: {weights_path}")
+    if config_path.is_file():
+        try:
+            return json.loads(config_path.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            raise CheckpointError(f"cannot read checkpoint config {config_path}: {exc}") from exc
+    from safetensors import safe_open
+
+    try:
+        with safe_open(str(weights_path), framework="pt") as handle:
+            metadata = handle.metadata() or {}
+    except Exception as exc:  # safetensors raises its own error types for corrupt headers
+        raise CheckpointError(f"cannot read Where2Imagine checkpoint {weights_path}: {exc}") from exc
+    if "config" not in metadata:
+        raise CheckpointError(f"checkpoint {weights_path} has no {config_path.name} beside it and no embedded config")
+    log.warning("no %s beside %s; using the config embedded in the weights", config_path.name, weights_path.name)
+    return json.loads(metadata["config"])
+
+
+def load_checkpoint(
+    path: str | os.PathLike, *, device: str | torch.device = "cpu"
+) -> tuple[Where2ImagineNet, dict[str, Any]]:
+    """Rebuild the model of a checkpoint, in float32 and eval mode, with its config dict."""
+    from safetensors.torch import load_file
+
+    weights_path, _ = checkpoint_paths(path)
+    config = read_checkpoint_config(weights_path)
+    if config.get("format") != CHECKPOINT_FORMAT:
+        raise CheckpointError(
+            f"{weights_path} is not a Where2Imagine checkpoint (format {config.get('format')!r}, "
+            f"expected {CHECKPOINT_FORMAT!r})"
+        )
+    try:
+        tensors = load_file(str(weights_path), device="cpu")
+    except Exception as exc:  # a truncated or garbled file
+        raise CheckpointError(f"cannot read Where2Imagine checkpoint {weights_path}: {exc}") from exc
+    try:
+        model = Where2ImagineNet(
+            backbone=config["backbone"],
+            input_size=int(config["input_size"]),
+            target_mean=config["target_mean"],
+            target_std=config["target_std"],
+            image_mean=config.get("image_mean", (0.485, 0.456, 0.406)),
+            image_std=config.get("image_std", (0.229, 0.224, 0.225)),
+        )
+    except (KeyError, ValueError) as exc:
+        raise CheckpointError(f"checkpoint config of {weights_path} is incomplete or invalid: {exc}") from exc
+    state = {name: t.float() if t.is_floating_point() else t for name, t in tensors.items()}
+    missing, unexpected = model.load_state_dict(state, strict=False)
+    if missing or unexpected:
+        raise CheckpointError(
+            f"checkpoint {weights_path} does not fit a {config['backbone']} Where2Imagine model "
+            f"(missing {len(missing)} tensors, e.g. {missing[:2]}; unexpected {len(unexpected)}, e.g. {unexpected[:2]})"
+        )
+    model.to(device).eval()
+    return model, config
