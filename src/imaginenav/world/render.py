@@ -409,8 +409,8 @@ class Renderer:
             instance = mesh.instance[::3]
             horizontal = np.abs(mesh.normals[::3, 1]) > 0.9
             draw_class = np.where(instance != 0, 1, np.where(horizontal, 2, 0)).astype(np.int64)
-            # Grid cell of each triangle's centroid on the floor plane; boustrophedon order, so
-            # neighbouring cells (which cameras see together) are neighbouring ranges.
+            # Grid cell of each triangle's centroid on the floor plane, cells in serpentine order so
+            # that neighbouring cells are often neighbouring ranges (and merge into one draw).
             centroid = tris.mean(axis=1)
             origin = centroid.min(axis=0)
             cell = np.floor((centroid[:, [0, 2]] - origin[[0, 2]]) / chunk_size).astype(np.int64)
