@@ -34,8 +34,8 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass, field
-from typing import Any, Generator, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, Generator, Mapping
 
 import numpy as np
 from scipy import ndimage
@@ -234,7 +234,12 @@ class FrontierExplorationAgent:
         camera_spec: CameraSpec | None = None,
         detector=None,
         category_names: Mapping[int, str] | None = None,
+        *,
+        approach_controller=None,
     ) -> None:
+        """``detector``: any ``TargetDetector`` (none: explore only); ``category_names``: goal id -> name
+        (the dataset's table inverted), needed with a detector; ``approach_controller``: the
+        ``PointGoalController`` that drives to a detected target (default: a geometric controller)."""
         self.config = config or FBEAgentConfig()
         if camera_spec is None:
             raise FBEInputError("FrontierExplorationAgent needs the env's CameraSpec (camera_spec=env.camera_spec)")
@@ -245,6 +250,7 @@ class FrontierExplorationAgent:
             raise FBEInputError(f"cell_size {cfg.cell_size} and map_size {cfg.map_size} make no map")
         self.camera_spec = camera_spec
         self.detector = detector
+        self.approach_controller = approach_controller
         self.category_names = {int(k): str(v) for k, v in (category_names or {}).items()}
         # The geometric controller's depth evidence and grid graph, with this map's cell and height band.
         self._geometry = GeometricController(
@@ -331,7 +337,6 @@ class FrontierExplorationAgent:
             detections = self.detector.detect(target, views)
             if detections:
                 self.status = "approaching"
-                self._log("target_seen", target=target, views=[d.view_index for d in detections])
                 self._approacher = self._make_approacher()
                 self._approacher._steps = self.stats["steps"]
                 self._approach = self._approacher._approach(obs, target, detections, views)
@@ -644,7 +649,11 @@ class FrontierExplorationAgent:
             synthesizer=None,
             planner=None,
             detector=self.detector,
-            controller=GeometricController(GeometricControllerConfig(agent_radius=cfg.agent_radius), camera_spec=self.camera_spec),
+            controller=self.approach_controller
+            or GeometricController(
+                GeometricControllerConfig(agent_radius=cfg.agent_radius, pixel_stride=cfg.pixel_stride),
+                camera_spec=self.camera_spec,
+            ),
             category_names=self.category_names,
         )
 

@@ -336,12 +336,17 @@ class ImagineNavAgent:
             goal_in_episode = RelativePose(dx=float(stand[0]), dy=float(-stand[1]), theta=me.theta)
             goal = relative_pose_to_goal(me, goal_in_episode)
             self._log("approach", attempt=attempt, distance=distance, goal=goal.to_dict())
-            self.controller.reset(goal, obs)
-            while True:
-                action = self.controller.act(obs)
-                if action is None:
-                    break
-                obs = yield action
+            if goal.distance < cfg.min_waypoint_distance:
+                # Too close for the controller (it would count it reached at once): step in directly.
+                obs = yield from self._face(obs, nearest)
+                obs = yield Action.MOVE_FORWARD
+            else:
+                self.controller.reset(goal, obs)
+                while True:
+                    action = self.controller.act(obs)
+                    if action is None:
+                        break
+                    obs = yield action
             views = views_from_observations(obs, self.camera_spec)
             new = self.detector.detect(target, views)
             if new:

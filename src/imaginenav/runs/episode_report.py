@@ -134,8 +134,10 @@ def _write_html(path: Path, metrics, cycle_rows, topdown, target: str) -> None:
     for rec, name, views_name in cycle_rows:
         d = rec.decision
         tag = " (fallback)" if d.get("fallback") else ""
+        choice = d.get("choice")
+        chose = f"chose option {int(choice) + 1}" if choice is not None else "chose no option"
         parts.append(
-            f"<h3>Cycle {rec.index} (step {rec.step}): chose option {int(d.get('choice', 0)) + 1}{tag}</h3>"
+            f"<h3>Cycle {rec.index} (step {rec.step}): {chose}{tag}</h3>"
             f"<p>{html.escape(str(d.get('reason', '')))}</p>"
         )
         if views_name:

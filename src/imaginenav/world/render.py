@@ -312,6 +312,20 @@ def _validate_sensor(sensor: SensorConfig) -> None:
         raise RendererInputError(f"sensor depth range must satisfy 0 <= min < max, got ({sensor.min_depth}, {sensor.max_depth})")
 
 
+@functools.lru_cache(maxsize=1)
+def _load_torchvision_before_egl() -> None:
+    """Import torchvision (if installed) before the first EGL context of the process.
+
+    Seen here (torchvision 0.29 CUDA build, Mesa 22 llvmpipe): loading torchvision's native
+    extensions *after* an EGL context exists segfaults the process, while the other order works.
+    The agent builds its Where2Imagine model after the env's renderer, so the order is fixed here.
+    """
+    import importlib.util
+
+    if importlib.util.find_spec("torchvision") is not None:
+        import torchvision  # noqa: F401
+
+
 class Renderer:
     """Renders a ``SceneMesh`` from camera poses into ``View``s (rgb, depth, instance and category ids).
 
@@ -346,6 +360,7 @@ class Renderer:
 
     @staticmethod
     def _create_context() -> Any:
+        _load_torchvision_before_egl()
         try:
             import moderngl
         except ImportError as exc:
