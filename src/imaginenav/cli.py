@@ -144,6 +144,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--episode", default=None, help="episode id (default: one at random from the split)")
     run.add_argument("--goal", default=None, help="any object category the house has (open vocabulary)")
     run.add_argument("--out", default=None, help="run folder (default runs/<name>)")
+    run.add_argument("--max-steps", type=int, default=None, help="episode step limit (default 500, habitat's)")
     _add_component_args(run)
     run.set_defaults(func=_cmd_run)
 
@@ -179,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
     except CLIError as exc:
         print(f"imaginenav: error: {exc}", file=sys.stderr)
         return 2
-    except (FileNotFoundError, KeyError, ValueError, PermissionError, ImportError, RuntimeError) as exc:
+    except (OSError, LookupError, ValueError, ImportError, RuntimeError) as exc:
         # Errors from bad input carry a one-line message; the traceback is for -vv.
         logger.debug("error", exc_info=True)
         message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc

@@ -372,6 +372,11 @@ def config_from_args(args) -> RunConfig:
         if name == "vlm":
             options = {**vlm, **options}
         specs[kind] = ComponentSpec(name, options)
+    if getattr(args, "max_steps", None):
+        sim.max_steps = int(args.max_steps)
+    for kind, registry in (("proposer", PROPOSERS), ("synthesizer", SYNTHESIZERS), ("planner", PLANNERS), ("detector", DETECTORS), ("controller", CONTROLLERS)):
+        if specs[kind].name not in registry and ":" not in specs[kind].name:
+            registry.resolve(specs[kind].name)  # fail now, naming the choices, before any env is built
     return RunConfig(
         env=args.env,
         env_options=_parse_opts(args.env_opt),

@@ -1,0 +1,167 @@
+"""The ImagineNav agent in the real built-in world: a two-room house whose target is out of sight.
+
+The house (``two_room_dataset`` in tests/conftest.py) is built by hand with ``MeshBuilder`` and
+``world.furniture``: two 4 x 4 m rooms joined by a doorway, a bed in the far corner of the second.
+Its one episode (``generate_scene_dataset``, ``write_dataset``) starts deep in room 1 with
+``goal_visible_from_start`` False, which the first test checks again with ``is_goal_visible_from``.
+The agent (semantic planner, oracle synthesizer, geometric controller, a six-camera rig at 128x128)
+must find the bed, STOP at a view point, and leave the whole run folder.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+RESOLUTION = 128
+
+
+def test_two_room_house_is_what_the_test_needs(two_room_dataset):
+    """The start is in room 1, the bed in room 2, out of sight, reachable only through the doorway."""
+    from imaginenav.world.viewpoints import is_goal_visible_from
+
+    scene, grid, episode = two_room_dataset["scene"], two_room_dataset["grid"], two_room_dataset["episode"]
+    layout = two_room_dataset["layout"]
+    start = np.asarray(episode.start_position, float)
+    assert layout["room_1_x"][0] < start[0] < layout["room_1_x"][1]
+    assert not is_goal_visible_from(scene, grid, start, [layout["bed_instance"]], max_range=5.0, camera_height=0.88)
+    assert [g.object_id for g in episode.goals] == [layout["bed_instance"]]
+    # The only way between the rooms is the doorway: the geodesic path crosses x = 4 inside it.
+    view_points = np.concatenate([g.view_point_positions() for g in episode.goals])
+    path = grid.shortest_path(start, view_points)
+    assert len(path) >= 2 and path[-1][0] > layout["room_2_x"][0]
+    crossing = [(a, b) for a, b in zip(path[:-1], path[1:]) if (a[0] - 4.0) * (b[0] - 4.0) <= 0 and a[0] != b[0]]
+    assert crossing
+    a, b = crossing[0]
+    z_at_wall = a[2] + (b[2] - a[2]) * (4.0 - a[0]) / (b[0] - a[0])
+    assert layout["door_z"][0] < z_at_wall < layout["door_z"][1]
+    assert episode.info["geodesic_distance"] > 4.0
+
+
+def _run_config(root: Path, proposer: str):
+    from imaginenav.factory import ComponentSpec, RunConfig, _default_sim
+
+    sim = _default_sim()
+    sim.sensor.width = sim.sensor.height = RESOLUTION
+    return RunConfig(
+        dataset_root=str(root),
+        split="val",
+        sim=sim,
+        proposer=ComponentSpec(proposer),
+        synthesizer=ComponentSpec("oracle"),
+        planner=ComponentSpec("semantic"),
+        detector=ComponentSpec("semantic"),
+        controller=ComponentSpec("geometric"),
+        seed=0,
+        runs_dir=str(root / "runs"),
+    )
+
+
+def _check_run_folder(folder: Path, episode_id: str, proposer: str) -> None:
+    """Every file of the run folder is there and says what it should."""
+    metrics = json.loads((folder / "metrics.json").read_text())
+    assert metrics["episode_id"] == episode_id and metrics["object_category"] == "bed"
+    assert metrics["success"] == 1.0, f"the agent did not find the bed: {metrics}"
+    assert 0.0 < metrics["spl"] <= 1.0
+    assert metrics["num_steps"] < 500
+
+    record = json.loads((folder / "run.json").read_text())
+    assert record["config"]["proposer"]["name"] == proposer
+    assert record["config"]["synthesizer"]["name"] == "oracle"
+    assert record["config"]["planner"]["name"] == "semantic"
+    assert record["config"]["sim"]["sensor"]["width"] == RESOLUTION
+    assert record["seeds"] == {"run": 0}
+    assert "git_revision" in record
+    import imaginenav
+
+    # An editable install in a checkout records the checkout's commit (None outside one).
+    package_checkout = Path(imaginenav.__file__).resolve().parents[2]
+    if (package_checkout / ".git").exists():
+        assert re.fullmatch(r"[0-9a-f]{40}(-dirty)?", record["git_revision"] or ""), record["git_revision"]
+
+    lines = [json.loads(line) for line in (folder / "events.jsonl").read_text().splitlines() if line.strip()]
+    cycles = [r for r in lines if r["type"] == "cycle"]
+    events = [r for r in lines if r["type"] == "event"]
+    # The bed is out of sight at the start, so at least one planning cycle chose where to go.
+    assert cycles and cycles[0]["step"] == 0
+    assert all(len(c["proposals"]) == 6 and c["decision"]["choice"] in range(6) for c in cycles)
+    assert [e["event"] for e in events][0] == "target_seen" and events[-1]["event"] == "stop"
+
+    with Image.open(folder / "topdown.png") as img:
+        assert img.size[0] > 100 and img.size[1] > 100
+    cycle_images = sorted((folder / "cycles").glob("cycle_*.png"))
+    view_images = sorted((folder / "cycles").glob("views_*.png"))
+    assert [p.name for p in cycle_images] == [f"cycle_{c['index']:03d}.png" for c in cycles]
+    assert len(view_images) == len(cycles)
+    for path in cycle_images[:1] + view_images[:1]:
+        with Image.open(path) as img:
+            assert min(img.size) >= RESOLUTION
+    page = (folder / "index.html").read_text()
+    assert "topdown.png" in page
+    for path in cycle_images:
+        assert f"cycles/{path.name}" in page
+
+
+def _run_and_check(two_room_dataset, proposer: str, tmp_path: Path) -> None:
+    from imaginenav.factory import run_episode_to_folder
+
+    episode_id = str(two_room_dataset["episode"].episode_id)
+    config = _run_config(two_room_dataset["root"], proposer)
+    folder = tmp_path / "run"
+    result = run_episode_to_folder(config, episode_id=episode_id, out_dir=folder)
+    assert result["folder"] == folder
+    assert result["metrics"]["success"] == 1.0
+    _check_run_folder(folder, episode_id, proposer)
+
+
+@pytest.mark.gl
+def test_agent_finds_the_bed_in_the_other_room_uniform(two_room_dataset, tmp_path):
+    _run_and_check(two_room_dataset, "uniform", tmp_path)
+
+
+@pytest.mark.gl
+def test_agent_finds_the_bed_in_the_other_room_where2imagine(two_room_dataset, tmp_path):
+    from imaginenav.proposers.where2imagine import default_checkpoint_path
+
+    path = default_checkpoint_path()
+    if not path.exists():
+        pytest.skip(
+            f"no Where2Imagine checkpoint at {path}: train one with `imaginenav train where2imagine --data-dir DATA "
+            f"--out-dir OUT` (DATA: pairs from imaginenav.where2imagine.dataset.build_dataset) and copy "
+            f"OUT/where2imagine_t11.safetensors and OUT/where2imagine_t11.json into {path.parent}"
+        )
+    _run_and_check(two_room_dataset, "where2imagine", tmp_path)
+
+
+def test_run_folder_survives_a_cycle_that_turned_around(tmp_path):
+    """A cycle with no option worth driving to records choice None; its run folder must still be written."""
+    from imaginenav.agents.imaginenav import CycleRecord
+    from imaginenav.core.types import Intrinsics, View
+    from imaginenav.runs.episode_report import write_episode_folder
+
+    view = View(
+        rgb=np.zeros((32, 32, 3), np.uint8),
+        depth=np.full((32, 32), 0.5, np.float32),
+        intrinsics=Intrinsics.from_hfov(32, 32, 79.0),
+        camera_to_world=np.eye(4),
+    )
+    # As ImagineNavAgent._behaviour records it when _offered() is empty.
+    record = CycleRecord(
+        index=0,
+        step=0,
+        pose={"dx": 0.0, "dy": 0.0, "theta": 0.0},
+        proposals=[{"view": i, "camera_frame": {"dx": 0.0, "dy": 0.2, "theta": 0.0},
+                    "body_frame": {"dx": 0.0, "dy": 0.2, "theta": 0.0}, "pulled_back": True} for i in range(6)],
+        decision={"choice": None, "reason": "no option leads anywhere: turning around", "fallback": True, "usage": {}},
+        controller={"status": "turned_around", "steps": 6},
+        views=[view] * 6,
+        imagined=[view] * 6,
+    )
+    folder = write_episode_folder(tmp_path / "run", metrics={"success": 0.0, "spl": 0.0}, history=[record], events=[])
+    assert (folder / "index.html").exists() and (folder / "cycles" / "cycle_000.png").exists()
+    assert "turning around" in (folder / "index.html").read_text()

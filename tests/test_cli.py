@@ -1,0 +1,150 @@
+"""The ``imaginenav`` command line: one-line errors with exit status 2, and ``run`` leaving its folder."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from imaginenav.cli import main
+from imaginenav.factory import PLANNERS
+
+
+BUILT_PLANNERS: list["CountingSemanticPlanner"] = []
+"""Every CountingSemanticPlanner made, so a test can look at the one the CLI built."""
+
+
+class CountingSemanticPlanner:
+    """A user's planner (``--planner module:Class``): the semantic stand-in, counting its calls."""
+
+    def __init__(self, tag: str = "") -> None:
+        self.tag = tag
+        self.calls = 0
+        self._inner = None
+        BUILT_PLANNERS.append(self)
+
+    def bind(self, env) -> None:
+        from imaginenav.planners.semantic import SemanticPlanner
+
+        self._inner = SemanticPlanner(category_table=env.category_table)
+
+    def choose(self, target, options):
+        self.calls += 1
+        return self._inner.choose(target, options)
+
+
+def _error_lines(stderr: str) -> list[str]:
+    return [line for line in stderr.splitlines() if line.startswith("imaginenav: error:")]
+
+
+def _assert_one_line_error(rc: int, stderr: str) -> str:
+    assert rc == 2, stderr
+    assert "Traceback" not in stderr, stderr
+    lines = _error_lines(stderr)
+    assert len(lines) == 1, stderr
+    return lines[0]
+
+
+# ------------------------------------------------------------------------------------ world make
+def test_world_make_into_a_path_under_a_file_is_a_one_line_error(tmp_path, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    out = blocker / "dataset"
+    rc = main(["world", "make", "--houses", "1", "--episodes-per-house", "1", "--out", str(out)])
+    line = _assert_one_line_error(rc, capsys.readouterr().err)
+    assert str(out) in line
+
+
+@pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0, reason="root writes into read-only folders")
+def test_world_make_into_a_read_only_folder_is_a_one_line_error(tmp_path, capsys):
+    folder = tmp_path / "read_only"
+    folder.mkdir()
+    folder.chmod(0o500)
+    try:
+        rc = main(["world", "make", "--houses", "1", "--episodes-per-house", "1", "--out", str(folder / "ds")])
+    finally:
+        folder.chmod(0o700)
+    line = _assert_one_line_error(rc, capsys.readouterr().err)
+    assert str(folder) in line
+
+
+def test_world_make_error_from_the_console_script(tmp_path):
+    """The installed entry point's real exit status and stderr (no traceback, one line)."""
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    proc = subprocess.run(
+        [sys.executable, "-m", "imaginenav.cli", "world", "make", "--houses", "1", "--out", str(blocker / "ds")],
+        capture_output=True, text=True, timeout=120,
+    )
+    _assert_one_line_error(proc.returncode, proc.stderr)
+    assert proc.stdout == ""
+
+
+# ------------------------------------------------------------------------------------ run: bad input
+RUN_FAST = ["--proposer", "uniform", "--synthesizer", "oracle", "--resolution", "64", "64"]
+
+
+def _categories(root) -> list[str]:
+    from imaginenav.world.episodes import read_dataset
+
+    dataset = read_dataset(root, "val")
+    return sorted({c for s in dataset.scene_ids() for c in dataset.categories_in_scene(s)})
+
+
+def test_run_with_an_unknown_planner_names_the_choices(builtin_dataset, tmp_path, capsys):
+    rc = main(["run", "--dataset", str(builtin_dataset), "--planner", "nope", "--out", str(tmp_path / "run"), *RUN_FAST])
+    line = _assert_one_line_error(rc, capsys.readouterr().err)
+    assert "'nope'" in line
+    assert all(name in line for name in PLANNERS.names()), line
+    assert not (tmp_path / "run").exists()
+
+
+def test_run_with_a_goal_the_dataset_lacks_lists_what_it_has(builtin_dataset, tmp_path, capsys):
+    rc = main(["run", "--dataset", str(builtin_dataset), "--goal", "unicorn", "--out", str(tmp_path / "run"), *RUN_FAST])
+    line = _assert_one_line_error(rc, capsys.readouterr().err)
+    assert "unicorn" in line
+    have = _categories(builtin_dataset)
+    assert all(c in line for c in have), line
+
+
+def test_run_one_episode_with_a_goal_its_house_lacks_lists_what_it_has(builtin_dataset, tmp_path, capsys):
+    rc = main(
+        ["run", "--dataset", str(builtin_dataset), "--episode", "0", "--goal", "unicorn", "--out", str(tmp_path / "run"), *RUN_FAST]
+    )
+    line = _assert_one_line_error(rc, capsys.readouterr().err)
+    assert "unicorn" in line and "bed" in line
+
+
+# ------------------------------------------------------------------------------------ run: a folder
+@pytest.mark.gl
+def test_run_with_a_user_planner_writes_its_folder(two_room_dataset, tmp_path, capsys):
+    """``imaginenav run`` on the two-room house (tests/conftest.py) with ``--planner module:Class``."""
+    root, episode = two_room_dataset["root"], two_room_dataset["episode"]
+    planner = f"{__name__}:CountingSemanticPlanner"
+    out = tmp_path / "run"
+    BUILT_PLANNERS.clear()
+    rc = main([
+        "run", "--dataset", str(root), "--episode", str(episode.episode_id), "--planner", planner,
+        "--planner-opt", "tag=mine", "--out", str(out), *RUN_FAST,
+    ])
+    assert rc == 0
+    stdout = capsys.readouterr().out
+    assert f"episode {episode.episode_id} (bed)" in stdout and f"{out}/index.html" in stdout
+
+    (used,) = BUILT_PLANNERS
+    assert used.tag == "mine" and used.calls >= 1
+    for name in ("metrics.json", "run.json", "events.jsonl", "topdown.png", "index.html"):
+        assert (out / name).is_file(), name
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["episode_id"] == str(episode.episode_id) and metrics["num_steps"] >= 1
+    record = json.loads((out / "run.json").read_text())
+    assert record["config"]["planner"] == {"name": planner, "options": {"tag": "mine"}}
+    assert record["config"]["sim"]["sensor"]["width"] == 64
+    assert "git_revision" in record and record["seeds"] == {"run": 0}
+    cycles = [json.loads(line) for line in (out / "events.jsonl").read_text().splitlines() if '"type": "cycle"' in line]
+    assert len([c for c in cycles if c["decision"]["choice"] is not None]) == used.calls
+    assert len(list(Path(out, "cycles").glob("cycle_*.png"))) == len(cycles)

@@ -1,0 +1,143 @@
+"""The factory: components by name (an unknown name lists the known ones), a user's ``module:Class``."""
+
+from __future__ import annotations
+
+import sys
+
+import pytest
+
+from imaginenav.core.registry import UnknownComponentError
+from imaginenav.core.types import Decision
+from imaginenav.factory import (
+    CONTROLLERS,
+    DETECTORS,
+    ENVS,
+    PLANNERS,
+    PROPOSERS,
+    SYNTHESIZERS,
+    ComponentSpec,
+    RunConfig,
+    build_agent,
+    build_env,
+    run_episode,
+)
+from imaginenav.world.config import SensorConfig, SimConfig
+
+REGISTRIES = {
+    "proposer": PROPOSERS,
+    "synthesizer": SYNTHESIZERS,
+    "planner": PLANNERS,
+    "detector": DETECTORS,
+    "controller": CONTROLLERS,
+    "env": ENVS,
+}
+
+
+class RecordingPlanner:
+    """A user's planner: always the first option; remembers its options, calls and the env it was bound to."""
+
+    def __init__(self, label: str = "default") -> None:
+        self.label = label
+        self.calls: list[tuple[str, int]] = []
+        self.bound_to = None
+
+    def bind(self, env) -> None:
+        self.bound_to = env
+
+    def choose(self, target: str, options) -> Decision:
+        self.calls.append((target, len(options)))
+        return Decision(choice=0, reason=f"{self.label}: the first one")
+
+
+USER_PLANNER = f"{__name__}:RecordingPlanner"
+
+
+def test_user_planner_is_importable_by_its_module_path():
+    # The factory imports "module:Class"; this module must be importable under its own name.
+    assert sys.modules[__name__].RecordingPlanner is RecordingPlanner
+    assert PLANNERS.resolve(USER_PLANNER) is RecordingPlanner
+
+
+def _env(root, max_steps: int = 500):
+    from imaginenav.envs.builtin import BuiltinEnvConfig, BuiltinNavEnv
+
+    sensor = SensorConfig(width=64, height=64, rig_headings_deg=SensorConfig.panorama_headings(6))
+    return BuiltinNavEnv(BuiltinEnvConfig(dataset_root=str(root), split="val", sim=SimConfig(sensor=sensor, max_steps=max_steps)))
+
+
+def _config(root, **specs) -> RunConfig:
+    base = {
+        "proposer": ComponentSpec("uniform"),
+        "synthesizer": ComponentSpec("oracle"),
+        "planner": ComponentSpec("semantic"),
+        "detector": ComponentSpec("semantic"),
+        "controller": ComponentSpec("geometric"),
+    }
+    base.update(specs)
+    return RunConfig(dataset_root=str(root), split="val", **base)
+
+
+@pytest.mark.parametrize("kind", list(REGISTRIES))
+def test_unknown_name_lists_every_known_name(kind):
+    registry = REGISTRIES[kind]
+    with pytest.raises(UnknownComponentError) as info:
+        registry.resolve("nope")
+    message = str(info.value)
+    assert "\n" not in message
+    assert f"unknown {kind} 'nope'" in message
+    assert registry.names() and all(name in message for name in registry.names())
+    assert "module:Class" in message
+
+
+@pytest.fixture(scope="module")
+def env(builtin_dataset):
+    """An env for building agents (never reset here, so no renderer is made)."""
+    env = _env(builtin_dataset)
+    yield env
+    env.close()
+
+
+@pytest.mark.parametrize("kind", ["proposer", "synthesizer", "planner", "detector", "controller"])
+def test_build_agent_with_an_unknown_component_names_the_choices(builtin_dataset, env, kind):
+    with pytest.raises(UnknownComponentError) as info:
+        build_agent(_config(builtin_dataset, **{kind: ComponentSpec("nope")}), env)
+    assert all(name in str(info.value) for name in REGISTRIES[kind].names())
+
+
+def test_build_env_with_an_unknown_env_names_the_choices(builtin_dataset):
+    with pytest.raises(UnknownComponentError, match="builtin.*habitat|habitat.*builtin"):
+        build_env(RunConfig(env="nope", dataset_root=str(builtin_dataset)))
+
+
+def test_unknown_option_of_a_known_component_names_the_known_options(builtin_dataset, env):
+    with pytest.raises(ValueError, match=r"unknown option.*'no_such_option'.*min_target_pixels"):
+        build_agent(_config(builtin_dataset, planner=ComponentSpec("semantic", {"no_such_option": 1})), env)
+
+
+def test_user_component_as_module_class_is_built_with_its_options_and_bound(builtin_dataset, env):
+    agent = build_agent(_config(builtin_dataset, planner=ComponentSpec(USER_PLANNER, {"label": "mine"})), env)
+    assert type(agent.planner) is RecordingPlanner
+    assert agent.planner.label == "mine"
+    assert agent.planner.bound_to is env
+
+
+@pytest.mark.gl
+def test_user_planner_drives_the_agent_in_an_episode(builtin_dataset):
+    """The user's planner is the one asked in every planning cycle of a real episode."""
+    env = _env(builtin_dataset, max_steps=30)
+    try:
+        hidden = [e for e in env.episodes if not e.info.get("goal_visible_from_start", True)]
+        assert hidden, "the fixture dataset has no episode whose goal is out of sight at the start"
+        episode = hidden[0]
+        config = _config(builtin_dataset, planner=ComponentSpec(USER_PLANNER, {"label": "mine"}))
+        result = run_episode(config, env=env, episode_id=str(episode.episode_id), record_images=False)
+        agent = result["agent"]
+        assert type(agent.planner) is RecordingPlanner
+        decided = [c for c in agent.history if c.decision.get("choice") is not None]
+        assert decided, "no planning cycle ran"
+        assert len(agent.planner.calls) == len(decided)
+        assert all(target == episode.object_category and 1 <= n <= 6 for target, n in agent.planner.calls)
+        assert all(c.decision["reason"] == "mine: the first one" for c in decided)
+        assert result["metrics"]["num_steps"] <= 30
+    finally:
+        env.close()
