@@ -32,6 +32,8 @@ def run_config_for(job: EpisodeJob):
         sim.sensor.width, sim.sensor.height = cfg["resolution"]
     if cfg.get("panorama", "rig") == "turn":
         sim.sensor.rig_headings_deg = (0.0,)
+    if cfg.get("max_steps"):
+        sim.max_steps = int(cfg["max_steps"])
     specs = {
         kind: ComponentSpec(method.get(kind, default), dict(method.get(f"{kind}_options", {})))
         for kind, default in (
