@@ -165,3 +165,33 @@ def test_run_folder_survives_a_cycle_that_turned_around(tmp_path):
     folder = write_episode_folder(tmp_path / "run", metrics={"success": 0.0, "spl": 0.0}, history=[record], events=[])
     assert (folder / "index.html").exists() and (folder / "cycles" / "cycle_000.png").exists()
     assert "turning around" in (folder / "index.html").read_text()
+
+
+def test_target_surface_points_back_project_the_detection_through_its_view() -> None:
+    """A 5 x 5 patch around a pixel (or a mask) at 2 m depth lands 2 m along the camera's view, in episode (x, z)."""
+    from imaginenav.agents.imaginenav import target_surface_points
+    from imaginenav.core.geometry import camera_to_world
+    from imaginenav.core.protocols import Detection
+    from imaginenav.core.types import Intrinsics, View
+
+    intrinsics = Intrinsics.from_hfov(64, 48, 79.0)
+    depth = np.full((48, 64), 2.0, np.float32)
+    turned = camera_to_world(np.array([1.0, 0.0, -3.0]), np.pi / 2, 0.0, 0.88)  # at (1, -3), facing -x (left)
+    views = [
+        View(rgb=np.zeros((48, 64, 3), np.uint8), depth=depth, intrinsics=intrinsics, camera_to_world=np.eye(4)),
+        View(rgb=np.zeros((48, 64, 3), np.uint8), depth=depth, intrinsics=intrinsics, camera_to_world=turned),
+    ]
+    centre = (32, 24)
+    right = (32 + 0.5 - intrinsics.cx) / intrinsics.fx * 2.0  # the pixel centre's offset right of the axis at 2 m
+    points = target_surface_points([Detection(view_index=0, pixel=centre)], views)
+    assert points.shape == (25, 2)
+    assert np.allclose(points.mean(axis=0), [right, -2.0])  # 2 m ahead (-z) of the origin
+    mask = np.zeros((48, 64), bool)
+    mask[24, 32] = True
+    (point,) = target_surface_points([Detection(view_index=1, pixel=(0, 0), mask=mask)], views)
+    assert np.allclose(point, [1.0 - 2.0, -3.0 - right])  # 2 m along -x from (1, -3); its right is -z
+    both = target_surface_points([Detection(0, centre), Detection(1, (0, 0), mask=mask)], views)
+    assert both.shape == (26, 2)
+    # Depth outside the view's valid range (no return) gives no points.
+    views[0].depth = np.full((48, 64), 5.0, np.float32)
+    assert target_surface_points([Detection(0, centre)], views).shape == (0, 2)

@@ -2,149 +2,25 @@
 
 from __future__ import annotations
 
-import base64
-import http.server
-import io
-import json
 import logging
-import threading
 
 import numpy as np
 import pytest
-from PIL import Image
 
 from imaginenav.core.protocols import TargetDetector
 from imaginenav.core.types import Intrinsics, View
 from imaginenav.detectors.vlm import DetectorInputError, VLMDetector, VLMDetectorConfig
 from imaginenav.vlm.client import VLMConfig
+from imaginenav.vlm.testing import ScriptedChatServer, decode_data_url, image_urls, message_texts
 
 FAKE_KEY = "sk-test-FAKEKEY-0123456789abcdefDONOTLEAK"
 KEY_ENV = "IMAGINENAV_TEST_VLM_KEY"
 
-# --- A scripted OpenAI-compatible chat-completions server on 127.0.0.1 (a real HTTP server). ---
-
-
-class ScriptedOpenAIServer:
-    """Answers POST /v1/chat/completions from a script of steps, recording every request."""
-
-    def __init__(self) -> None:
-        self.steps: list[dict] = []
-        self.requests: list[dict] = []
-        self._lock = threading.Lock()
-        self._stop = threading.Event()
-        server = self
-
-        class Handler(http.server.BaseHTTPRequestHandler):
-            def log_message(self, *args) -> None:  # Keep test output clean.
-                pass
-
-            def do_POST(self) -> None:
-                length = int(self.headers.get("Content-Length", 0))
-                body = self.rfile.read(length)
-                with server._lock:
-                    server.requests.append(
-                        {"path": self.path, "headers": {k.lower(): v for k, v in self.headers.items()}, "json": json.loads(body or b"{}")}
-                    )
-                    step = server.steps.pop(0) if server.steps else {"status": 500, "error": "script exhausted"}
-                if step.get("sleep"):
-                    server._stop.wait(step["sleep"])
-                if self.path != "/v1/chat/completions":
-                    step = {"status": 404, "error": f"no route {self.path}"}
-                status = step.get("status", 200)
-                if "raw" in step:
-                    payload = step["raw"].encode()
-                elif status == 200:
-                    model = server.requests[-1]["json"].get("model", "")
-                    payload = json.dumps(
-                        {
-                            "id": "chatcmpl-test",
-                            "object": "chat.completion",
-                            "created": 0,
-                            "model": model,
-                            "choices": [
-                                {
-                                    "index": 0,
-                                    "message": {"role": "assistant", "content": step.get("content", "")},
-                                    "finish_reason": "stop",
-                                }
-                            ],
-                            "usage": step.get(
-                                "usage", {"prompt_tokens": 1000, "completion_tokens": 50, "total_tokens": 1050}
-                            ),
-                        }
-                    ).encode()
-                else:
-                    payload = json.dumps({"error": {"message": step.get("error", "error"), "type": "test"}}).encode()
-                try:
-                    self.send_response(status)
-                    self.send_header("Content-Type", "application/json")
-                    self.send_header("Content-Length", str(len(payload)))
-                    for name, value in step.get("headers", {}).items():
-                        self.send_header(name, value)
-                    self.end_headers()
-                    self.wfile.write(payload)
-                except (BrokenPipeError, ConnectionResetError):  # The client gave up (a timeout test).
-                    pass
-
-        self.httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
-        self.httpd.daemon_threads = True
-        self.thread = threading.Thread(target=self.httpd.serve_forever, kwargs={"poll_interval": 0.02}, daemon=True)
-        self.thread.start()
-
-    @property
-    def url(self) -> str:
-        return f"http://127.0.0.1:{self.httpd.server_address[1]}/v1"
-
-    def reply(self, content: str, **step) -> "ScriptedOpenAIServer":
-        self.steps.append({"content": content, **step})
-        return self
-
-    def fail(self, status: int, error: str = "error", **step) -> "ScriptedOpenAIServer":
-        self.steps.append({"status": status, "error": error, **step})
-        return self
-
-    def close(self) -> None:
-        self._stop.set()
-        self.httpd.shutdown()
-        self.httpd.server_close()
-
 
 @pytest.fixture
 def server():
-    srv = ScriptedOpenAIServer()
-    yield srv
-    srv.close()
-
-
-def user_texts(request: dict) -> list[str]:
-    """Every text part of every message of a recorded request."""
-    texts = []
-    for message in request["json"]["messages"]:
-        content = message["content"]
-        if isinstance(content, str):
-            texts.append(content)
-        else:
-            texts.extend(part["text"] for part in content if part["type"] == "text")
-    return texts
-
-
-def image_urls(request: dict) -> list[str]:
-    return [
-        part["image_url"]["url"]
-        for message in request["json"]["messages"]
-        if not isinstance(message["content"], str)
-        for part in message["content"]
-        if part["type"] == "image_url"
-    ]
-
-
-def decode_data_url(url: str) -> Image.Image:
-    header, _, data = url.partition(",")
-    assert header.startswith("data:image/") and header.endswith(";base64"), header
-    return Image.open(io.BytesIO(base64.b64decode(data)))
-
-
-# --- end of the scripted server ---
+    with ScriptedChatServer() as srv:
+        yield srv
 
 
 @pytest.fixture(autouse=True)
@@ -182,8 +58,8 @@ def test_one_stitched_request_and_a_detection_in_view_coordinates(server):
     assert (detections[0].view_index, detections[0].pixel) == (1, (10, 40))
     assert len(server.requests) == 1
     request = server.requests[0]
-    assert request["json"]["model"] == "test-vlm"
-    (prompt,) = user_texts(request)
+    assert request["model"] == "test-vlm"
+    (prompt,) = message_texts(request)
     assert "chair" in prompt and "6 camera views" in prompt and "64 pixels wide" in prompt
     assert '"Visible"' in prompt and '"View"' in prompt and '"Pixel"' in prompt
     (url,) = image_urls(request)
@@ -198,7 +74,7 @@ def test_pixel_is_scaled_from_the_tile_to_the_view(server):
     detector = make_detector(server, tile=(128, 128))
     (detection,) = detector.detect("bed", make_views(size=64))
     assert detection.view_index == 2 and detection.pixel == (63, 0)
-    assert "128 pixels wide" in user_texts(server.requests[0])[0]
+    assert "128 pixels wide" in message_texts(server.requests[0])[0]
 
 
 def test_not_visible_is_no_detection(server):
@@ -217,7 +93,7 @@ def test_bad_reply_is_asked_again_then_recorded_as_no_detection(server, caplog):
     assert record.failed and detector.failures == 1 and len(record.errors) == 2
     assert "out of range" in record.errors[0] and "no JSON object" in record.errors[1]
     assert record.replies == ['{"Visible": true, "View": 9, "Pixel": [1, 1]}', "a plant, top left"]
-    correction = server.requests[1]["json"]["messages"][2]["content"]
+    correction = server.requests[1]["messages"][2]["content"]
     assert "out of range" in correction and "1 to 6" in correction
     assert "no usable answer" in caplog.text
 
@@ -229,7 +105,7 @@ def test_bad_reply_then_good_one(server):
 
 
 def test_timeout_and_server_errors_are_recorded_not_raised(server):
-    server.reply("{}", sleep=1.5).reply("{}", sleep=1.5)
+    server.reply("{}", delay_s=1.5).reply("{}", delay_s=1.5)
     detector = make_detector(server, timeout_s=0.3, max_retries=1)
     assert detector.detect("bed", make_views()) == []
     assert detector.last_record.failed and "timeout" in detector.last_record.errors[0]

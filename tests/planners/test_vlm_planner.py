@@ -2,152 +2,30 @@
 
 from __future__ import annotations
 
-import base64
 import http.server
-import io
 import json
 import logging
 import math
-import threading
 import time
 
 import numpy as np
 import pytest
-from PIL import Image
 
 from imaginenav.core.geometry import RelativePose
 from imaginenav.core.protocols import Option, Planner
 from imaginenav.core.types import Intrinsics, View
 from imaginenav.planners.vlm import PlannerInputError, VLMPlanner, VLMPlannerConfig, free_space_ahead
 from imaginenav.vlm.client import VLMBudgetExceeded, VLMConfig
+from imaginenav.vlm.testing import Reply, ScriptedChatServer, decode_data_url, image_urls, message_texts
 
 FAKE_KEY = "sk-test-FAKEKEY-0123456789abcdefDONOTLEAK"
 KEY_ENV = "IMAGINENAV_TEST_VLM_KEY"
 
-# --- A scripted OpenAI-compatible chat-completions server on 127.0.0.1 (a real HTTP server). ---
-
-
-class ScriptedOpenAIServer:
-    """Answers POST /v1/chat/completions from a script of steps, recording every request."""
-
-    def __init__(self) -> None:
-        self.steps: list[dict] = []
-        self.requests: list[dict] = []
-        self._lock = threading.Lock()
-        self._stop = threading.Event()
-        server = self
-
-        class Handler(http.server.BaseHTTPRequestHandler):
-            def log_message(self, *args) -> None:  # Keep test output clean.
-                pass
-
-            def do_POST(self) -> None:
-                length = int(self.headers.get("Content-Length", 0))
-                body = self.rfile.read(length)
-                with server._lock:
-                    server.requests.append(
-                        {"path": self.path, "headers": {k.lower(): v for k, v in self.headers.items()}, "json": json.loads(body or b"{}")}
-                    )
-                    step = server.steps.pop(0) if server.steps else {"status": 500, "error": "script exhausted"}
-                if step.get("sleep"):
-                    server._stop.wait(step["sleep"])
-                if self.path != "/v1/chat/completions":
-                    step = {"status": 404, "error": f"no route {self.path}"}
-                status = step.get("status", 200)
-                if "raw" in step:
-                    payload = step["raw"].encode()
-                elif status == 200:
-                    model = server.requests[-1]["json"].get("model", "")
-                    payload = json.dumps(
-                        {
-                            "id": "chatcmpl-test",
-                            "object": "chat.completion",
-                            "created": 0,
-                            "model": model,
-                            "choices": [
-                                {
-                                    "index": 0,
-                                    "message": {"role": "assistant", "content": step.get("content", "")},
-                                    "finish_reason": "stop",
-                                }
-                            ],
-                            "usage": step.get(
-                                "usage", {"prompt_tokens": 1000, "completion_tokens": 50, "total_tokens": 1050}
-                            ),
-                        }
-                    ).encode()
-                else:
-                    payload = json.dumps({"error": {"message": step.get("error", "error"), "type": "test"}}).encode()
-                try:
-                    self.send_response(status)
-                    self.send_header("Content-Type", "application/json")
-                    self.send_header("Content-Length", str(len(payload)))
-                    for name, value in step.get("headers", {}).items():
-                        self.send_header(name, value)
-                    self.end_headers()
-                    self.wfile.write(payload)
-                except (BrokenPipeError, ConnectionResetError):  # The client gave up (a timeout test).
-                    pass
-
-        self.httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
-        self.httpd.daemon_threads = True
-        self.thread = threading.Thread(target=self.httpd.serve_forever, kwargs={"poll_interval": 0.02}, daemon=True)
-        self.thread.start()
-
-    @property
-    def url(self) -> str:
-        return f"http://127.0.0.1:{self.httpd.server_address[1]}/v1"
-
-    def reply(self, content: str, **step) -> "ScriptedOpenAIServer":
-        self.steps.append({"content": content, **step})
-        return self
-
-    def fail(self, status: int, error: str = "error", **step) -> "ScriptedOpenAIServer":
-        self.steps.append({"status": status, "error": error, **step})
-        return self
-
-    def close(self) -> None:
-        self._stop.set()
-        self.httpd.shutdown()
-        self.httpd.server_close()
-
 
 @pytest.fixture
 def server():
-    srv = ScriptedOpenAIServer()
-    yield srv
-    srv.close()
-
-
-def user_texts(request: dict) -> list[str]:
-    """Every text part of every message of a recorded request."""
-    texts = []
-    for message in request["json"]["messages"]:
-        content = message["content"]
-        if isinstance(content, str):
-            texts.append(content)
-        else:
-            texts.extend(part["text"] for part in content if part["type"] == "text")
-    return texts
-
-
-def image_urls(request: dict) -> list[str]:
-    return [
-        part["image_url"]["url"]
-        for message in request["json"]["messages"]
-        if not isinstance(message["content"], str)
-        for part in message["content"]
-        if part["type"] == "image_url"
-    ]
-
-
-def decode_data_url(url: str) -> Image.Image:
-    header, _, data = url.partition(",")
-    assert header.startswith("data:image/") and header.endswith(";base64"), header
-    return Image.open(io.BytesIO(base64.b64decode(data)))
-
-
-# --- end of the scripted server ---
+    with ScriptedChatServer() as srv:
+        yield srv
 
 
 @pytest.fixture(autouse=True)
@@ -206,11 +84,11 @@ def test_request_carries_model_goal_options_one_stitched_image_and_answer_format
     assert decision.usage["calls"] == 1 and decision.usage["prompt_tokens"] == 3000
     assert decision.usage["completion_tokens"] == 40
     assert len(server.requests) == 1
-    request = server.requests[0]
-    assert request["path"] == "/v1/chat/completions"
-    assert request["json"]["model"] == "test-vlm-mini"
-    assert request["headers"]["authorization"] == f"Bearer {FAKE_KEY}"
-    (prompt,) = user_texts(request)
+    request = server.received[0]
+    assert request.path == "/v1/chat/completions"
+    assert request.body["model"] == "test-vlm-mini"
+    assert request.headers["authorization"] == f"Bearer {FAKE_KEY}"
+    (prompt,) = message_texts(request.body)
     assert "bed" in prompt
     assert "Your choice should first be based on discovering navigation targets" in prompt
     assert '"Reason"' in prompt and '"Choice"' in prompt and "1 to 6" in prompt
@@ -222,7 +100,7 @@ def test_request_carries_model_goal_options_one_stitched_image_and_answer_format
         assert f"dx {option.pose.dx:+.2f} m".replace("-0.00", "+0.00") in line
         assert f"dy {option.pose.dy:+.2f} m" in line
         assert f"heading {heading:+.0f} deg" in line
-    urls = image_urls(request)
+    urls = image_urls(request.body)
     assert len(urls) == 1
     image = decode_data_url(urls[0])
     stitched = planner.stitch(options)
@@ -259,7 +137,7 @@ def test_out_of_range_choice_is_asked_again_once_then_falls_back_to_free_space(s
     assert len(decision.raw["errors"]) == 2
     assert decision.usage["calls"] == 2
     # The re-ask shows the model its own answer and a short correction, with the same image.
-    messages = server.requests[1]["json"]["messages"]
+    messages = server.requests[1]["messages"]
     assert [m["role"] for m in messages] == ["user", "assistant", "user"]
     assert messages[1]["content"] == '{"Reason": "r", "Choice": 9}'
     assert "out of range" in messages[2]["content"] and "1 to 6" in messages[2]["content"]
@@ -278,7 +156,7 @@ def test_non_json_reply_twice_falls_back(server, options):
     decision = make_planner(server).choose("tv_monitor", options)
     assert decision.fallback and decision.choice == 3
     assert "no JSON object" in decision.reason
-    assert "tv monitor" in user_texts(server.requests[0])[0]
+    assert "tv monitor" in message_texts(server.requests[0])[0]
 
 
 def test_rate_limit_then_success_is_retried(server, options):
@@ -291,7 +169,7 @@ def test_rate_limit_then_success_is_retried(server, options):
 
 def test_timeout_retries_then_recorded_fallback(server, options):
     for _ in range(2):
-        server.reply('{"Reason": "late", "Choice": 1}', sleep=2.0)
+        server.reply('{"Reason": "late", "Choice": 1}', delay_s=2.0)
     planner = make_planner(server, timeout_s=0.5, max_retries=1)
     start = time.perf_counter()
     decision = planner.choose("bed", options)
@@ -318,8 +196,7 @@ def test_server_errors_and_client_errors(server, options):
 
 
 def test_garbage_response_body_and_refused_connection_fall_back(server, options):
-    server.steps.append({"raw": "<html>proxy error</html>"})
-    server.steps.append({"raw": '{"id": "x", "choices": []}'})
+    server.add(Reply(body="<html>proxy error</html>"), Reply(body='{"id": "x", "choices": []}'))
     planner = make_planner(server, max_retries=0)
     first = planner.choose("bed", options)
     second = planner.choose("bed", options)

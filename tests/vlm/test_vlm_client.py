@@ -2,12 +2,8 @@
 
 from __future__ import annotations
 
-import base64
-import http.server
-import io
 import json
 import logging
-import threading
 
 import numpy as np
 import pytest
@@ -26,134 +22,16 @@ from imaginenav.vlm.client import (
     estimate_image_tokens,
     load_prompt,
 )
+from imaginenav.vlm.testing import Reply, ScriptedChatServer, decode_data_url, image_urls
 
 FAKE_KEY = "sk-test-FAKEKEY-0123456789abcdefDONOTLEAK"
 KEY_ENV = "IMAGINENAV_TEST_VLM_KEY"
 
-# --- A scripted OpenAI-compatible chat-completions server on 127.0.0.1 (a real HTTP server). ---
-
-
-class ScriptedOpenAIServer:
-    """Answers POST /v1/chat/completions from a script of steps, recording every request."""
-
-    def __init__(self) -> None:
-        self.steps: list[dict] = []
-        self.requests: list[dict] = []
-        self._lock = threading.Lock()
-        self._stop = threading.Event()
-        server = self
-
-        class Handler(http.server.BaseHTTPRequestHandler):
-            def log_message(self, *args) -> None:  # Keep test output clean.
-                pass
-
-            def do_POST(self) -> None:
-                length = int(self.headers.get("Content-Length", 0))
-                body = self.rfile.read(length)
-                with server._lock:
-                    server.requests.append(
-                        {"path": self.path, "headers": {k.lower(): v for k, v in self.headers.items()}, "json": json.loads(body or b"{}")}
-                    )
-                    step = server.steps.pop(0) if server.steps else {"status": 500, "error": "script exhausted"}
-                if step.get("sleep"):
-                    server._stop.wait(step["sleep"])
-                if self.path != "/v1/chat/completions":
-                    step = {"status": 404, "error": f"no route {self.path}"}
-                status = step.get("status", 200)
-                if "raw" in step:
-                    payload = step["raw"].encode()
-                elif status == 200:
-                    model = server.requests[-1]["json"].get("model", "")
-                    payload = json.dumps(
-                        {
-                            "id": "chatcmpl-test",
-                            "object": "chat.completion",
-                            "created": 0,
-                            "model": model,
-                            "choices": [
-                                {
-                                    "index": 0,
-                                    "message": {"role": "assistant", "content": step.get("content", "")},
-                                    "finish_reason": "stop",
-                                }
-                            ],
-                            "usage": step.get(
-                                "usage", {"prompt_tokens": 1000, "completion_tokens": 50, "total_tokens": 1050}
-                            ),
-                        }
-                    ).encode()
-                else:
-                    payload = json.dumps({"error": {"message": step.get("error", "error"), "type": "test"}}).encode()
-                try:
-                    self.send_response(status)
-                    self.send_header("Content-Type", "application/json")
-                    self.send_header("Content-Length", str(len(payload)))
-                    for name, value in step.get("headers", {}).items():
-                        self.send_header(name, value)
-                    self.end_headers()
-                    self.wfile.write(payload)
-                except (BrokenPipeError, ConnectionResetError):  # The client gave up (a timeout test).
-                    pass
-
-        self.httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
-        self.httpd.daemon_threads = True
-        self.thread = threading.Thread(target=self.httpd.serve_forever, kwargs={"poll_interval": 0.02}, daemon=True)
-        self.thread.start()
-
-    @property
-    def url(self) -> str:
-        return f"http://127.0.0.1:{self.httpd.server_address[1]}/v1"
-
-    def reply(self, content: str, **step) -> "ScriptedOpenAIServer":
-        self.steps.append({"content": content, **step})
-        return self
-
-    def fail(self, status: int, error: str = "error", **step) -> "ScriptedOpenAIServer":
-        self.steps.append({"status": status, "error": error, **step})
-        return self
-
-    def close(self) -> None:
-        self._stop.set()
-        self.httpd.shutdown()
-        self.httpd.server_close()
-
 
 @pytest.fixture
 def server():
-    srv = ScriptedOpenAIServer()
-    yield srv
-    srv.close()
-
-
-def user_texts(request: dict) -> list[str]:
-    """Every text part of every message of a recorded request."""
-    texts = []
-    for message in request["json"]["messages"]:
-        content = message["content"]
-        if isinstance(content, str):
-            texts.append(content)
-        else:
-            texts.extend(part["text"] for part in content if part["type"] == "text")
-    return texts
-
-
-def image_urls(request: dict) -> list[str]:
-    return [
-        part["image_url"]["url"]
-        for message in request["json"]["messages"]
-        if not isinstance(message["content"], str)
-        for part in message["content"]
-        if part["type"] == "image_url"
-    ]
-
-
-def decode_data_url(url: str) -> Image.Image:
-    header, _, data = url.partition(",")
-    assert header.startswith("data:image/") and header.endswith(";base64"), header
-    return Image.open(io.BytesIO(base64.b64decode(data)))
-
-
-# --- end of the scripted server ---
+    with ScriptedChatServer() as srv:
+        yield srv
 
 
 @pytest.fixture(autouse=True)
@@ -181,7 +59,7 @@ def test_chat_sends_text_and_images_and_counts_usage_and_cost(server):
     reply = client.chat("describe", [rgb(1), Image.fromarray(rgb(2, (10, 12, 3)))], system="be brief")
     assert (reply.text, reply.cached, reply.attempts) == ("hello", False, 1)
     assert reply.usage == {"prompt_tokens": 2000, "completion_tokens": 100, "total_tokens": 2100}
-    body = server.requests[0]["json"]
+    body = server.requests[0]
     assert body["model"] == "test-vlm" and body["temperature"] == 0.3 and body["max_tokens"] == 77
     assert body["messages"][0] == {"role": "system", "content": "be brief"}
     parts = body["messages"][1]["content"]
@@ -202,7 +80,7 @@ def test_followups_become_assistant_and_user_turns(server):
     server.reply("fixed")
     client = make_client(server)
     client.chat("q", [rgb()], followups=[("bad answer", "please answer in JSON")])
-    messages = server.requests[0]["json"]["messages"]
+    messages = server.requests[0]["messages"]
     assert [m["role"] for m in messages] == ["user", "assistant", "user"]
     assert messages[1]["content"] == "bad answer" and messages[2]["content"] == "please answer in JSON"
 
@@ -250,7 +128,7 @@ def test_5xx_retried_until_retries_are_spent(server):
 
 
 def test_timeout_is_retried_then_raised(server):
-    server.reply("late", sleep=1.5).reply("late", sleep=1.5)
+    server.reply("late", delay_s=1.5).reply("late", delay_s=1.5)
     client = make_client(server, timeout_s=0.3, max_retries=1)
     with pytest.raises(VLMRequestError, match="timeout") as info:
         client.chat("q")
@@ -258,8 +136,8 @@ def test_timeout_is_retried_then_raised(server):
 
 
 def test_missing_content_and_usage_are_tolerated(server):
-    server.steps.append({"raw": json.dumps({"id": "x", "object": "chat.completion", "created": 0, "model": "m",
-        "choices": [{"index": 0, "message": {"role": "assistant", "content": None}, "finish_reason": "stop"}]})})
+    server.add(Reply(body=json.dumps({"id": "x", "object": "chat.completion", "created": 0, "model": "m",
+        "choices": [{"index": 0, "message": {"role": "assistant", "content": None}, "finish_reason": "stop"}]})))
     reply = make_client(server).chat("q")
     assert reply.text == "" and reply.usage == {"prompt_tokens": 0, "completion_tokens": 0, "total_tokens": 0}
 
@@ -318,7 +196,7 @@ def test_local_server_without_key_sends_a_placeholder(server, monkeypatch):
     monkeypatch.delenv(KEY_ENV)
     server.reply("ok")
     assert make_client(server).chat("q").text == "ok"
-    assert server.requests[0]["headers"]["authorization"] == f"Bearer {KEY_PLACEHOLDER}"
+    assert server.received[0].headers["authorization"] == f"Bearer {KEY_PLACEHOLDER}"
 
 
 def test_key_absent_from_reprs_logs_and_errors(server, caplog):
@@ -331,7 +209,7 @@ def test_key_absent_from_reprs_logs_and_errors(server, caplog):
         with pytest.raises(VLMRequestError) as info:
             client.chat("q", [rgb()])
         errors.append(info.value)
-    assert server.requests[0]["headers"]["authorization"] == f"Bearer {FAKE_KEY}"  # the key was used ...
+    assert server.received[0].headers["authorization"] == f"Bearer {FAKE_KEY}"  # the key was used ...
     texts = [caplog.text, repr(client), str(client), repr(client.config), str(client.config)]
     texts += [str(e) + repr(e) + repr(e.__cause__) + repr(e.__context__) for e in errors]
     assert "Incorrect API key provided: ***" in str(errors[0])

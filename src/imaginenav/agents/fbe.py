@@ -21,7 +21,7 @@ the nearest *frontier*, the boundary between seen free space and unseen space:
    vanished, the path got blocked, or the goal's step budget ran out; a goal reached while its frontier
    remains (or given up on) is blacklisted.
 5. **Target.** With a detector, every observation is checked; once the target is detected, exploration
-   stops and the agent approaches it exactly as the ImagineNav agent does (its ``_approach``: stand
+   stops and the agent approaches it exactly as the ImagineNav agent does (``approach_target``: stand
    ``approach_distance`` from the target's observed surface points, face it, STOP). Without one (or
    when no reachable frontier remains) it STOPs once everything reachable is explored.
 
@@ -41,10 +41,28 @@ import numpy as np
 from scipy import ndimage
 from scipy.sparse.csgraph import dijkstra
 
-from imaginenav.agents.imaginenav import ImagineNavAgent, ImagineNavAgentConfig
-from imaginenav.controllers.geometric import GeometricController, GeometricControllerConfig
-from imaginenav.core.geometry import RelativePose, camera_to_world, relative_pose_to_goal
-from imaginenav.core.observations import CameraSpec, agent_pose, camera_key, episode_position, views_from_observations
+from imaginenav.agents.imaginenav import ImagineNavAgentConfig, approach_target
+from imaginenav.controllers.geometric import (
+    ControllerInputError,
+    GeometricController,
+    GeometricControllerConfig,
+    GridNavigationConfig,
+    bearing_to,
+    clearance_map,
+    collision_points,
+    disk_points,
+    forward_probe,
+    grid_graph,
+    lookahead_point,
+    occupied_cells,
+    path_cost,
+    rig_depth_evidence,
+    steering_action,
+    step_is_clear,
+    trace_path,
+)
+from imaginenav.core.geometry import RelativePose
+from imaginenav.core.observations import CameraSpec, agent_pose, views_from_observations
 from imaginenav.core.types import Action
 
 __all__ = ["FBEAgentConfig", "FrontierExplorationAgent", "OccupancyMap", "FBEInputError"]
@@ -62,55 +80,28 @@ class FBEInputError(ValueError):
 
 
 @dataclass
-class FBEAgentConfig:
-    """Settings of the frontier-based exploration agent."""
+class FBEAgentConfig(GridNavigationConfig):
+    """Settings of the frontier-based exploration agent (the map's obstacle, cost and steering settings
+    are the geometric controller's, inherited)."""
 
-    cell_size: float = 0.05
-    """Map cell side, metres."""
-    map_size: float = 40.0
-    """Side of the square map centred on the start, metres (evidence beyond it is dropped)."""
-    agent_radius: float = 0.18
-    """The agent's radius, metres (habitat's ObjectNav agent): nearer an obstacle is impassable."""
-    clearance_margin: float = 0.07
-    """Cells within agent_radius + this of an obstacle are passable at a high cost."""
-    soft_clearance: float = 0.45
-    """Below this distance to an obstacle (metres) a small extra cost keeps paths off walls."""
-    inflation_cost: float = 30.0
-    """Extra cost per metre inside the clearance margin."""
-    soft_cost: float = 2.0
-    """Largest extra cost per metre of the soft clearance."""
-    obstacle_min_height: float = 0.10
-    """Depth points higher than this above the floor are obstacles, metres."""
-    obstacle_max_height: float = 1.0
-    """Depth points higher than this (overhangs the 0.88 m agent passes under) are not, metres."""
     pixel_stride: int = 4
     """Use every n-th depth pixel along each axis (speed: 64 x 64 of a 256 x 256 view)."""
+    map_size: float = 40.0
+    """Side of the square map centred on the start, metres (evidence beyond it is dropped)."""
     close_holes: bool = True
     """Close one-cell unseen gaps between far rays (morphological closing of the seen mask)."""
     min_frontier_size: float = 0.4
     """Frontier clusters with fewer cells than this length (metres) are dropped as noise."""
     frontier_goal_radius: float = 0.5
     """A frontier's goal is a passable cell within this of it, metres (frontiers hug walls and doorframes)."""
-    reach_distance: float = 0.3
-    """A frontier goal counts as reached within this distance, metres."""
     blacklist_radius: float = 0.5
     """Goal cells within this of a blacklisted goal (reached with the frontier left, or given up) are skipped."""
     goal_steps_base: int = 20
     """Step budget of one frontier goal: this many steps ..."""
     goal_steps_per_metre: float = 10.0
     """... plus this many per metre of its geodesic distance; past it the goal is blacklisted."""
-    lookahead: float = 0.5
-    """The path point this far along the path is steered to, metres."""
-    turn_threshold_deg: float = 15.0
-    """Turn when the heading error to the lookahead point exceeds this, degrees."""
-    turn_hysteresis_deg: float = 10.0
-    """Extra heading error needed to undo the previous turn, degrees (no left-right dithering)."""
-    forward_step: float = 0.25
-    """The env's move_forward distance, metres."""
     turn_angle_deg: float = 30.0
     """The env's turn angle, degrees."""
-    collision_min_motion: float = 0.05
-    """A forward move that moved the agent less than this (metres) was a collision."""
     initial_spin: bool | None = None
     """Turn a full circle before exploring; None: only when the rig's cameras do not see all around."""
     face_frontier: bool | None = None
@@ -169,7 +160,7 @@ class OccupancyMap:
     def occupied(self, window: tuple[slice, slice] | None = None) -> np.ndarray:
         """Bool map (or window of it): hits outweigh half the free sightings."""
         hits, frees = (self.hits, self.frees) if window is None else (self.hits[window], self.frees[window])
-        return (hits > 0) & (2 * hits >= frees)
+        return occupied_cells(hits, frees)
 
     def seen(self, window: tuple[slice, slice] | None = None) -> np.ndarray:
         """Bool map (or window of it): any evidence at all."""
@@ -190,7 +181,7 @@ class OccupancyMap:
     def window(self, margin: int) -> tuple[slice, slice]:
         """A square part of the map around everything touched, ``margin`` cells beyond it.
 
-        Square because the geometric controller's grid graph is square.
+        Square: the planners index it as n x n cells.
         """
         if (self.hi < 0).any():
             c = self.cells // 2
@@ -252,17 +243,6 @@ class FrontierExplorationAgent:
         self.detector = detector
         self.approach_controller = approach_controller
         self.category_names = {int(k): str(v) for k, v in (category_names or {}).items()}
-        # The geometric controller's depth evidence and grid graph, with this map's cell and height band.
-        self._geometry = GeometricController(
-            GeometricControllerConfig(
-                cell_size=cfg.cell_size,
-                agent_radius=cfg.agent_radius,
-                obstacle_min_height=cfg.obstacle_min_height,
-                obstacle_max_height=cfg.obstacle_max_height,
-                pixel_stride=cfg.pixel_stride,
-            ),
-            camera_spec=camera_spec,
-        )
         self._sees_all_around = _rig_sees_all_around(camera_spec)
         self.map = OccupancyMap(cfg.map_size, cfg.cell_size)
         self.events: list[dict[str, Any]] = []
@@ -301,7 +281,6 @@ class FrontierExplorationAgent:
         self._face_goal = np.zeros(2)
         self._face_turns = 0
         self._approach: Generator[int, Mapping[str, Any], None] | None = None
-        self._approacher: ImagineNavAgent | None = None
 
     def act(self, observations: Mapping[str, Any]) -> int:
         t0 = time.perf_counter()
@@ -337,9 +316,7 @@ class FrontierExplorationAgent:
             detections = self.detector.detect(target, views)
             if detections:
                 self.status = "approaching"
-                self._approacher = self._make_approacher()
-                self._approacher._steps = self.stats["steps"]
-                self._approach = self._approacher._approach(obs, target, detections, views)
+                self._approach = self._start_approach(obs, target, detections, views)
                 return self._continue_approach(obs, first=True)
         if self.status == "explored":
             return self._explored_action()
@@ -356,7 +333,7 @@ class FrontierExplorationAgent:
         if cfg.close_holes:
             seen |= _erode(_dilate(seen, 3), 3)
         free = seen & ~occupied
-        clearance = _clearance(occupied, cfg.cell_size)
+        clearance = clearance_map(occupied, cfg.cell_size)
         frontier = self._frontier(free, seen, occupied)
         offset = np.array([rows.start, cols.start])
 
@@ -399,51 +376,21 @@ class FrontierExplorationAgent:
 
     # ------------------------------------------------------------------ map
     def _integrate(self, obs: Mapping[str, Any], pose: RelativePose, position: np.ndarray) -> None:
-        spec, cfg = self.camera_spec, self.config
-        world_position = episode_position(pose)
-        stride = cfg.pixel_stride
-        hits_xy, free_xy = [], []
-        for k, offset in enumerate(spec.rig_headings):
-            key = camera_key("depth", k)
-            if key not in obs:
-                if k == 0:
-                    raise FBEInputError("observation has no 'depth': the FBE agent maps from depth")
-                break
-            depth = np.asarray(obs[key], dtype=np.float32)
-            depth = depth.reshape(depth.shape[:2])
-            if depth.shape != (spec.intrinsics.height, spec.intrinsics.width):
-                raise FBEInputError(
-                    f"{key} is {depth.shape[1]}x{depth.shape[0]} but the CameraSpec says "
-                    f"{spec.intrinsics.width}x{spec.intrinsics.height}"
-                )
-            pose_matrix = camera_to_world(world_position, pose.theta + offset, spec.pitch, spec.camera_height)
-            hit, free = self._geometry._column_evidence(depth[::stride, ::stride], pose_matrix)
-            hits_xy.append(hit)
-            free_xy.append(free)
-        free_xy.append(self._footprint(position))
-        self.map.add(self.map.frees, np.concatenate(free_xy))
-        self.map.add(self.map.hits, np.concatenate(hits_xy))
-        # The agent stands here, so nothing does: no hits under its body.
-        row, col, inside = self.map.index(self._footprint(position, shrink=cfg.cell_size))
-        self.map.hits[row[inside], col[inside]] = 0
-
-    def _footprint(self, position: np.ndarray, shrink: float = 0.0) -> np.ndarray:
         cfg = self.config
-        r = max(cfg.agent_radius - shrink, 0.0)
-        n = int(math.ceil(r / cfg.cell_size)) + 1
-        offsets = np.arange(-n, n + 1) * cfg.cell_size
-        ox, oy = np.meshgrid(offsets, offsets)
-        disk = np.stack([ox.ravel(), oy.ravel()], -1)
-        return position + disk[np.hypot(disk[:, 0], disk[:, 1]) <= r]
+        try:
+            hits_xy, free_xy = rig_depth_evidence(obs, pose, self.camera_spec, cfg)
+        except ControllerInputError as error:
+            raise FBEInputError(str(error)) from None
+        self.map.add(self.map.frees, np.concatenate([free_xy, disk_points(position, cfg.agent_radius, cfg.cell_size)]))
+        self.map.add(self.map.hits, hits_xy)
+        # The agent stands here, so nothing does: no hits under its body.
+        footprint = disk_points(position, max(cfg.agent_radius - cfg.cell_size, 0.0), cfg.cell_size)
+        row, col, inside = self.map.index(footprint)
+        self.map.hits[row[inside], col[inside]] = 0
 
     def _mark_collision(self, position: np.ndarray, heading: float) -> None:
         """Cells just ahead of a blocked agent are obstacles the cameras missed."""
-        cfg = self.config
-        forward = np.array([-math.sin(heading), math.cos(heading)])
-        right = np.array([math.cos(heading), math.sin(heading)])
-        ahead = position + forward * (cfg.agent_radius + cfg.cell_size)
-        lateral = np.linspace(-cfg.agent_radius, cfg.agent_radius, 9)[:, None] * right
-        self.map.add(self.map.hits, ahead + lateral, amount=_COLLISION_WEIGHT)
+        self.map.add(self.map.hits, collision_points(position, heading, self.config), amount=_COLLISION_WEIGHT)
         self.goal = None  # replan around it
         self._log("collision", position=position.tolist())
 
@@ -517,12 +464,10 @@ class FrontierExplorationAgent:
             return None
         if not frontier.any():
             return None
-        passable = free & (clearance >= cfg.agent_radius)
-        inner = cfg.agent_radius + cfg.clearance_margin
-        soft = np.clip((cfg.soft_clearance - clearance) / max(cfg.soft_clearance - inner, 1e-6), 0.0, 1.0)
-        cost = 1.0 + np.where(clearance < inner, cfg.inflation_cost, cfg.soft_cost * soft)
+        cost, passable = path_cost(clearance, cfg)
+        passable &= free
         start = int(start_rc[0] * n + start_rc[1])
-        graph = self._geometry._graph(cost, passable)
+        graph = grid_graph(cost, passable, cfg.cell_size)
         distances, predecessors = dijkstra(graph, indices=start, return_predecessors=True)
         distances = distances.reshape(n, n)
 
@@ -543,14 +488,10 @@ class FrontierExplorationAgent:
             return None
         best = int(np.argmin(distances[cand_r, cand_c]))
         goal_r, goal_c = int(cand_r[best]), int(cand_c[best])
-        chain = [goal_r * n + goal_c]
-        while chain[-1] != start:
-            node = int(predecessors[chain[-1]])
-            if node < 0:
-                return None
-            chain.append(node)
-        chain_arr = np.asarray(chain[::-1])
-        path = self.map.centre(chain_arr // n + offset[0], chain_arr % n + offset[1])
+        chain = trace_path(predecessors, start, goal_r * n + goal_c)
+        if chain is None:
+            return None
+        path = self.map.centre(chain // n + offset[0], chain % n + offset[1])
         path[0] = position
         distance = float(distances[goal_r, goal_c])
         frontier_point = self.map.centre(
@@ -569,42 +510,29 @@ class FrontierExplorationAgent:
 
     # ------------------------------------------------------------------ steering
     def _steer(self, position: np.ndarray, pose: RelativePose, goal: _Goal, clearance: np.ndarray, offset: np.ndarray) -> Action:
-        cfg = self.config
         path = goal.path
         # Progress: the path point nearest the agent, never going back.
         ahead = path[goal.progress :]
         goal.progress += int(np.argmin(np.linalg.norm(ahead - position, axis=1)))
         rest = np.vstack([position, path[goal.progress + 1 :]]) if goal.progress + 1 < len(path) else np.vstack([position, path[-1]])
-        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(rest, axis=0), axis=1))])
-        point = rest[min(int(np.searchsorted(arc, cfg.lookahead)), len(rest) - 1)]
-        bearing = _bearing(pose, point)
-        turn = Action.TURN_LEFT if bearing > 0 else Action.TURN_RIGHT
-        threshold = cfg.turn_threshold_deg
-        if {turn, self._last_action} == {Action.TURN_LEFT, Action.TURN_RIGHT}:
-            threshold += cfg.turn_hysteresis_deg
-        if abs(bearing) > math.radians(threshold):
-            return turn
-        if self._step_is_clear(position, pose.theta, clearance, offset):
-            return Action.MOVE_FORWARD
-        return Action.TURN_LEFT if bearing >= 0 else Action.TURN_RIGHT
+        bearing = bearing_to(pose, lookahead_point(rest, self.config.lookahead))
+        return steering_action(
+            bearing, self._last_action, self.config, lambda: self._step_is_clear(position, pose.theta, clearance, offset)
+        )
 
     def _step_is_clear(self, position: np.ndarray, heading: float, clearance: np.ndarray, offset: np.ndarray) -> bool:
-        cfg = self.config
-        forward = np.array([-math.sin(heading), math.cos(heading)])
-        samples = position + forward * np.linspace(cfg.cell_size, cfg.forward_step, 6)[:, None]
-        row, col, inside = self.map.index(np.vstack([position, samples]))
+        row, col, inside = self.map.index(forward_probe(position, heading, self.config))
         row, col = row - offset[0], col - offset[1]
         n = clearance.shape[0]
         if not (inside & (row >= 0) & (row < n) & (col >= 0) & (col < n)).all():
             return True
-        here, ahead = clearance[row[0], col[0]], clearance[row[1:], col[1:]]
-        return bool((ahead >= min(cfg.agent_radius, here - 1e-6)).all())
+        return step_is_clear(clearance[row, col], self.config.agent_radius)
 
     def _face(self, pose: RelativePose, frontier: np.ndarray, offset: np.ndarray) -> int | None:
         """Turn toward ``_face_target`` (at most half a circle); None once facing it."""
         cfg = self.config
         target = self._face_target
-        bearing = _bearing(pose, target)
+        bearing = bearing_to(pose, target)
         max_turns = int(round(180.0 / cfg.turn_angle_deg))
         if abs(bearing) > math.radians(cfg.turn_threshold_deg) and self._face_turns < max_turns:
             self._face_turns += 1
@@ -633,40 +561,31 @@ class FrontierExplorationAgent:
             )
         return self.category_names[goal_id]
 
-    def _make_approacher(self) -> ImagineNavAgent:
-        """The ImagineNav agent's approach-and-stop behaviour, with its geometric controller."""
+    def _start_approach(self, obs: Mapping[str, Any], target: str, detections, views) -> Generator[int, Mapping[str, Any], None]:
+        """The ImagineNav agent's approach-and-stop behaviour (``approach_target``), logged here."""
         cfg = self.config
-        return ImagineNavAgent(
-            ImagineNavAgentConfig(
-                approach_distance=cfg.approach_distance,
-                stop_tolerance=cfg.stop_tolerance,
-                max_approach_attempts=cfg.max_approach_attempts,
-                turn_angle_deg=cfg.turn_angle_deg,
-                record_images=False,
-            ),
-            self.camera_spec,
-            proposer=None,
-            synthesizer=None,
-            planner=None,
-            detector=self.detector,
-            controller=self.approach_controller
-            or GeometricController(
-                GeometricControllerConfig(agent_radius=cfg.agent_radius, pixel_stride=cfg.pixel_stride),
-                camera_spec=self.camera_spec,
-            ),
-            category_names=self.category_names,
+        settings = ImagineNavAgentConfig(
+            approach_distance=cfg.approach_distance,
+            stop_tolerance=cfg.stop_tolerance,
+            max_approach_attempts=cfg.max_approach_attempts,
+            turn_angle_deg=cfg.turn_angle_deg,
+            record_images=False,
+        )
+        controller = self.approach_controller or GeometricController(
+            GeometricControllerConfig(agent_radius=cfg.agent_radius, pixel_stride=cfg.pixel_stride),
+            camera_spec=self.camera_spec,
+        )
+        return approach_target(
+            obs, target, detections, views,
+            config=settings, camera_spec=self.camera_spec, detector=self.detector, controller=controller, log=self._log,
         )
 
     def _continue_approach(self, obs: Mapping[str, Any], first: bool = False) -> int:
-        approacher = self._approacher
-        assert approacher is not None and self._approach is not None
-        approacher._steps = self.stats["steps"]
-        events_before = len(approacher.events)
+        assert self._approach is not None
         try:
             action = next(self._approach) if first else self._approach.send(obs)
         except StopIteration:
             action = Action.STOP
-        self.events.extend(approacher.events[events_before:])
         if int(action) == Action.STOP:
             self.status = "stopped"
             self._approach = None
@@ -695,19 +614,6 @@ def _dilate(mask: np.ndarray, size: int) -> np.ndarray:
 def _erode(mask: np.ndarray, size: int) -> np.ndarray:
     """Binary erosion by a size x size square; outside the array counts as set (no border loss)."""
     return ndimage.minimum_filter(mask.view(np.uint8), size=size, mode="constant", cval=1).view(bool)
-
-
-def _clearance(occupied: np.ndarray, cell_size: float) -> np.ndarray:
-    """Distance from each cell centre to the nearest occupied cell, metres."""
-    if not occupied.any():
-        return np.full(occupied.shape, np.inf)
-    return ndimage.distance_transform_edt(~occupied) * cell_size
-
-
-def _bearing(pose: RelativePose, point_xy: np.ndarray) -> float:
-    """Direction of an episode-frame (right, forward) point from the agent, CCW positive."""
-    rel = relative_pose_to_goal(pose, RelativePose(float(point_xy[0]), float(point_xy[1]), 0.0))
-    return math.atan2(-rel.dx, rel.dy)
 
 
 def _rig_sees_all_around(spec: CameraSpec) -> bool:

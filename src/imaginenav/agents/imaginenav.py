@@ -19,7 +19,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field
-from typing import Any, Generator, Mapping, Sequence
+from typing import Any, Callable, Generator, Mapping, Sequence
 
 import numpy as np
 
@@ -30,7 +30,14 @@ from imaginenav.core.types import Action, Decision, View
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["ImagineNavAgentConfig", "ImagineNavAgent", "CycleRecord", "body_pose_of"]
+__all__ = [
+    "ImagineNavAgentConfig",
+    "ImagineNavAgent",
+    "CycleRecord",
+    "body_pose_of",
+    "target_surface_points",
+    "approach_target",
+]
 
 
 @dataclass
@@ -189,7 +196,7 @@ class ImagineNavAgent:
             self._visited.append((here.dx, here.dy))
             if not offered:
                 record.decision = {"choice": None, "reason": "no option leads anywhere: turning around", "fallback": True, "usage": {}}
-                obs = yield from self._turn_by(obs, math.pi)
+                obs = yield from _turn_by(obs, math.pi, cfg.turn_angle_deg)
                 record.controller = {"status": "turned_around", "steps": 6}
                 continue
             decision = self.planner.choose(target, [options[i] for i in offered])
@@ -282,89 +289,131 @@ class ImagineNavAgent:
             obs = yield Action.TURN_LEFT
         return views, obs
 
-    def _turn_by(self, obs, angle: float):
-        step = math.radians(self.config.turn_angle_deg)
-        for _ in range(int(round(abs(wrap_angle(angle)) / step))):
-            obs = yield Action.TURN_LEFT if wrap_angle(angle) > 0 else Action.TURN_RIGHT
-        return obs
-
     # ------------------------------------------------------------------ approach and stop
     def _target_points(self, detections: Sequence[Detection], views: Sequence[View]) -> np.ndarray:
         """Episode-frame (x, z) points of the detected target's visible surface."""
-        points = []
-        for det in detections:
-            view = views[det.view_index]
-            mask = det.mask
-            if mask is None:
-                mask = np.zeros(view.depth.shape, bool)
-                u, v = det.pixel
-                mask[max(0, v - 2) : v + 3, max(0, u - 2) : u + 3] = True
-            lo, hi = view.depth_range
-            valid = mask & (view.depth > lo + 1e-3) & (view.depth < hi - 1e-3)
-            rows, cols = np.nonzero(valid)
-            if len(rows) == 0:
-                continue
-            z = view.depth[rows, cols].astype(float)
-            k = view.intrinsics
-            x = (cols + 0.5 - k.cx) / k.fx * z
-            y = -(rows + 0.5 - k.cy) / k.fy * z
-            cam = np.stack([x, y, -z, np.ones_like(z)], axis=0)
-            world = view.camera_to_world @ cam
-            points.append(world[[0, 2]].T)
-        return np.concatenate(points) if points else np.zeros((0, 2))
+        return target_surface_points(detections, views)
 
     def _approach(self, obs, target: str, detections, views):
-        cfg = self.config
-        self._log("target_seen", target=target, views=[d.view_index for d in detections])
-        for attempt in range(cfg.max_approach_attempts):
-            points = self._target_points(detections, views)
-            if len(points) == 0:
-                break
-            me = agent_pose(obs)
-            here = np.array([me.dx, -me.dy])  # episode-frame (x, z)
-            dists = np.linalg.norm(points - here, axis=1)
-            nearest = points[int(np.argmin(dists))]
-            distance = float(dists.min())
-            if distance <= cfg.approach_distance + cfg.stop_tolerance:
-                obs = yield from self._face(obs, nearest)
-                self._log("stop", distance=distance)
-                yield Action.STOP
-                return
-            # Stand approach_distance short of the nearest surface point, on the line to it.
-            direction = (nearest - here) / max(distance, 1e-6)
-            stand = nearest - cfg.approach_distance * direction
-            goal_in_episode = RelativePose(dx=float(stand[0]), dy=float(-stand[1]), theta=me.theta)
-            goal = relative_pose_to_goal(me, goal_in_episode)
-            self._log("approach", attempt=attempt, distance=distance, goal=goal.to_dict())
-            if goal.distance < cfg.min_waypoint_distance:
-                # Too close for the controller (it would count it reached at once): step in directly.
-                obs = yield from self._face(obs, nearest)
-                obs = yield Action.MOVE_FORWARD
-            else:
-                self.controller.reset(goal, obs)
-                while True:
-                    action = self.controller.act(obs)
-                    if action is None:
-                        break
-                    obs = yield action
-            views = views_from_observations(obs, self.camera_spec)
-            new = self.detector.detect(target, views)
+        return (
+            yield from approach_target(
+                obs, target, detections, views,
+                config=self.config, camera_spec=self.camera_spec, detector=self.detector,
+                controller=self.controller, log=self._log,
+            )
+        )
+
+
+def target_surface_points(detections: Sequence[Detection], views: Sequence[View]) -> np.ndarray:
+    """(N, 2) episode-frame (x, z) points of the detected target's visible surface, from depth.
+
+    Each detection's mask (or, without one, the 5 x 5 pixels around its pixel) within the view's valid
+    depth range is back-projected through the view's camera pose; an empty (0, 2) array when no pixel is valid.
+    """
+    points = []
+    for det in detections:
+        view = views[det.view_index]
+        mask = det.mask
+        if mask is None:
+            mask = np.zeros(view.depth.shape, bool)
+            u, v = det.pixel
+            mask[max(0, v - 2) : v + 3, max(0, u - 2) : u + 3] = True
+        lo, hi = view.depth_range
+        valid = mask & (view.depth > lo + 1e-3) & (view.depth < hi - 1e-3)
+        rows, cols = np.nonzero(valid)
+        if len(rows) == 0:
+            continue
+        z = view.depth[rows, cols].astype(float)
+        k = view.intrinsics
+        x = (cols + 0.5 - k.cx) / k.fx * z
+        y = -(rows + 0.5 - k.cy) / k.fy * z
+        cam = np.stack([x, y, -z, np.ones_like(z)], axis=0)
+        world = view.camera_to_world @ cam
+        points.append(world[[0, 2]].T)
+    return np.concatenate(points) if points else np.zeros((0, 2))
+
+
+def approach_target(
+    obs: Mapping[str, Any],
+    target: str,
+    detections: Sequence[Detection],
+    views: Sequence[View],
+    *,
+    config: ImagineNavAgentConfig,
+    camera_spec: CameraSpec,
+    detector,
+    controller,
+    log: Callable[..., None],
+) -> Generator[int, Mapping[str, Any], None]:
+    """Approach a detected target and STOP: a generator of actions, sent each new observation.
+
+    Up to ``config.max_approach_attempts`` times: drive (with ``controller``) to stand
+    ``approach_distance`` short of the nearest observed surface point, on the line to it, then look
+    again with ``detector`` (turning toward where it was seen when it is lost); once within
+    ``approach_distance + stop_tolerance``, face it and STOP. ``log(kind, **data)`` records the
+    'target_seen', 'approach' and 'stop' events.
+    """
+    cfg = config
+    log("target_seen", target=target, views=[d.view_index for d in detections])
+    for attempt in range(cfg.max_approach_attempts):
+        points = target_surface_points(detections, views)
+        if len(points) == 0:
+            break
+        me = agent_pose(obs)
+        here = np.array([me.dx, -me.dy])  # episode-frame (x, z)
+        dists = np.linalg.norm(points - here, axis=1)
+        nearest = points[int(np.argmin(dists))]
+        distance = float(dists.min())
+        if distance <= cfg.approach_distance + cfg.stop_tolerance:
+            obs = yield from _face(obs, nearest, cfg.turn_angle_deg)
+            log("stop", distance=distance)
+            yield Action.STOP
+            return
+        # Stand approach_distance short of the nearest surface point, on the line to it.
+        direction = (nearest - here) / max(distance, 1e-6)
+        stand = nearest - cfg.approach_distance * direction
+        goal_in_episode = RelativePose(dx=float(stand[0]), dy=float(-stand[1]), theta=me.theta)
+        goal = relative_pose_to_goal(me, goal_in_episode)
+        log("approach", attempt=attempt, distance=distance, goal=goal.to_dict())
+        if goal.distance < cfg.min_waypoint_distance:
+            # Too close for the controller (it would count it reached at once): step in directly.
+            obs = yield from _face(obs, nearest, cfg.turn_angle_deg)
+            obs = yield Action.MOVE_FORWARD
+        else:
+            controller.reset(goal, obs)
+            while True:
+                action = controller.act(obs)
+                if action is None:
+                    break
+                obs = yield action
+        views = views_from_observations(obs, camera_spec)
+        new = detector.detect(target, views)
+        if new:
+            detections = new
+        else:
+            # Lost sight of it (occluded or behind): turn toward where it was seen.
+            obs = yield from _face(obs, nearest, cfg.turn_angle_deg)
+            views = views_from_observations(obs, camera_spec)
+            new = detector.detect(target, views)
             if new:
                 detections = new
-            else:
-                # Lost sight of it (occluded or behind): turn toward where it was seen.
-                obs = yield from self._face(obs, nearest)
-                views = views_from_observations(obs, self.camera_spec)
-                new = self.detector.detect(target, views)
-                if new:
-                    detections = new
-        self._log("stop", distance=None)
-        yield Action.STOP
+    log("stop", distance=None)
+    yield Action.STOP
 
-    def _face(self, obs, point_xz: np.ndarray):
-        me = agent_pose(obs)
-        rel = relative_pose_to_goal(me, RelativePose(dx=float(point_xz[0]), dy=float(-point_xz[1])))
-        return (yield from self._turn_by(obs, rel.bearing))
+
+def _turn_by(obs, angle: float, turn_angle_deg: float):
+    """Turn in place by about ``angle`` (radians, CCW positive) in steps of the env's turn; the last obs."""
+    step = math.radians(turn_angle_deg)
+    for _ in range(int(round(abs(wrap_angle(angle)) / step))):
+        obs = yield Action.TURN_LEFT if wrap_angle(angle) > 0 else Action.TURN_RIGHT
+    return obs
+
+
+def _face(obs, point_xz: np.ndarray, turn_angle_deg: float):
+    """Turn in place toward an episode-frame (x, z) point; the last obs."""
+    me = agent_pose(obs)
+    rel = relative_pose_to_goal(me, RelativePose(dx=float(point_xz[0]), dy=float(-point_xz[1])))
+    return (yield from _turn_by(obs, rel.bearing, turn_angle_deg))
 
 
 def _decision_dict(decision: Decision) -> dict[str, Any]:

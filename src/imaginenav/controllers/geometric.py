@@ -21,6 +21,12 @@ is fixed in the episode frame by odometry (gps + compass). Each ``act``:
 It returns None when the goal is within ``reach_distance`` (``status = "reached"``), or gives up
 (``status = "gave_up"``, reason in ``give_up_reason``) when the step budget (``max_steps_base +
 max_steps_per_metre * distance``) is spent, no path exists, or the collisions reach ``max_collisions``.
+
+The pieces are public functions over (rows, cols) grids and ``GridNavigationConfig`` settings, so that
+other mappers (``agents.fbe``) share them: ``depth_column_evidence`` / ``rig_depth_evidence`` (step 1),
+``occupied_cells``, ``clearance_map``, ``path_cost``, ``grid_graph``, ``trace_path`` (step 2),
+``lookahead_point``, ``bearing_to``, ``forward_probe``, ``step_is_clear``, ``steering_action`` (step 3),
+``disk_points`` (the footprint) and ``collision_points``.
 """
 
 from __future__ import annotations
@@ -28,7 +34,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 from scipy import ndimage
@@ -37,9 +43,29 @@ from scipy.sparse.csgraph import dijkstra
 
 from imaginenav.core.geometry import RelativePose, camera_to_world, compose, relative_pose_to_goal
 from imaginenav.core.observations import CameraSpec, agent_pose, camera_key, episode_position
-from imaginenav.core.types import Action
+from imaginenav.core.types import Action, Intrinsics
 
-__all__ = ["GeometricControllerConfig", "GeometricController", "ControllerInputError"]
+__all__ = [
+    "GridNavigationConfig",
+    "GeometricControllerConfig",
+    "GeometricController",
+    "ControllerInputError",
+    "camera_rays",
+    "depth_column_evidence",
+    "rig_depth_evidence",
+    "occupied_cells",
+    "clearance_map",
+    "path_cost",
+    "grid_graph",
+    "trace_path",
+    "disk_points",
+    "collision_points",
+    "bearing_to",
+    "lookahead_point",
+    "forward_probe",
+    "step_is_clear",
+    "steering_action",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -51,13 +77,10 @@ class ControllerInputError(ValueError):
 
 
 @dataclass
-class GeometricControllerConfig:
-    """Settings of the geometric point-goal controller."""
+class GridNavigationConfig:
+    """Obstacles from depth, path costs near them, and steering on a grid: the settings the geometric
+    controller shares with the agents that map with its functions (``agents.fbe``)."""
 
-    grid_size: float = 8.0
-    """Side of the local obstacle grid, metres (grown when the goal is far; centred between agent and goal)."""
-    grid_margin: float = 2.0
-    """The grid reaches at least this far beyond the agent and the goal, metres."""
     cell_size: float = 0.05
     """Grid cell side, metres."""
     agent_radius: float = 0.18
@@ -77,9 +100,7 @@ class GeometricControllerConfig:
     pixel_stride: int = 2
     """Use every n-th depth pixel along each axis (speed)."""
     reach_distance: float = 0.3
-    """The sub-goal counts as reached within this distance, metres."""
-    goal_region: float = 0.25
-    """The planner aims at any passable cell within this of the goal, metres (below reach_distance)."""
+    """A goal counts as reached within this distance, metres."""
     lookahead: float = 0.5
     """The path point this far along the path is steered to, metres."""
     turn_threshold_deg: float = 15.0
@@ -88,14 +109,240 @@ class GeometricControllerConfig:
     """Extra heading error needed to undo the previous turn, degrees (stops left-right dithering)."""
     forward_step: float = 0.25
     """The env's move_forward distance, metres (to check the step ahead is clear, to detect collisions)."""
+    collision_min_motion: float = 0.05
+    """A forward move that moved the agent less than this (metres) counts as a collision."""
+
+
+@dataclass
+class GeometricControllerConfig(GridNavigationConfig):
+    """Settings of the geometric point-goal controller (the grid and steering ones are inherited)."""
+
+    grid_size: float = 8.0
+    """Side of the local obstacle grid, metres (grown when the goal is far; centred between agent and goal)."""
+    grid_margin: float = 2.0
+    """The grid reaches at least this far beyond the agent and the goal, metres."""
+    goal_region: float = 0.25
+    """The planner aims at any passable cell within this of the goal, metres (below reach_distance)."""
     max_steps_base: int = 16
     """Step budget: this many steps ..."""
     max_steps_per_metre: float = 12.0
     """... plus this many per metre of goal distance (40 for a 2 m goal)."""
     max_collisions: int = 6
     """Give up after this many forward moves that did not move the agent."""
-    collision_min_motion: float = 0.05
-    """A forward move that moved the agent less than this (metres) counts as a collision."""
+
+
+# -- Shared grid functions (the controller's pieces; ``agents.fbe`` maps and plans with them) ------------
+
+
+def camera_rays(intrinsics: Intrinsics, stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """(x/z, y/z) of the OpenGL camera ray through every ``stride``-th pixel centre, each (rows, cols)."""
+    u = (np.arange(0, intrinsics.width, stride) + 0.5 - intrinsics.cx) / intrinsics.fx
+    v = (np.arange(0, intrinsics.height, stride) + 0.5 - intrinsics.cy) / intrinsics.fy
+    return np.broadcast_to(u[None, :], (v.size, u.size)), np.broadcast_to(-v[:, None], (v.size, u.size))
+
+
+def depth_column_evidence(
+    depth: np.ndarray, camera_to_world_matrix: np.ndarray, camera_spec: CameraSpec, config: GridNavigationConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """Obstacle points and seen-free sample points of one camera's depth image.
+
+    ``depth``: (H, W) metres at the CameraSpec's resolution (every ``config.pixel_stride``-th pixel is
+    used); ``camera_to_world_matrix``: the camera's 4x4 pose in the episode frame (y up, floor at 0).
+    Returns ((M, 2), (K, 2)) episode-frame (right, forward) metres: points in the obstacle height band,
+    and samples along each image column's ray up to its nearest obstacle (or its farthest point;
+    max-range pixels count as free to max range).
+    """
+    stride = config.pixel_stride
+    return _column_evidence(depth[::stride, ::stride], camera_to_world_matrix, camera_spec, config)
+
+
+def _column_evidence(
+    depth: np.ndarray, pose_matrix: np.ndarray, spec: CameraSpec, cfg: GridNavigationConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """``depth_column_evidence`` of a depth image already sub-sampled by ``cfg.pixel_stride``."""
+    x_over_z, y_over_z = camera_rays(spec.intrinsics, cfg.pixel_stride)
+    far = depth >= spec.max_depth - 1e-4
+    z = np.where(np.isfinite(depth), np.minimum(depth, spec.max_depth), spec.max_depth)
+    rot, origin = pose_matrix[:3, :3], pose_matrix[:3, 3]
+    cam = np.stack([x_over_z * z, y_over_z * z, -z], -1)
+    world = cam @ rot.T + origin  # (rows, cols, 3) episode frame, y up, floor at 0
+    height = world[..., 1]
+    obstacle = ~far & (height >= cfg.obstacle_min_height) & (height <= cfg.obstacle_max_height)
+    xy = np.stack([world[..., 0], -world[..., 2]], -1)  # (right, forward)
+    cam_xy = np.array([origin[0], -origin[2]])
+    horizontal = np.linalg.norm(xy - cam_xy, axis=-1)
+
+    big = np.float64(1e9)
+    nearest_obstacle = np.where(obstacle, horizontal, big).min(axis=0)
+    farthest = np.where(obstacle, 0.0, horizontal).max(axis=0)
+    has_obstacle = nearest_obstacle < big
+    free_length = np.where(has_obstacle, nearest_obstacle - cfg.cell_size, farthest)
+    free_length = np.clip(free_length, 0.0, spec.max_depth)
+    # Each column's horizontal direction, from its centre row's ray.
+    mid = x_over_z.shape[0] // 2
+    direction = np.stack([x_over_z[mid], y_over_z[mid], -np.ones(x_over_z.shape[1])], -1) @ rot.T
+    direction = np.stack([direction[:, 0], -direction[:, 2]], -1)
+    direction /= np.maximum(np.linalg.norm(direction, axis=-1, keepdims=True), 1e-9)
+    steps = np.arange(0.0, spec.max_depth, cfg.cell_size * 0.7)
+    samples = cam_xy + direction[:, None, :] * steps[None, :, None]
+    keep = steps[None, :] < free_length[:, None]
+    return xy[obstacle], samples[keep]
+
+
+def rig_depth_evidence(
+    obs: Mapping[str, Any], pose: RelativePose, camera_spec: CameraSpec, config: GridNavigationConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """``depth_column_evidence`` of every rig camera present in ``obs`` (``depth``, ``depth_k``) at the
+    agent's episode-frame ``pose``, concatenated: (obstacle points, seen-free points).
+
+    Raises ControllerInputError when ``obs`` has no ``depth`` or a depth image is not the CameraSpec's size.
+    """
+    position = episode_position(pose)
+    hits_xy, free_xy = [], []
+    for k, offset in enumerate(camera_spec.rig_headings):
+        key = camera_key("depth", k)
+        if key not in obs:
+            if k == 0:
+                raise ControllerInputError("observation has no 'depth': the obstacle grid is built from depth")
+            break
+        depth = np.asarray(obs[key], dtype=np.float32)
+        depth = depth.reshape(depth.shape[:2])
+        if depth.shape != (camera_spec.intrinsics.height, camera_spec.intrinsics.width):
+            raise ControllerInputError(
+                f"{key} is {depth.shape[1]}x{depth.shape[0]} but the CameraSpec says "
+                f"{camera_spec.intrinsics.width}x{camera_spec.intrinsics.height}"
+            )
+        pose_matrix = camera_to_world(position, pose.theta + offset, camera_spec.pitch, camera_spec.camera_height)
+        hit, free = depth_column_evidence(depth, pose_matrix, camera_spec, config)
+        hits_xy.append(hit)
+        free_xy.append(free)
+    return np.concatenate(hits_xy), np.concatenate(free_xy)
+
+
+def occupied_cells(hits: np.ndarray, frees: np.ndarray) -> np.ndarray:
+    """Bool grid: a cell's obstacle hits outweigh half its free sightings (one spurious hit is cleared)."""
+    return (hits > 0) & (2 * hits >= frees)
+
+
+def clearance_map(occupied: np.ndarray, cell_size: float) -> np.ndarray:
+    """Distance from each cell centre to the nearest occupied cell, metres (inf when none is)."""
+    if not occupied.any():
+        return np.full(occupied.shape, np.inf)
+    return ndimage.distance_transform_edt(~occupied) * cell_size
+
+
+def path_cost(clearance: np.ndarray, config: GridNavigationConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Per-cell cost factor and passability from the clearance (metres) to obstacles.
+
+    Impassable nearer than ``agent_radius``; cost ``1 + inflation_cost`` within ``agent_radius +
+    clearance_margin``; beyond it a soft cost falling from ``soft_cost`` to 0 at ``soft_clearance``.
+    """
+    passable = clearance >= config.agent_radius
+    inner = config.agent_radius + config.clearance_margin
+    soft = np.clip((config.soft_clearance - clearance) / max(config.soft_clearance - inner, 1e-6), 0.0, 1.0)
+    cost = 1.0 + np.where(clearance < inner, config.inflation_cost, config.soft_cost * soft)
+    return cost, passable
+
+
+def grid_graph(cost: np.ndarray, passable: np.ndarray, cell_size: float) -> csr_matrix:
+    """8-connected graph of a (rows, cols) grid; node ``r * cols + c``; an edge's weight is its length
+    (metres) times the mean cost of its ends.
+
+    No edge enters an impassable cell; edges leave every cell (so a start wedged too near an
+    obstacle can still get out).
+    """
+    rows, cols = cost.shape
+    index = np.arange(rows * cols).reshape(rows, cols)
+    sources, targets, weights = [], [], []
+    for dr, dc in _NEIGHBOURS:
+        r0, r1 = max(0, -dr), rows - max(0, dr)
+        c0, c1 = max(0, -dc), cols - max(0, dc)
+        src = index[r0:r1, c0:c1]
+        dst = index[r0 + dr : r1 + dr, c0 + dc : c1 + dc]
+        ok = passable[r0 + dr : r1 + dr, c0 + dc : c1 + dc]
+        length = cell_size * (math.sqrt(2.0) if dr and dc else 1.0)
+        w = length * 0.5 * (cost[r0:r1, c0:c1] + cost[r0 + dr : r1 + dr, c0 + dc : c1 + dc])
+        sources.append(src[ok])
+        targets.append(dst[ok])
+        weights.append(w[ok])
+    nodes = rows * cols
+    return csr_matrix(
+        (np.concatenate(weights), (np.concatenate(sources), np.concatenate(targets))), shape=(nodes, nodes)
+    )
+
+
+def trace_path(predecessors: np.ndarray, start: int, target: int) -> np.ndarray | None:
+    """Node indices from ``start`` to ``target`` along a Dijkstra predecessor array; None if unconnected."""
+    chain = [int(target)]
+    while chain[-1] != start:
+        node = int(predecessors[chain[-1]])
+        if node < 0:
+            return None
+        chain.append(node)
+    return np.asarray(chain[::-1])
+
+
+def disk_points(centre: np.ndarray, radius: float, cell_size: float) -> np.ndarray:
+    """(N, 2) points on a ``cell_size`` lattice within ``radius`` of ``centre`` (to mark a footprint)."""
+    n = int(math.ceil(radius / cell_size)) + 1
+    offsets = np.arange(-n, n + 1) * cell_size
+    ox, oy = np.meshgrid(offsets, offsets)
+    disk = np.stack([ox.ravel(), oy.ravel()], -1)
+    return centre + disk[np.hypot(disk[:, 0], disk[:, 1]) <= radius]
+
+
+def collision_points(position: np.ndarray, heading: float, config: GridNavigationConfig) -> np.ndarray:
+    """(9, 2) points across the agent's width just ahead of it: where a blocked forward move hit."""
+    forward = np.array([-math.sin(heading), math.cos(heading)])  # (right, forward) components
+    right = np.array([math.cos(heading), math.sin(heading)])
+    ahead = position + forward * (config.agent_radius + config.cell_size)
+    lateral = np.linspace(-config.agent_radius, config.agent_radius, 9)[:, None] * right
+    return ahead + lateral
+
+
+def bearing_to(pose: RelativePose, point_xy: np.ndarray) -> float:
+    """Direction of an episode-frame (right, forward) point from the agent, radians CCW positive."""
+    rel = relative_pose_to_goal(pose, RelativePose(float(point_xy[0]), float(point_xy[1]), 0.0))
+    return math.atan2(-rel.dx, rel.dy)
+
+
+def lookahead_point(path: np.ndarray, lookahead: float) -> np.ndarray:
+    """The point of a (K, 2) path ``lookahead`` metres along it (its last point when shorter)."""
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    return path[min(int(np.searchsorted(arc, lookahead)), len(path) - 1)]
+
+
+def forward_probe(position: np.ndarray, heading: float, config: GridNavigationConfig) -> np.ndarray:
+    """(7, 2) points: the agent's position, then six along its next forward step (see ``step_is_clear``)."""
+    forward = np.array([-math.sin(heading), math.cos(heading)])
+    samples = position + forward * np.linspace(config.cell_size, config.forward_step, 6)[:, None]
+    return np.vstack([position, samples])
+
+
+def step_is_clear(probe_clearance: np.ndarray, agent_radius: float) -> bool:
+    """Whether a forward step is safe, from the clearance at the ``forward_probe`` points: clear of
+    obstacles, or (wedged near one already) not getting any nearer to it."""
+    here, ahead = probe_clearance[0], probe_clearance[1:]
+    return bool((ahead >= min(agent_radius, here - 1e-6)).all())
+
+
+def steering_action(
+    bearing: float, last_action: int | None, config: GridNavigationConfig, forward_is_clear: Callable[[], bool]
+) -> Action:
+    """The action toward a point at ``bearing`` (radians, CCW positive): turn toward it when off by more
+    than ``turn_threshold_deg`` (plus ``turn_hysteresis_deg`` to undo the last turn), else move forward
+    if ``forward_is_clear()``, else turn toward the path's side."""
+    turn = Action.TURN_LEFT if bearing > 0 else Action.TURN_RIGHT
+    threshold = config.turn_threshold_deg
+    if {turn, last_action} == {Action.TURN_LEFT, Action.TURN_RIGHT}:
+        # Undoing the last turn needs a clearer case: no dithering on the 15 degree boundary.
+        threshold += config.turn_hysteresis_deg
+    if abs(bearing) > math.radians(threshold):
+        return turn
+    if forward_is_clear():
+        return Action.MOVE_FORWARD
+    # The step ahead is blocked although the path points there: turn toward the path's side.
+    return Action.TURN_LEFT if bearing >= 0 else Action.TURN_RIGHT
 
 
 class GeometricController:
@@ -125,12 +372,10 @@ class GeometricController:
         self._frees: np.ndarray | None = None
         self._last_action: int | None = None
         self._last_position: np.ndarray | None = None
-        self._rays: dict[Any, tuple[np.ndarray, np.ndarray]] = {}
 
     def set_camera_spec(self, camera_spec: CameraSpec) -> None:
         """The cameras' intrinsics, height, depth range and rig headings (the env's ``camera_spec``)."""
         self.camera_spec = camera_spec
-        self._rays.clear()
 
     # -- PointGoalController ----------------------------------------------------------------------
 
@@ -230,117 +475,41 @@ class GeometricController:
     def _clear_footprint(self, position: np.ndarray) -> None:
         """The agent stands here, so no obstacle can: clear hits under its body."""
         cfg = self.config
-        r = max(cfg.agent_radius - cfg.cell_size, 0.0)
-        n = int(math.ceil(r / cfg.cell_size)) + 1
-        offsets = np.arange(-n, n + 1) * cfg.cell_size
-        ox, oy = np.meshgrid(offsets, offsets)
-        disk = np.stack([ox.ravel(), oy.ravel()], -1)
-        disk = disk[np.hypot(disk[:, 0], disk[:, 1]) <= r]
-        row, col, inside = self._cells(position + disk)
+        row, col, inside = self._cells(disk_points(position, max(cfg.agent_radius - cfg.cell_size, 0.0), cfg.cell_size))
         self._hits[row[inside], col[inside]] = 0
 
     def _mark_collision(self, position: np.ndarray, heading: float) -> None:
         """Cells just ahead of a blocked agent are obstacles (persistently: weight 5 sightings)."""
-        cfg = self.config
-        forward = np.array([-math.sin(heading), math.cos(heading)])  # (right, forward) components
-        right = np.array([math.cos(heading), math.sin(heading)])
-        ahead = position + forward * (cfg.agent_radius + cfg.cell_size)
-        lateral = np.linspace(-cfg.agent_radius, cfg.agent_radius, 9)[:, None] * right
-        self._add(self._hits, ahead + lateral, amount=5)
+        self._add(self._hits, collision_points(position, heading, self.config), amount=5)
         logger.debug("collision %d at %s", self.collisions, position)
 
-    def _camera_rays(self, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
-        """Sub-sampled per-pixel (x/z, y/z) of OpenGL camera rays (cached per image shape)."""
-        rays = self._rays.get(shape)
-        if rays is None:
-            intr = self.camera_spec.intrinsics
-            stride = self.config.pixel_stride
-            u = (np.arange(0, shape[1], stride) + 0.5 - intr.cx) / intr.fx
-            v = (np.arange(0, shape[0], stride) + 0.5 - intr.cy) / intr.fy
-            rays = (np.broadcast_to(u[None, :], (v.size, u.size)), np.broadcast_to(-v[:, None], (v.size, u.size)))
-            self._rays[shape] = rays
-        return rays
-
     def _integrate_depth(self, obs: Mapping[str, Any], pose: RelativePose) -> None:
-        spec = self.camera_spec
-        cfg = self.config
-        position = episode_position(pose)
-        stride = cfg.pixel_stride
-        hits_xy, free_xy = [], []
-        for k, offset in enumerate(spec.rig_headings):
-            key = camera_key("depth", k)
-            if key not in obs:
-                if k == 0:
-                    raise ControllerInputError("observation has no 'depth': the geometric controller needs depth")
-                break
-            depth = np.asarray(obs[key], dtype=np.float32)
-            depth = depth.reshape(depth.shape[:2])
-            if depth.shape != (spec.intrinsics.height, spec.intrinsics.width):
-                raise ControllerInputError(
-                    f"{key} is {depth.shape[1]}x{depth.shape[0]} but the CameraSpec says "
-                    f"{spec.intrinsics.width}x{spec.intrinsics.height}"
-                )
-            pose_matrix = camera_to_world(position, pose.theta + offset, spec.pitch, spec.camera_height)
-            hit, free = self._column_evidence(depth[::stride, ::stride], pose_matrix)
-            hits_xy.append(hit)
-            free_xy.append(free)
-        self._add(self._frees, np.concatenate(free_xy))
-        self._add(self._hits, np.concatenate(hits_xy))
+        hits_xy, free_xy = rig_depth_evidence(obs, pose, self.camera_spec, self.config)
+        self._add(self._frees, free_xy)
+        self._add(self._hits, hits_xy)
 
     def _column_evidence(self, depth: np.ndarray, pose_matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Obstacle points and seen-free sample points (episode (right, forward) metres) of one camera."""
-        spec, cfg = self.camera_spec, self.config
-        x_over_z, y_over_z = self._camera_rays((spec.intrinsics.height, spec.intrinsics.width))
-        far = depth >= spec.max_depth - 1e-4
-        z = np.where(np.isfinite(depth), np.minimum(depth, spec.max_depth), spec.max_depth)
-        rot, origin = pose_matrix[:3, :3], pose_matrix[:3, 3]
-        cam = np.stack([x_over_z * z, y_over_z * z, -z], -1)
-        world = cam @ rot.T + origin  # (rows, cols, 3) episode frame, y up, floor at 0
-        height = world[..., 1]
-        obstacle = ~far & (height >= cfg.obstacle_min_height) & (height <= cfg.obstacle_max_height)
-        xy = np.stack([world[..., 0], -world[..., 2]], -1)  # (right, forward)
-        cam_xy = np.array([origin[0], -origin[2]])
-        horizontal = np.linalg.norm(xy - cam_xy, axis=-1)
-
-        big = np.float64(1e9)
-        nearest_obstacle = np.where(obstacle, horizontal, big).min(axis=0)
-        farthest = np.where(obstacle, 0.0, horizontal).max(axis=0)
-        has_obstacle = nearest_obstacle < big
-        free_length = np.where(has_obstacle, nearest_obstacle - cfg.cell_size, farthest)
-        free_length = np.clip(free_length, 0.0, spec.max_depth)
-        # Each column's horizontal direction, from its centre row's ray.
-        mid = x_over_z.shape[0] // 2
-        direction = np.stack([x_over_z[mid], y_over_z[mid], -np.ones(x_over_z.shape[1])], -1) @ rot.T
-        direction = np.stack([direction[:, 0], -direction[:, 2]], -1)
-        direction /= np.maximum(np.linalg.norm(direction, axis=-1, keepdims=True), 1e-9)
-        steps = np.arange(0.0, spec.max_depth, cfg.cell_size * 0.7)
-        samples = cam_xy + direction[:, None, :] * steps[None, :, None]
-        keep = steps[None, :] < free_length[:, None]
-        return xy[obstacle], samples[keep]
+        """``depth_column_evidence`` of a depth image already sub-sampled by ``pixel_stride``, with this
+        controller's camera and settings (kept for callers not yet on the module function)."""
+        return _column_evidence(depth, pose_matrix, self.camera_spec, self.config)
 
     # -- planning ---------------------------------------------------------------------------------
 
     def _clearance(self) -> np.ndarray:
         """Distance from each cell centre to the nearest obstacle cell, metres."""
-        occupied = (self._hits > 0) & (2 * self._hits >= self._frees)
-        if not occupied.any():
-            return np.full(occupied.shape, np.inf)
-        return ndimage.distance_transform_edt(~occupied) * self.config.cell_size
+        return clearance_map(occupied_cells(self._hits, self._frees), self.config.cell_size)
 
     def _plan(self, position: np.ndarray, goal: np.ndarray, clearance: np.ndarray) -> np.ndarray | None:
         cfg = self.config
         n = self._grid_cells
-        passable = clearance >= cfg.agent_radius
-        inner = cfg.agent_radius + cfg.clearance_margin
-        soft = np.clip((cfg.soft_clearance - clearance) / max(cfg.soft_clearance - inner, 1e-6), 0.0, 1.0)
-        cost = 1.0 + np.where(clearance < inner, cfg.inflation_cost, cfg.soft_cost * soft)
+        cost, passable = path_cost(clearance, cfg)
 
         row, col, inside = self._cells(position[None])
         if not inside[0]:
             logger.debug("agent left the local grid")
             return None
         start = int(row[0] * n + col[0])
-        graph = self._graph(cost, passable)
+        graph = grid_graph(cost, passable, cfg.cell_size)
         distances, predecessors = dijkstra(graph, indices=start, return_predecessors=True)
 
         rows, cols = np.nonzero(passable)
@@ -353,73 +522,28 @@ class GeometricController:
         best = int(np.argmin(target_dist))
         if not np.isfinite(target_dist[best]):
             return None
-        node = int(targets[best])
-        chain = [node]
-        while node != start:
-            node = int(predecessors[node])
-            if node < 0:
-                return None
-            chain.append(node)
-        chain.reverse()
-        chain_arr = np.asarray(chain)
-        points = self._centre(chain_arr // n, chain_arr % n)
+        chain = trace_path(predecessors, start, int(targets[best]))
+        if chain is None:
+            return None
+        points = self._centre(chain // n, chain % n)
         points[0] = position
         return np.vstack([points, goal])
 
     def _graph(self, cost: np.ndarray, passable: np.ndarray) -> csr_matrix:
-        """8-connected grid graph; an edge's weight is its length times the mean cost of its ends.
-
-        No edge enters an impassable cell; edges leave every cell (so a start wedged too near an
-        obstacle can still get out).
-        """
-        n = cost.shape[0]
-        index = np.arange(n * n).reshape(n, n)
-        sources, targets, weights = [], [], []
-        cell = self.config.cell_size
-        for dr, dc in _NEIGHBOURS:
-            r0, r1 = max(0, -dr), n - max(0, dr)
-            c0, c1 = max(0, -dc), n - max(0, dc)
-            src = index[r0:r1, c0:c1]
-            dst = index[r0 + dr : r1 + dr, c0 + dc : c1 + dc]
-            ok = passable[r0 + dr : r1 + dr, c0 + dc : c1 + dc]
-            length = cell * (math.sqrt(2.0) if dr and dc else 1.0)
-            w = length * 0.5 * (cost[r0:r1, c0:c1] + cost[r0 + dr : r1 + dr, c0 + dc : c1 + dc])
-            sources.append(src[ok])
-            targets.append(dst[ok])
-            weights.append(w[ok])
-        return csr_matrix(
-            (np.concatenate(weights), (np.concatenate(sources), np.concatenate(targets))), shape=(n * n, n * n)
-        )
+        """``grid_graph`` at this controller's cell size (kept for callers not yet on the module function)."""
+        return grid_graph(cost, passable, self.config.cell_size)
 
     def _steer(self, position: np.ndarray, pose: RelativePose, path: np.ndarray, clearance: np.ndarray) -> Action:
-        cfg = self.config
-        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
-        ahead = int(np.searchsorted(arc, cfg.lookahead))
-        point = path[min(ahead, len(path) - 1)]
-        rel = relative_pose_to_goal(pose, RelativePose(float(point[0]), float(point[1]), 0.0))
-        bearing = math.atan2(-rel.dx, rel.dy)  # CCW positive
-        turn = Action.TURN_LEFT if bearing > 0 else Action.TURN_RIGHT
-        threshold = cfg.turn_threshold_deg
-        if {turn, self._last_action} == {Action.TURN_LEFT, Action.TURN_RIGHT}:
-            # Undoing the last turn needs a clearer case: no dithering on the 15 degree boundary.
-            threshold += cfg.turn_hysteresis_deg
-        if abs(bearing) > math.radians(threshold):
-            return turn
-        if self._step_is_clear(position, pose.theta, clearance):
-            return Action.MOVE_FORWARD
-        # The step ahead is blocked although the path points there: turn toward the path's side.
-        return Action.TURN_LEFT if bearing >= 0 else Action.TURN_RIGHT
+        bearing = bearing_to(pose, lookahead_point(path, self.config.lookahead))
+        return steering_action(
+            bearing, self._last_action, self.config, lambda: self._step_is_clear(position, pose.theta, clearance)
+        )
 
     def _step_is_clear(self, position: np.ndarray, heading: float, clearance: np.ndarray) -> bool:
-        cfg = self.config
-        forward = np.array([-math.sin(heading), math.cos(heading)])
-        samples = position + forward * np.linspace(cfg.cell_size, cfg.forward_step, 6)[:, None]
-        row, col, inside = self._cells(np.vstack([position, samples]))
+        row, col, inside = self._cells(forward_probe(position, heading, self.config))
         if not inside.all():
             return True  # beyond the local grid: unknown, treated as free
-        here, ahead = clearance[row[0], col[0]], clearance[row[1:], col[1:]]
-        # Clear, or (wedged near an obstacle already) not getting any nearer to it.
-        return bool((ahead >= min(cfg.agent_radius, here - 1e-6)).all())
+        return step_is_clear(clearance[row, col], self.config.agent_radius)
 
     def _give_up(self, reason: str) -> None:
         self.status = "gave_up"

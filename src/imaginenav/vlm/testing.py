@@ -1,0 +1,326 @@
+"""A scripted OpenAI-compatible chat-completions server on 127.0.0.1: tests, and offline end-to-end runs.
+
+A real HTTP server (stdlib ``http.server``, one thread per request) that answers
+``POST /v1/chat/completions`` with the next entry of a script and records every request, so the
+``VLMClient`` (and the VLM planner and detector over it) run unchanged against it, no key, no network::
+
+    from imaginenav.planners.vlm import VLMPlanner, VLMPlannerConfig
+    from imaginenav.vlm.client import VLMConfig
+    from imaginenav.vlm.testing import Reply, ScriptedChatServer
+
+    script = ['{"Reason": "a door", "Choice": 2}', 429, Reply("late", delay_s=2.0)]
+    with ScriptedChatServer(replies=script, when_exhausted='{"Reason": "scripted", "Choice": 1}') as server:
+        planner = VLMPlanner(VLMPlannerConfig(vlm=VLMConfig(base_url=server.url, model="scripted")))
+        ...  # run the agent; every later call gets the when_exhausted reply
+        server.requests  # the JSON bodies received, in order
+
+A script entry is one of:
+
+- ``str``: a 200 reply whose assistant message is that text;
+- ``int``: that HTTP status (429, 500, ...) with an OpenAI-style error body;
+- ``Reply``: full control (status, error message, delay before answering, headers such as
+  ``Retry-After``, token usage, or a verbatim body);
+- a callable taking the request's JSON body and returning one of the above (to answer from the prompt).
+
+When the script runs out the server answers ``when_exhausted`` (default: HTTP 500 "script exhausted").
+
+From a shell, for ``imaginenav run --planner vlm --vlm-base-url ...`` in another terminal::
+
+    python -m imaginenav.vlm.testing --port 8000 --reply '{"Reason": "scripted", "Choice": 1}'
+
+``message_texts``, ``image_urls`` and ``decode_data_url`` read back what a request sent.
+"""
+
+from __future__ import annotations
+
+import argparse
+import base64
+import http.server
+import io
+import json
+import logging
+import threading
+from dataclasses import dataclass, field
+from typing import Any, Callable, Iterable, Mapping, Union
+
+__all__ = [
+    "Reply",
+    "ReceivedRequest",
+    "ScriptedChatServer",
+    "ScriptEntry",
+    "message_texts",
+    "image_urls",
+    "decode_data_url",
+    "main",
+]
+
+logger = logging.getLogger(__name__)
+
+DEFAULT_USAGE = {"prompt_tokens": 1000, "completion_tokens": 50, "total_tokens": 1050}
+"""Token usage a 200 reply reports unless its ``Reply`` says otherwise."""
+
+
+@dataclass
+class Reply:
+    """One scripted answer of the server."""
+
+    text: str = ""
+    """The assistant message's content (of a 200 reply)."""
+    status: int = 200
+    """HTTP status; not 200: an error reply with ``error`` as its message."""
+    error: str = "error"
+    """The message of an error reply's ``{"error": {"message": ...}}`` body."""
+    delay_s: float = 0.0
+    """Wait this long before answering, seconds (a client timeout); closing the server cuts it short."""
+    headers: Mapping[str, str] = field(default_factory=dict)
+    """Extra response headers, e.g. ``{"Retry-After": "0.5"}``."""
+    usage: Mapping[str, int] | None = None
+    """The reply's token usage; None: ``DEFAULT_USAGE``."""
+    body: str | None = None
+    """Send this verbatim as the response body instead (malformed or unusual replies), with ``status``."""
+
+
+ScriptEntry = Union[str, int, Reply, Callable[[dict], Union[str, int, Reply]]]
+"""A reply text, an HTTP error status, a ``Reply``, or a callable from the request body to one of these."""
+
+
+@dataclass
+class ReceivedRequest:
+    """A request the server received."""
+
+    path: str
+    """The request path, e.g. ``/v1/chat/completions``."""
+    headers: dict[str, str]
+    """Its headers, names lower-cased."""
+    body: dict
+    """Its JSON body."""
+
+
+def _checked(entry: Any) -> ScriptEntry:
+    """The entry, if it is one a script can hold (a clear error now rather than in the server thread)."""
+    if not callable(entry):
+        _as_reply(entry)
+    return entry
+
+
+def _as_reply(entry: Any) -> Reply:
+    if isinstance(entry, Reply):
+        return entry
+    if isinstance(entry, bool) or not isinstance(entry, (str, int)):
+        raise TypeError(f"a script entry is a str, an int status, a Reply or a callable, not {type(entry).__name__}")
+    if isinstance(entry, int):
+        return Reply(status=entry, error=f"scripted HTTP {entry}")
+    return Reply(text=entry)
+
+
+class ScriptedChatServer:
+    """An OpenAI-compatible chat-completions server on 127.0.0.1 answering from a script (see the module
+    docstring). A context manager; or call ``start()`` and ``close()``."""
+
+    def __init__(
+        self,
+        replies: Iterable[ScriptEntry] = (),
+        *,
+        when_exhausted: ScriptEntry | None = None,
+        port: int = 0,
+    ) -> None:
+        """``replies``: the script, answered in order; ``when_exhausted``: the answer once it is spent
+        (None: HTTP 500 "script exhausted"); ``port``: 0 picks a free one."""
+        self.script: list[ScriptEntry] = [_checked(entry) for entry in replies]
+        """Entries not answered yet (append to it, or use ``add``/``reply``/``fail``)."""
+        self.when_exhausted = None if when_exhausted is None else _checked(when_exhausted)
+        self.received: list[ReceivedRequest] = []
+        """Every request received, in order."""
+        self._port = port
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._httpd: http.server.ThreadingHTTPServer | None = None
+        self._thread: threading.Thread | None = None
+
+    # -- script --------------------------------------------------------------------------------------
+
+    def add(self, *entries: ScriptEntry) -> "ScriptedChatServer":
+        """Append entries to the script; returns the server (calls chain)."""
+        checked = [_checked(entry) for entry in entries]
+        with self._lock:
+            self.script.extend(checked)
+        return self
+
+    def reply(self, text: str, **fields: Any) -> "ScriptedChatServer":
+        """Append a 200 reply; ``fields`` are ``Reply``'s (``delay_s``, ``usage``, ``headers``)."""
+        return self.add(Reply(text=text, **fields))
+
+    def fail(self, status: int, error: str = "error", **fields: Any) -> "ScriptedChatServer":
+        """Append an error reply with HTTP ``status`` and message ``error``; ``fields`` are ``Reply``'s."""
+        return self.add(Reply(status=status, error=error, **fields))
+
+    @property
+    def requests(self) -> list[dict]:
+        """The JSON bodies of the requests received, in order."""
+        with self._lock:
+            return [request.body for request in self.received]
+
+    # -- serving -------------------------------------------------------------------------------------
+
+    @property
+    def url(self) -> str:
+        """Base URL for ``VLMConfig.base_url``, ending in ``/v1``."""
+        if self._httpd is None:
+            raise RuntimeError("ScriptedChatServer is not started: use it as a context manager or call start()")
+        return f"http://127.0.0.1:{self._httpd.server_address[1]}/v1"
+
+    def start(self) -> "ScriptedChatServer":
+        """Listen on 127.0.0.1 (in a daemon thread)."""
+        if self._httpd is not None:
+            return self
+        self._stop.clear()
+        self._httpd = http.server.ThreadingHTTPServer(("127.0.0.1", self._port), self._handler_class())
+        self._httpd.daemon_threads = True
+        self._thread = threading.Thread(target=self._httpd.serve_forever, kwargs={"poll_interval": 0.02}, daemon=True)
+        self._thread.start()
+        logger.debug("scripted chat server at %s", self.url)
+        return self
+
+    def close(self) -> None:
+        """Stop serving (delayed answers in progress are cut short)."""
+        if self._httpd is None:
+            return
+        self._stop.set()
+        self._httpd.shutdown()
+        self._httpd.server_close()
+        self._httpd = None
+
+    def __enter__(self) -> "ScriptedChatServer":
+        return self.start()
+
+    def __exit__(self, *exc_info: Any) -> None:
+        self.close()
+
+    def _next_reply(self, body: dict) -> Reply:
+        with self._lock:
+            entry = self.script.pop(0) if self.script else self.when_exhausted
+        if entry is None:
+            return Reply(status=500, error="script exhausted")
+        if not callable(entry):
+            return _as_reply(entry)
+        try:
+            return _as_reply(entry(body))
+        except Exception as error:  # A bad script function: answer 500 and say why, do not kill the thread.
+            logger.warning("scripted chat server: the script function failed: %s", error)
+            return Reply(status=500, error=f"script function failed: {error}")
+
+    def _answer(self, path: str, headers: dict[str, str], raw_body: bytes) -> tuple[int, dict[str, str], bytes]:
+        """Record a request and make its (status, headers, body) answer."""
+        body = json.loads(raw_body or b"{}")
+        with self._lock:
+            self.received.append(ReceivedRequest(path=path, headers=headers, body=body))
+        reply = self._next_reply(body)
+        if reply.delay_s:
+            self._stop.wait(reply.delay_s)
+        if path != "/v1/chat/completions":
+            reply = Reply(status=404, error=f"no route {path}")
+        if reply.body is not None:
+            payload = reply.body
+        elif reply.status == 200:
+            payload = json.dumps(
+                {
+                    "id": "chatcmpl-scripted",
+                    "object": "chat.completion",
+                    "created": 0,
+                    "model": body.get("model", ""),
+                    "choices": [
+                        {"index": 0, "message": {"role": "assistant", "content": reply.text}, "finish_reason": "stop"}
+                    ],
+                    "usage": dict(DEFAULT_USAGE if reply.usage is None else reply.usage),
+                }
+            )
+        else:
+            payload = json.dumps({"error": {"message": reply.error, "type": "scripted"}})
+        return reply.status, dict(reply.headers), payload.encode()
+
+    def _handler_class(self) -> type[http.server.BaseHTTPRequestHandler]:
+        server = self
+
+        class Handler(http.server.BaseHTTPRequestHandler):
+            def log_message(self, format: str, *args: Any) -> None:  # To logging, not stderr.
+                logger.debug("scripted chat server: " + format, *args)
+
+            def do_POST(self) -> None:
+                raw_body = self.rfile.read(int(self.headers.get("Content-Length", 0)))
+                headers = {k.lower(): v for k, v in self.headers.items()}
+                status, extra_headers, payload = server._answer(self.path, headers, raw_body)
+                try:
+                    self.send_response(status)
+                    self.send_header("Content-Type", "application/json")
+                    self.send_header("Content-Length", str(len(payload)))
+                    for name, value in extra_headers.items():
+                        self.send_header(name, value)
+                    self.end_headers()
+                    self.wfile.write(payload)
+                except (BrokenPipeError, ConnectionResetError):  # The client gave up (it timed out).
+                    pass
+
+        return Handler
+
+
+# -- reading back what a request sent ------------------------------------------------------------------
+
+
+def message_texts(body: Mapping[str, Any]) -> list[str]:
+    """Every text part of every message of a chat-completions request body, in order."""
+    texts = []
+    for message in body["messages"]:
+        content = message["content"]
+        if isinstance(content, str):
+            texts.append(content)
+        else:
+            texts.extend(part["text"] for part in content if part["type"] == "text")
+    return texts
+
+
+def image_urls(body: Mapping[str, Any]) -> list[str]:
+    """Every image URL (data URLs, as the client sends them) of a chat-completions request body."""
+    return [
+        part["image_url"]["url"]
+        for message in body["messages"]
+        if not isinstance(message["content"], str)
+        for part in message["content"]
+        if part["type"] == "image_url"
+    ]
+
+
+def decode_data_url(url: str):
+    """The PIL image of a ``data:image/...;base64,`` URL."""
+    from PIL import Image
+
+    header, _, data = url.partition(",")
+    if not (header.startswith("data:image/") and header.endswith(";base64")):
+        raise ValueError(f"not a base64 image data URL: {header[:40]!r}")
+    return Image.open(io.BytesIO(base64.b64decode(data)))
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Serve one reply to every request until interrupted (for offline runs of the agent)."""
+    parser = argparse.ArgumentParser(
+        prog="python -m imaginenav.vlm.testing",
+        description="A scripted OpenAI-compatible chat-completions server on 127.0.0.1 that answers every request alike.",
+    )
+    parser.add_argument("--port", type=int, default=8000, help="port on 127.0.0.1 (0: any free one)")
+    parser.add_argument("--reply", default='{"Reason": "scripted reply", "Choice": 1}', help="the assistant text of every reply")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    try:
+        server = ScriptedChatServer(when_exhausted=args.reply, port=args.port).start()
+    except OSError as error:
+        raise SystemExit(f"cannot listen on 127.0.0.1:{args.port}: {error.strerror}") from None
+    logger.info("scripted chat server at %s (Ctrl-C stops it)", server.url)
+    try:
+        threading.Event().wait()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.close()
+
+
+if __name__ == "__main__":
+    main()
