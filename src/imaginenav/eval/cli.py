@@ -3,6 +3,7 @@
 Examples::
 
     imaginenav eval --dataset data/builtin --split val --episodes 50 --table 2 --workers 2 --out outputs/eval
+    imaginenav eval --proposer uniform --synthesizer oracle --episodes 20   # one method from component flags
     imaginenav eval --methods imaginenav,fbe,random --episodes 20 --out outputs/eval_t1
     imaginenav eval --methods imaginenav-vlm --vlm-model gpt-4o-mini --episodes 100 --dry-run
     imaginenav eval ... --ray auto          # Ray tasks on a cluster
@@ -29,26 +30,34 @@ EST_CYCLES_PER_EPISODE = 12
 
 
 def add_eval_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--dataset", default="data/builtin", help="built-in dataset folder")
-    p.add_argument("--split", default="val")
+    from imaginenav.factory import add_component_arguments
+
+    add_component_arguments(p)  # --dataset --split --env --env-opt, components, --panorama, --vlm-*, --seed
     p.add_argument("--episodes", type=int, default=None, help="first N episodes of the split (default: all)")
-    p.add_argument("--methods", default=None, help="comma-separated method names (see imaginenav.eval.methods)")
+    p.add_argument("--methods", default=None, help="comma-separated named methods (imaginenav.eval.methods)")
     p.add_argument("--table", choices=["1", "2", "all"], default=None, help="the paper's table 1 or 2 methods")
-    p.add_argument("--seed", type=int, default=0, help="run seed; each episode's seed derives from it")
+    p.add_argument("--max-steps", type=int, default=None, help="episode step limit (default 500, habitat's)")
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--ray", default=None, metavar="ADDRESS", help="'auto', 'local' or host:port: run episodes as Ray tasks")
     p.add_argument("--out", default="outputs/eval")
     p.add_argument("--run-folders", action="store_true", help="write a run folder per episode (pictures)")
-    p.add_argument("--resolution", type=int, nargs=2, metavar=("W", "H"), default=None)
-    p.add_argument("--panorama", choices=["rig", "turn"], default="rig")
-    p.add_argument("--vlm-base-url", default=None)
-    p.add_argument("--vlm-model", default=None)
-    p.add_argument("--vlm-api-key-env", default=None)
     p.add_argument("--vlm-cache", default=None, help="VLM response cache folder (default <out>/vlm_cache)")
     p.add_argument("--max-vlm-calls", type=int, default=None, help="cap on VLM calls for the run")
     p.add_argument("--max-cost-usd", type=float, default=None, help="cap on estimated VLM cost for the run")
     p.add_argument("--dry-run", action="store_true", help="print the job count and VLM cost estimate, call nothing")
     p.add_argument("--no-progress", action="store_true")
+
+
+def _custom_method(args) -> dict[str, dict[str, Any]]:
+    """Without --methods/--table: one method from the component flags (as ``imaginenav run``)."""
+    from imaginenav.factory import _parse_opts
+
+    method: dict[str, Any] = {"agent": "imaginenav"}
+    for kind in ("proposer", "synthesizer", "planner", "detector", "controller"):
+        method[kind] = getattr(args, kind)
+        method[f"{kind}_options"] = _parse_opts(getattr(args, f"{kind}_opt"))
+    name = "-".join(str(method[k]).split(":")[-1] for k in ("proposer", "synthesizer", "planner", "controller"))
+    return {name: method}
 
 
 def _method_names(args) -> list[str]:
@@ -108,17 +117,29 @@ def evaluate(args) -> dict[str, Any]:
     from imaginenav.eval.report import write_report
     from imaginenav.eval.runinfo import write_run_record
     from imaginenav.eval.runner import build_jobs, run_jobs
-    from imaginenav.world.episodes import read_dataset
-
     out = Path(args.out)
     workers = max(1, int(args.workers))
     vlm = _vlm_options(args, out, workers)
-    methods = resolve_methods(_method_names(args), vlm=vlm)
-    dataset = read_dataset(args.dataset, args.split)
-    episode_ids = [str(e.episode_id) for e in dataset.episodes]
+    if args.methods or args.table:
+        methods = resolve_methods(_method_names(args), vlm=vlm)
+    else:
+        methods = _custom_method(args)
+        for m in methods.values():
+            if m["planner"] == "vlm" or m["detector"] == "vlm":
+                for kind in ("planner", "detector"):
+                    if m[kind] == "vlm":
+                        m[f"{kind}_options"] = {**(vlm or {}), **m[f"{kind}_options"]}
+    episode_ids = _episode_ids(args)
     if args.episodes is not None:
         episode_ids = episode_ids[: args.episodes]
-    common = {"dataset_root": str(args.dataset), "resolution": args.resolution, "panorama": args.panorama}
+    common = {
+        "dataset_root": str(args.dataset),
+        "env": args.env,
+        "env_options": _parse_env_opts(args),
+        "resolution": args.resolution,
+        "panorama": args.panorama,
+        "max_steps": args.max_steps,
+    }
     if args.run_folders:
         common["run_folders"] = str(out / "episodes")
     jobs = build_jobs({name: {**common, "method": m} for name, m in methods.items()}, episode_ids, split=args.split, run_seed=args.seed)
@@ -147,6 +168,27 @@ def evaluate(args) -> dict[str, Any]:
         "vlm_cost_usd": round(sum(float(r.get("vlm_cost_usd", 0.0)) for r in ok), 4),
     }
     return {"table": table_md, "report": str(report), "results": str(out / "results.jsonl"), "episodes": len(ok), "errors": len(rows) - len(ok), **usage}
+
+
+def _parse_env_opts(args) -> dict[str, Any]:
+    from imaginenav.factory import _parse_opts
+
+    return _parse_opts(args.env_opt)
+
+
+def _episode_ids(args) -> list[str]:
+    """The split's episode ids: read from the built-in dataset, or asked of the env adapter."""
+    if args.env == "builtin":
+        from imaginenav.world.episodes import read_dataset
+
+        return [str(e.episode_id) for e in read_dataset(args.dataset, args.split).episodes]
+    from imaginenav.factory import RunConfig, build_env
+
+    env = build_env(RunConfig(env=args.env, env_options=_parse_env_opts(args), dataset_root=args.dataset, split=args.split))
+    try:
+        return [str(e.episode_id) for e in env.episodes]
+    finally:
+        env.close()
 
 
 def _checkpoints(methods: dict[str, dict[str, Any]]) -> dict[str, str]:

@@ -45,6 +45,8 @@ def run_config_for(job: EpisodeJob):
         )
     }
     return RunConfig(
+        env=cfg.get("env", "builtin"),
+        env_options=dict(cfg.get("env_options") or {}),
         dataset_root=cfg["dataset_root"],
         split=job.split,
         sim=sim,
@@ -57,7 +59,7 @@ def run_config_for(job: EpisodeJob):
 def _env_for(config) -> Any:
     from imaginenav.factory import build_env
 
-    key = f"{config.env}|{config.dataset_root}|{config.split}|{config.sim}"
+    key = f"{config.env}|{config.env_options}|{config.dataset_root}|{config.split}|{config.sim}"
     if key not in _ENV_CACHE:
         for old in _ENV_CACHE.values():
             old.close()
