@@ -32,7 +32,11 @@ WANT="$(cat pyproject.toml | sha256sum | cut -d' ' -f1)"
 if [ ! -f "$STAMP" ] || [ "$(cat "$STAMP")" != "$WANT" ]; then
   echo "[setup] installing imaginenav and its dependencies into .venv (first time: a few minutes)" >&2
   .venv/bin/python -m pip install -q --upgrade pip >/dev/null 2>&1 || true
-  .venv/bin/python -m pip install -q -e ".[test,bench]" 2>&1 | grep -v "^WARNING: Location" >&2 || true
+  if ! .venv/bin/python -m pip install -q -e ".[test,bench]" > .venv/pip-install.log 2>&1; then
+    grep -v "^WARNING: Location" .venv/pip-install.log >&2 || true
+    echo "[setup] pip install failed (log: .venv/pip-install.log)" >&2
+    exit 1
+  fi
   .venv/bin/python -c "import imaginenav, moderngl, torch, torchvision" || { echo "[setup] install failed" >&2; exit 1; }
   echo "$WANT" > "$STAMP"
 fi
