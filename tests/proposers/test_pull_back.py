@@ -42,7 +42,7 @@ def _floor_only():
 
 def test_a_wall_at_1_2_m_pulls_a_2_m_proposal_back(caplog):
     view = _wall(1.2)
-    with caplog.at_level(logging.INFO, logger="imaginenav.proposers.common"):
+    with caplog.at_level(logging.DEBUG, logger="imaginenav.proposers.common"):
         pose, pulled = pull_back_to_free(view, RelativePose(0.0, 2.0, 0.1), margin=0.3)
     assert pulled
     assert pose.dx == pytest.approx(0.0, abs=1e-9)

@@ -203,10 +203,12 @@ class ImagineNavAgent:
             chosen_index = offered[decision.choice]
             chosen = options[chosen_index]
             record.decision = {**_decision_dict(decision), "choice": chosen_index, "offered": offered}
+            pulled = [p["view"] + 1 for p in proposals if p["pulled_back"]]
             logger.info(
-                "cycle %d step %d: chose option %d of %s (%s)%s",
+                "cycle %d step %d: chose option %d of %s (%s)%s%s",
                 cycle, self._steps, chosen_index + 1, [i + 1 for i in offered], decision.reason[:120],
                 " [fallback]" if decision.fallback else "",
+                f"; waypoints {pulled} pulled back to free space" if pulled else "",
             )
             # 5. Drive there, watching for the target.
             goal = chosen.pose

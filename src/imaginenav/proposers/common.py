@@ -137,7 +137,8 @@ def pull_back_to_free(
         return pose, False
     scale = allowed / distance
     pulled = RelativePose(dx=pose.dx * scale, dy=pose.dy * scale, theta=pose.theta)
-    log.info(
+    # DEBUG: six per cycle would drown the log; the agent's cycle line and events.jsonl say it too.
+    log.debug(
         "waypoint pulled back from %.2f m to %.2f m (free %.2f m along bearing %.0f deg, margin %.2f m)",
         distance,
         allowed,
