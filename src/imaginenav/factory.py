@@ -192,19 +192,20 @@ def _build_semantic_planner(options: dict, ctx: BuildContext):
     return SemanticPlanner(_config_of(SemanticPlannerConfig, options), category_table=ctx.category_table)
 
 
-def _vlm_config(options: dict):
+def _vlm_component_config(config_cls, options: dict):
+    """``config_cls(vlm=VLMConfig(...), ...)``: the component's own fields, the rest for the client."""
     from imaginenav.vlm.client import VLMConfig
 
-    return _config_of(VLMConfig, options)
+    own_fields = {f.name for f in dataclasses.fields(config_cls)} - {"vlm"}
+    own = {k: v for k, v in options.items() if k in own_fields}
+    client = {k: v for k, v in options.items() if k not in own_fields}
+    return config_cls(vlm=_config_of(VLMConfig, client), **own)
 
 
 def _build_vlm_planner(options: dict, ctx: BuildContext):
     from imaginenav.planners.vlm import VLMPlanner, VLMPlannerConfig
 
-    options = dict(options)
-    planner_fields = {f.name for f in dataclasses.fields(VLMPlannerConfig)} - {"vlm"}
-    planner_opts = {k: options.pop(k) for k in list(options) if k in planner_fields}
-    return VLMPlanner(VLMPlannerConfig(vlm=_vlm_config(options), **planner_opts))
+    return VLMPlanner(_vlm_component_config(VLMPlannerConfig, options))
 
 
 def _build_random_planner(options: dict, ctx: BuildContext):
@@ -222,10 +223,7 @@ def _build_semantic_detector(options: dict, ctx: BuildContext):
 def _build_vlm_detector(options: dict, ctx: BuildContext):
     from imaginenav.detectors.vlm import VLMDetector, VLMDetectorConfig
 
-    options = dict(options)
-    det_fields = {f.name for f in dataclasses.fields(VLMDetectorConfig)} - {"vlm"}
-    det_opts = {k: options.pop(k) for k in list(options) if k in det_fields}
-    return VLMDetector(VLMDetectorConfig(vlm=_vlm_config(options), **det_opts))
+    return VLMDetector(_vlm_component_config(VLMDetectorConfig, options))
 
 
 def _build_geometric(options: dict, ctx: BuildContext):
