@@ -125,3 +125,34 @@ def two_room_dataset(tmp_path_factory):
     )
     write_dataset(one, root, "val")
     return {"root": root, "episode": episode, "scene": scene, "grid": grid, "layout": dict(TWO_ROOMS)}
+
+
+# ------------------------------------------------------------------------------ a scripted VLM server
+# The VLM client, planner and detector tests talk to ``imaginenav.vlm.testing.ScriptedChatServer`` with a
+# fake key in an environment variable of their own, never a real one.
+FAKE_KEY = "sk-test-FAKEKEY-0123456789abcdefDONOTLEAK"
+"""The fake API key: it must show in no log, record, repr or error."""
+KEY_ENV = "IMAGINENAV_TEST_VLM_KEY"
+"""The environment variable holding it (``VLMConfig.api_key_env``)."""
+
+
+@pytest.fixture
+def server():
+    """A scripted OpenAI-compatible chat server on 127.0.0.1, closed after the test."""
+    from imaginenav.vlm.testing import ScriptedChatServer
+
+    with ScriptedChatServer() as srv:
+        yield srv
+
+
+@pytest.fixture
+def fake_key(monkeypatch) -> str:
+    """``FAKE_KEY`` set in ``KEY_ENV`` for the test; returns the key."""
+    monkeypatch.setenv(KEY_ENV, FAKE_KEY)
+    return FAKE_KEY
+
+
+@pytest.fixture
+def key_env(fake_key) -> str:
+    """``KEY_ENV``, the variable holding the fake key (for ``VLMConfig.api_key_env``)."""
+    return KEY_ENV

@@ -11,21 +11,10 @@ from imaginenav.core.protocols import TargetDetector
 from imaginenav.core.types import Intrinsics, View
 from imaginenav.detectors.vlm import DetectorInputError, VLMDetector, VLMDetectorConfig
 from imaginenav.vlm.client import VLMConfig
-from imaginenav.vlm.testing import ScriptedChatServer, decode_data_url, image_urls, message_texts
+from imaginenav.vlm.testing import decode_data_url, image_urls, message_texts
 
-FAKE_KEY = "sk-test-FAKEKEY-0123456789abcdefDONOTLEAK"
-KEY_ENV = "IMAGINENAV_TEST_VLM_KEY"
-
-
-@pytest.fixture
-def server():
-    with ScriptedChatServer() as srv:
-        yield srv
-
-
-@pytest.fixture(autouse=True)
-def fake_key(monkeypatch):
-    monkeypatch.setenv(KEY_ENV, FAKE_KEY)
+# Every test runs with the fake key in KEY_ENV (the ``fake_key`` fixture of tests/conftest.py).
+pytestmark = pytest.mark.usefixtures("fake_key")
 
 
 def make_views(n: int = 6, size: int = 64) -> list[View]:
@@ -41,16 +30,22 @@ def make_views(n: int = 6, size: int = 64) -> list[View]:
     ]
 
 
-def make_detector(server, tile=None, **vlm_overrides) -> VLMDetector:
-    settings = dict(base_url=server.url, model="test-vlm", api_key_env=KEY_ENV, timeout_s=2.0, max_retries=1,
-                    backoff_base_s=0.01, backoff_max_s=0.02)
-    settings.update(vlm_overrides)
-    return VLMDetector(VLMDetectorConfig(vlm=VLMConfig(**settings), tile=tile))
+@pytest.fixture
+def make_detector(server, key_env):
+    """``make_detector(tile=None, **vlm_overrides)``: a VLMDetector on the scripted server."""
+
+    def make(tile=None, **vlm_overrides) -> VLMDetector:
+        settings = dict(base_url=server.url, model="test-vlm", api_key_env=key_env, timeout_s=2.0, max_retries=1,
+                        backoff_base_s=0.01, backoff_max_s=0.02)
+        settings.update(vlm_overrides)
+        return VLMDetector(VLMDetectorConfig(vlm=VLMConfig(**settings), tile=tile))
+
+    return make
 
 
-def test_one_stitched_request_and_a_detection_in_view_coordinates(server):
+def test_one_stitched_request_and_a_detection_in_view_coordinates(server, make_detector):
     server.reply('The chair is in view 2. {"Reason": "a chair", "Visible": true, "View": 2, "Pixel": [10, 40]}')
-    detector = make_detector(server)
+    detector = make_detector()
     assert isinstance(detector, TargetDetector)
     views = make_views()
     detections = detector.detect("chair", views)
@@ -69,24 +64,24 @@ def test_one_stitched_request_and_a_detection_in_view_coordinates(server):
     assert record.reason == "a chair" and not record.failed and record.usage["calls"] == 1
 
 
-def test_pixel_is_scaled_from_the_tile_to_the_view(server):
+def test_pixel_is_scaled_from_the_tile_to_the_view(server, make_detector):
     server.reply('{"Visible": true, "View": 3, "Pixel": [127, 0]}')
-    detector = make_detector(server, tile=(128, 128))
+    detector = make_detector(tile=(128, 128))
     (detection,) = detector.detect("bed", make_views(size=64))
     assert detection.view_index == 2 and detection.pixel == (63, 0)
     assert "128 pixels wide" in message_texts(server.requests[0])[0]
 
 
-def test_not_visible_is_no_detection(server):
+def test_not_visible_is_no_detection(server, make_detector):
     server.reply('{"Reason": "only walls", "Visible": false, "View": 0, "Pixel": [0, 0]}')
-    detector = make_detector(server)
+    detector = make_detector()
     assert detector.detect("toilet", make_views()) == []
     assert not detector.last_record.failed and detector.failures == 0
 
 
-def test_bad_reply_is_asked_again_then_recorded_as_no_detection(server, caplog):
+def test_bad_reply_is_asked_again_then_recorded_as_no_detection(server, caplog, make_detector):
     server.reply('{"Visible": true, "View": 9, "Pixel": [1, 1]}').reply("a plant, top left")
-    detector = make_detector(server)
+    detector = make_detector()
     with caplog.at_level(logging.WARNING):
         assert detector.detect("plant", make_views()) == []
     record = detector.last_record
@@ -98,22 +93,22 @@ def test_bad_reply_is_asked_again_then_recorded_as_no_detection(server, caplog):
     assert "no usable answer" in caplog.text
 
 
-def test_bad_reply_then_good_one(server):
+def test_bad_reply_then_good_one(server, make_detector):
     server.reply("yes!").reply('{"Visible": true, "View": 1, "Pixel": [5, 6]}')
-    detections = make_detector(server).detect("sofa", make_views())
+    detections = make_detector().detect("sofa", make_views())
     assert [(d.view_index, d.pixel) for d in detections] == [(0, (5, 6))]
 
 
-def test_timeout_and_server_errors_are_recorded_not_raised(server):
+def test_timeout_and_server_errors_are_recorded_not_raised(server, make_detector, fake_key):
     server.reply("{}", delay_s=1.5).reply("{}", delay_s=1.5)
-    detector = make_detector(server, timeout_s=0.3, max_retries=1)
+    detector = make_detector(timeout_s=0.3, max_retries=1)
     assert detector.detect("bed", make_views()) == []
     assert detector.last_record.failed and "timeout" in detector.last_record.errors[0]
-    server.fail(500, f"oops {FAKE_KEY}").fail(500, "oops")
+    server.fail(500, f"oops {fake_key}").fail(500, "oops")
     assert detector.detect("bed", make_views()) == []
-    assert FAKE_KEY not in " ".join(detector.last_record.errors) + repr(detector)
+    assert fake_key not in " ".join(detector.last_record.errors) + repr(detector)
 
 
-def test_no_views_is_a_clear_error(server):
+def test_no_views_is_a_clear_error(make_detector):
     with pytest.raises(DetectorInputError, match="no views"):
-        make_detector(server).detect("bed", [])
+        make_detector().detect("bed", [])

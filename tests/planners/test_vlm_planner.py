@@ -16,21 +16,10 @@ from imaginenav.core.protocols import Option, Planner
 from imaginenav.core.types import Intrinsics, View
 from imaginenav.planners.vlm import PlannerInputError, VLMPlanner, VLMPlannerConfig, free_space_ahead
 from imaginenav.vlm.client import VLMBudgetExceeded, VLMConfig
-from imaginenav.vlm.testing import Reply, ScriptedChatServer, decode_data_url, image_urls, message_texts
+from imaginenav.vlm.testing import Reply, decode_data_url, image_urls, message_texts
 
-FAKE_KEY = "sk-test-FAKEKEY-0123456789abcdefDONOTLEAK"
-KEY_ENV = "IMAGINENAV_TEST_VLM_KEY"
-
-
-@pytest.fixture
-def server():
-    with ScriptedChatServer() as srv:
-        yield srv
-
-
-@pytest.fixture(autouse=True)
-def fake_key(monkeypatch):
-    monkeypatch.setenv(KEY_ENV, FAKE_KEY)
+# Every test runs with the fake key in KEY_ENV (the ``fake_key`` fixture of tests/conftest.py).
+pytestmark = pytest.mark.usefixtures("fake_key")
 
 
 def make_options(rng: np.random.Generator, free_index: int = 3) -> list[Option]:
@@ -52,18 +41,24 @@ def make_options(rng: np.random.Generator, free_index: int = 3) -> list[Option]:
     return options
 
 
-def make_planner(server, **vlm_overrides) -> VLMPlanner:
-    settings = dict(
-        base_url=server.url,
-        model="test-vlm-mini",
-        api_key_env=KEY_ENV,
-        timeout_s=2.0,
-        max_retries=2,
-        backoff_base_s=0.01,
-        backoff_max_s=0.05,
-    )
-    settings.update(vlm_overrides)
-    return VLMPlanner(VLMPlannerConfig(vlm=VLMConfig(**settings)))
+@pytest.fixture
+def make_planner(server, key_env):
+    """``make_planner(**vlm_overrides)``: a VLMPlanner on the scripted server."""
+
+    def make(**vlm_overrides) -> VLMPlanner:
+        settings = dict(
+            base_url=server.url,
+            model="test-vlm-mini",
+            api_key_env=key_env,
+            timeout_s=2.0,
+            max_retries=2,
+            backoff_base_s=0.01,
+            backoff_max_s=0.05,
+        )
+        settings.update(vlm_overrides)
+        return VLMPlanner(VLMPlannerConfig(vlm=VLMConfig(**settings)))
+
+    return make
 
 
 @pytest.fixture
@@ -71,10 +66,10 @@ def options():
     return make_options(np.random.default_rng(7))
 
 
-def test_request_carries_model_goal_options_one_stitched_image_and_answer_format(server, options):
+def test_request_carries_model_goal_options_one_stitched_image_and_answer_format(server, options, make_planner, fake_key):
     server.reply('{"Reason": "a bedroom door is visible", "Choice": 3}', usage={
         "prompt_tokens": 3000, "completion_tokens": 40, "total_tokens": 3040})
-    planner = make_planner(server)
+    planner = make_planner()
     assert isinstance(planner, Planner)
     decision = planner.choose("bed", options)
 
@@ -87,7 +82,7 @@ def test_request_carries_model_goal_options_one_stitched_image_and_answer_format
     request = server.received[0]
     assert request.path == "/v1/chat/completions"
     assert request.body["model"] == "test-vlm-mini"
-    assert request.headers["authorization"] == f"Bearer {FAKE_KEY}"
+    assert request.headers["authorization"] == f"Bearer {fake_key}"
     (prompt,) = message_texts(request.body)
     assert "bed" in prompt
     assert "Your choice should first be based on discovering navigation targets" in prompt
@@ -109,25 +104,25 @@ def test_request_carries_model_goal_options_one_stitched_image_and_answer_format
     assert stitched.shape[1] > 3 * 64 and stitched.shape[0] > 2 * 64  # a 3x2 grid with headers
 
 
-def test_reply_in_code_fence(server, options):
+def test_reply_in_code_fence(server, options, make_planner):
     server.reply('Here you go:\n```json\n{"Reason": "kitchen ahead", "Choice": "5"}\n```')
-    decision = make_planner(server).choose("chair", options)
+    decision = make_planner().choose("chair", options)
     assert (decision.choice, decision.fallback, decision.reason) == (4, False, "kitchen ahead")
 
 
-def test_reply_with_prose_and_think_block_around_json(server, options):
+def test_reply_with_prose_and_think_block_around_json(server, options, make_planner):
     server.reply(
         '<think>Option 2 {maybe}? No.</think>I looked at all six views. '
         '{"reason": "the sofa {grey} is in view 1", "choice": "Option 1"} Hope this helps!'
     )
-    decision = make_planner(server).choose("sofa", options)
+    decision = make_planner().choose("sofa", options)
     assert (decision.choice, decision.fallback) == (0, False)
     assert decision.reason == "the sofa {grey} is in view 1"
 
 
-def test_out_of_range_choice_is_asked_again_once_then_falls_back_to_free_space(server, options):
+def test_out_of_range_choice_is_asked_again_once_then_falls_back_to_free_space(server, options, make_planner):
     server.reply('{"Reason": "r", "Choice": 9}').reply('{"Reason": "r", "Choice": 0}')
-    decision = make_planner(server).choose("toilet", options)
+    decision = make_planner().choose("toilet", options)
     assert len(server.requests) == 2
     assert decision.fallback is True
     assert decision.choice == 3  # the only option whose depth band reads max range
@@ -144,33 +139,33 @@ def test_out_of_range_choice_is_asked_again_once_then_falls_back_to_free_space(s
     assert image_urls(server.requests[1]) == image_urls(server.requests[0])
 
 
-def test_bad_reply_then_good_reply_after_the_reask(server, options):
+def test_bad_reply_then_good_reply_after_the_reask(server, options, make_planner):
     server.reply("I would go left.").reply('{"Reason": "corridor", "Choice": 6}')
-    decision = make_planner(server).choose("plant", options)
+    decision = make_planner().choose("plant", options)
     assert (decision.choice, decision.fallback) == (5, False)
     assert decision.usage["calls"] == 2 and len(decision.raw["errors"]) == 1
 
 
-def test_non_json_reply_twice_falls_back(server, options):
+def test_non_json_reply_twice_falls_back(server, options, make_planner):
     server.reply("The best option is the one on the left.").reply("Sorry, option three.")
-    decision = make_planner(server).choose("tv_monitor", options)
+    decision = make_planner().choose("tv_monitor", options)
     assert decision.fallback and decision.choice == 3
     assert "no JSON object" in decision.reason
     assert "tv monitor" in message_texts(server.requests[0])[0]
 
 
-def test_rate_limit_then_success_is_retried(server, options):
+def test_rate_limit_then_success_is_retried(server, options, make_planner):
     server.fail(429, "Rate limit reached", headers={"Retry-After": "0"}).reply('{"Reason": "x", "Choice": 2}')
-    decision = make_planner(server).choose("chair", options)
+    decision = make_planner().choose("chair", options)
     assert (decision.choice, decision.fallback) == (1, False)
     assert len(server.requests) == 2
     assert decision.usage["attempts"] == 2 and decision.usage["calls"] == 1
 
 
-def test_timeout_retries_then_recorded_fallback(server, options):
+def test_timeout_retries_then_recorded_fallback(server, options, make_planner):
     for _ in range(2):
         server.reply('{"Reason": "late", "Choice": 1}', delay_s=2.0)
-    planner = make_planner(server, timeout_s=0.5, max_retries=1)
+    planner = make_planner(timeout_s=0.5, max_retries=1)
     start = time.perf_counter()
     decision = planner.choose("bed", options)
     elapsed = time.perf_counter() - start
@@ -182,22 +177,22 @@ def test_timeout_retries_then_recorded_fallback(server, options):
     assert elapsed < 5.0
 
 
-def test_server_errors_and_client_errors(server, options):
+def test_server_errors_and_client_errors(server, options, make_planner):
     # 5xx is retried until the retries are spent; then a fallback.
     for _ in range(3):
         server.fail(503, "overloaded")
-    decision = make_planner(server, max_retries=2).choose("bed", options)
+    decision = make_planner(max_retries=2).choose("bed", options)
     assert decision.fallback and len(server.requests) == 3
     # 4xx other than 429 is not retried.
     server.fail(400, "bad request: image too large")
-    decision = make_planner(server).choose("bed", options)
+    decision = make_planner().choose("bed", options)
     assert decision.fallback and len(server.requests) == 4
     assert "HTTP 400" in decision.raw["errors"][0]
 
 
-def test_garbage_response_body_and_refused_connection_fall_back(server, options):
+def test_garbage_response_body_and_refused_connection_fall_back(server, options, make_planner, key_env):
     server.add(Reply(body="<html>proxy error</html>"), Reply(body='{"id": "x", "choices": []}'))
-    planner = make_planner(server, max_retries=0)
+    planner = make_planner(max_retries=0)
     first = planner.choose("bed", options)
     second = planner.choose("bed", options)
     assert first.fallback and second.fallback
@@ -206,18 +201,18 @@ def test_garbage_response_body_and_refused_connection_fall_back(server, options)
     port = dead.server_address[1]
     dead.server_close()
     planner = VLMPlanner(VLMPlannerConfig(vlm=VLMConfig(
-        base_url=f"http://127.0.0.1:{port}/v1", api_key_env=KEY_ENV, max_retries=1,
+        base_url=f"http://127.0.0.1:{port}/v1", api_key_env=key_env, max_retries=1,
         backoff_base_s=0.01, backoff_max_s=0.02, timeout_s=1.0)))
     decision = planner.choose("bed", options)
     assert decision.fallback and "connection" in decision.reason
 
 
-def test_key_never_logged_or_recorded(server, options, caplog):
+def test_key_never_logged_or_recorded(server, options, caplog, make_planner, fake_key):
     caplog.set_level(logging.DEBUG)  # every logger, the SDK's and httpx's included
     # A server that echoes the key in its error (as some proxies do), then a rate limit, then an answer.
-    server.fail(401, f"Incorrect API key provided: {FAKE_KEY}")
-    server.fail(429, f"slow down {FAKE_KEY}", headers={"Retry-After": "0"}).reply('{"Reason": "ok", "Choice": 1}')
-    planner = make_planner(server)
+    server.fail(401, f"Incorrect API key provided: {fake_key}")
+    server.fail(429, f"slow down {fake_key}", headers={"Retry-After": "0"}).reply('{"Reason": "ok", "Choice": 1}')
+    planner = make_planner()
     decisions = [planner.choose("bed", options), planner.choose("bed", options)]
     assert decisions[0].fallback and not decisions[1].fallback
     assert "401" in decisions[0].raw["errors"][0]
@@ -226,22 +221,22 @@ def test_key_never_logged_or_recorded(server, options, caplog):
              str(planner.config.vlm)]
     texts += [repr(d) for d in decisions] + [json.dumps(d.raw) + json.dumps(d.usage) + d.reason for d in decisions]
     for text in texts:
-        assert FAKE_KEY not in text
+        assert fake_key not in text
         assert "FAKEKEY-0123" not in text
 
 
-def test_budget_cap_raises_instead_of_calling(server, options):
+def test_budget_cap_raises_instead_of_calling(server, options, make_planner):
     server.reply('{"Reason": "x", "Choice": 1}').reply('{"Reason": "x", "Choice": 1}')
-    planner = make_planner(server, max_calls=1)
+    planner = make_planner(max_calls=1)
     assert planner.choose("bed", options).choice == 0
     with pytest.raises(VLMBudgetExceeded, match="max_calls=1"):
         planner.choose("bed", options)
     assert len(server.requests) == 1
 
 
-def test_cached_decision_costs_no_request(server, options, tmp_path):
+def test_cached_decision_costs_no_request(server, options, tmp_path, make_planner):
     server.reply('{"Reason": "x", "Choice": 4}')
-    planner = make_planner(server, cache_dir=str(tmp_path / "cache"))
+    planner = make_planner(cache_dir=str(tmp_path / "cache"))
     first = planner.choose("bed", options)
     second = planner.choose("bed", options)
     assert first.choice == second.choice == 3 and not second.fallback
@@ -250,8 +245,8 @@ def test_cached_decision_costs_no_request(server, options, tmp_path):
     assert planner.client.stats.calls == 1 and planner.client.stats.cached_calls == 1
 
 
-def test_bad_input_and_single_option(server, options):
-    planner = make_planner(server)
+def test_bad_input_and_single_option(server, options, make_planner):
+    planner = make_planner()
     with pytest.raises(PlannerInputError, match="no options"):
         planner.choose("bed", [])
     decision = planner.choose("bed", options[:1])

@@ -22,40 +22,35 @@ from imaginenav.vlm.client import (
     estimate_image_tokens,
     load_prompt,
 )
-from imaginenav.vlm.testing import Reply, ScriptedChatServer, decode_data_url, image_urls
+from imaginenav.vlm.testing import Reply, decode_data_url, image_urls
 
-FAKE_KEY = "sk-test-FAKEKEY-0123456789abcdefDONOTLEAK"
-KEY_ENV = "IMAGINENAV_TEST_VLM_KEY"
+# Every test runs with the fake key in KEY_ENV (the ``fake_key`` fixture of tests/conftest.py).
+pytestmark = pytest.mark.usefixtures("fake_key")
 
 
 @pytest.fixture
-def server():
-    with ScriptedChatServer() as srv:
-        yield srv
+def make_client(server, key_env):
+    """``make_client(cache=None, **overrides)``: a VLMClient on the scripted server."""
 
+    def make(cache: VLMCache | None = None, **overrides) -> VLMClient:
+        settings = dict(
+            base_url=server.url, model="test-vlm", api_key_env=key_env, timeout_s=2.0, max_retries=2,
+            backoff_base_s=0.01, backoff_max_s=0.05,
+        )
+        settings.update(overrides)
+        return VLMClient(VLMConfig(**settings), cache=cache)
 
-@pytest.fixture(autouse=True)
-def fake_key(monkeypatch):
-    monkeypatch.setenv(KEY_ENV, FAKE_KEY)
-
-
-def make_client(server, cache: VLMCache | None = None, **overrides) -> VLMClient:
-    settings = dict(
-        base_url=server.url, model="test-vlm", api_key_env=KEY_ENV, timeout_s=2.0, max_retries=2,
-        backoff_base_s=0.01, backoff_max_s=0.05,
-    )
-    settings.update(overrides)
-    return VLMClient(VLMConfig(**settings), cache=cache)
+    return make
 
 
 def rgb(seed: int = 0, shape=(24, 32, 3)) -> np.ndarray:
     return np.random.default_rng(seed).integers(0, 256, size=shape, dtype=np.uint8)
 
 
-def test_chat_sends_text_and_images_and_counts_usage_and_cost(server):
+def test_chat_sends_text_and_images_and_counts_usage_and_cost(server, make_client):
     server.reply("hello", usage={"prompt_tokens": 2000, "completion_tokens": 100, "total_tokens": 2100})
     server.reply("again", usage={"prompt_tokens": 1000, "completion_tokens": 50, "total_tokens": 1050})
-    client = make_client(server, temperature=0.3, max_tokens=77, image_detail="low")
+    client = make_client(temperature=0.3, max_tokens=77, image_detail="low")
     reply = client.chat("describe", [rgb(1), Image.fromarray(rgb(2, (10, 12, 3)))], system="be brief")
     assert (reply.text, reply.cached, reply.attempts) == ("hello", False, 1)
     assert reply.usage == {"prompt_tokens": 2000, "completion_tokens": 100, "total_tokens": 2100}
@@ -76,20 +71,20 @@ def test_chat_sends_text_and_images_and_counts_usage_and_cost(server):
     assert reply.cost_usd == pytest.approx(2000 * 0.15e-6 + 100 * 0.60e-6)
 
 
-def test_followups_become_assistant_and_user_turns(server):
+def test_followups_become_assistant_and_user_turns(server, make_client):
     server.reply("fixed")
-    client = make_client(server)
+    client = make_client()
     client.chat("q", [rgb()], followups=[("bad answer", "please answer in JSON")])
     messages = server.requests[0]["messages"]
     assert [m["role"] for m in messages] == ["user", "assistant", "user"]
     assert messages[1]["content"] == "bad answer" and messages[2]["content"] == "please answer in JSON"
 
 
-def test_rate_limit_is_retried_with_backoff_then_succeeds(server):
+def test_rate_limit_is_retried_with_backoff_then_succeeds(server, key_env):
     server.fail(429, "slow down", headers={"Retry-After": "0.01"}).fail(429, "slow down").reply("ok")
     sleeps: list[float] = []
     client = VLMClient(
-        VLMConfig(base_url=server.url, api_key_env=KEY_ENV, max_retries=3, backoff_base_s=0.01, backoff_max_s=0.05),
+        VLMConfig(base_url=server.url, api_key_env=key_env, max_retries=3, backoff_base_s=0.01, backoff_max_s=0.05),
         sleep=sleeps.append,
     )
     reply = client.chat("q")
@@ -99,8 +94,8 @@ def test_rate_limit_is_retried_with_backoff_then_succeeds(server):
     assert 0.01 <= sleeps[1] <= 0.02  # second retry: nominal 0.02 s, equal jitter in [0.01, 0.02]
 
 
-def test_backoff_doubles_with_jitter_and_is_capped(server):
-    client = make_client(server, backoff_base_s=1.0, backoff_max_s=5.0)
+def test_backoff_doubles_with_jitter_and_is_capped(server, make_client):
+    client = make_client(backoff_base_s=1.0, backoff_max_s=5.0)
     for attempt, nominal in [(1, 1.0), (2, 2.0), (3, 4.0), (4, 5.0), (9, 5.0)]:
         delays = [client._backoff(attempt, None) for _ in range(200)]
         assert min(delays) >= nominal / 2 and max(delays) <= nominal
@@ -108,61 +103,61 @@ def test_backoff_doubles_with_jitter_and_is_capped(server):
     assert client._backoff(1, 60.0) == 5.0  # a server's Retry-After, capped
 
 
-def test_no_retry_on_4xx_other_than_429(server):
+def test_no_retry_on_4xx_other_than_429(server, make_client):
     server.fail(400, "invalid image").reply("never sent")
-    client = make_client(server)
+    client = make_client()
     with pytest.raises(VLMRequestError, match="HTTP 400") as info:
         client.chat("q", [rgb()])
     assert (info.value.kind, info.value.status_code, info.value.attempts) == ("client", 400, 1)
     assert len(server.requests) == 1 and client.stats.failed_calls == 1
 
 
-def test_5xx_retried_until_retries_are_spent(server):
+def test_5xx_retried_until_retries_are_spent(server, make_client):
     for _ in range(3):
         server.fail(502, "bad gateway")
-    client = make_client(server, max_retries=2)
+    client = make_client(max_retries=2)
     with pytest.raises(VLMRequestError) as info:
         client.chat("q")
     assert (info.value.kind, info.value.status_code, info.value.attempts) == ("server", 502, 3)
     assert len(server.requests) == 3
 
 
-def test_timeout_is_retried_then_raised(server):
+def test_timeout_is_retried_then_raised(server, make_client):
     server.reply("late", delay_s=1.5).reply("late", delay_s=1.5)
-    client = make_client(server, timeout_s=0.3, max_retries=1)
+    client = make_client(timeout_s=0.3, max_retries=1)
     with pytest.raises(VLMRequestError, match="timeout") as info:
         client.chat("q")
     assert info.value.attempts == 2 and len(server.requests) == 2
 
 
-def test_missing_content_and_usage_are_tolerated(server):
+def test_missing_content_and_usage_are_tolerated(server, make_client):
     server.add(Reply(body=json.dumps({"id": "x", "object": "chat.completion", "created": 0, "model": "m",
         "choices": [{"index": 0, "message": {"role": "assistant", "content": None}, "finish_reason": "stop"}]})))
-    reply = make_client(server).chat("q")
+    reply = make_client().chat("q")
     assert reply.text == "" and reply.usage == {"prompt_tokens": 0, "completion_tokens": 0, "total_tokens": 0}
 
 
-def test_call_cap_and_cost_cap(server):
+def test_call_cap_and_cost_cap(server, make_client):
     for _ in range(3):
         server.reply("ok", usage={"prompt_tokens": 100000, "completion_tokens": 0, "total_tokens": 100000})
-    client = make_client(server, max_calls=2)
+    client = make_client(max_calls=2)
     client.chat("a")
     client.chat("b")
     with pytest.raises(VLMBudgetExceeded, match="max_calls=2"):
         client.chat("c")
     assert len(server.requests) == 2
-    capped = make_client(server, max_cost_usd=0.01)  # one call costs $0.015
+    capped = make_client(max_cost_usd=0.01)  # one call costs $0.015
     capped.chat("a")
     with pytest.raises(VLMBudgetExceeded, match="cost cap"):
         capped.chat("b")
     assert len(server.requests) == 3
 
 
-def test_cache_hit_costs_nothing_and_any_changed_input_misses(server, tmp_path):
+def test_cache_hit_costs_nothing_and_any_changed_input_misses(server, tmp_path, make_client):
     cache = VLMCache(tmp_path / "cache")
     for index in range(6):
         server.reply(f"reply {index}")
-    client = make_client(server, cache=cache)
+    client = make_client(cache=cache)
     image = rgb(3)
     first = client.chat("prompt", [image])
     hit = client.chat("prompt", [image.copy()])
@@ -173,13 +168,13 @@ def test_cache_hit_costs_nothing_and_any_changed_input_misses(server, tmp_path):
     changed_image[0, 0, 0] ^= 1
     assert not client.chat("prompt", [changed_image]).cached
     assert not client.chat("prompt 2", [image]).cached
-    assert not make_client(server, cache=cache, model="other-model").chat("prompt", [image]).cached
-    assert not make_client(server, cache=cache, temperature=0.7).chat("prompt", [image]).cached
+    assert not make_client(cache=cache, model="other-model").chat("prompt", [image]).cached
+    assert not make_client(cache=cache, temperature=0.7).chat("prompt", [image]).cached
     assert not client.chat("prompt", [image], system="sys").cached
     assert len(server.requests) == 6
     assert cache.hits == 1 and cache.misses == 6
     # The cache persists across clients (a second run replays the first).
-    replay = make_client(server, cache=cache)
+    replay = make_client(cache=cache)
     assert replay.chat("prompt", [image]).text == "reply 0" and len(server.requests) == 6
 
 
@@ -192,35 +187,35 @@ def test_cache_only_client_needs_no_key_until_a_miss(monkeypatch, tmp_path):
         client.chat("q")
 
 
-def test_local_server_without_key_sends_a_placeholder(server, monkeypatch):
-    monkeypatch.delenv(KEY_ENV)
+def test_local_server_without_key_sends_a_placeholder(server, monkeypatch, make_client, key_env):
+    monkeypatch.delenv(key_env)
     server.reply("ok")
-    assert make_client(server).chat("q").text == "ok"
+    assert make_client().chat("q").text == "ok"
     assert server.received[0].headers["authorization"] == f"Bearer {KEY_PLACEHOLDER}"
 
 
-def test_key_absent_from_reprs_logs_and_errors(server, caplog):
+def test_key_absent_from_reprs_logs_and_errors(server, caplog, make_client, fake_key):
     caplog.set_level(logging.DEBUG)
-    server.fail(401, f"Incorrect API key provided: {FAKE_KEY}")
-    server.fail(500, f"internal error for key {FAKE_KEY}").fail(500, "again")
-    client = make_client(server, max_retries=1)
+    server.fail(401, f"Incorrect API key provided: {fake_key}")
+    server.fail(500, f"internal error for key {fake_key}").fail(500, "again")
+    client = make_client(max_retries=1)
     errors = []
     for _ in range(2):
         with pytest.raises(VLMRequestError) as info:
             client.chat("q", [rgb()])
         errors.append(info.value)
-    assert server.received[0].headers["authorization"] == f"Bearer {FAKE_KEY}"  # the key was used ...
+    assert server.received[0].headers["authorization"] == f"Bearer {fake_key}"  # the key was used ...
     texts = [caplog.text, repr(client), str(client), repr(client.config), str(client.config)]
     texts += [str(e) + repr(e) + repr(e.__cause__) + repr(e.__context__) for e in errors]
     assert "Incorrect API key provided: ***" in str(errors[0])
     for text in texts:  # ... and shown nowhere
-        assert FAKE_KEY not in text and "FAKEKEY-0123" not in text
+        assert fake_key not in text and "FAKEKEY-0123" not in text
 
 
-def test_config_rejects_a_key_in_place_of_the_variable_name_without_echoing_it():
+def test_config_rejects_a_key_in_place_of_the_variable_name_without_echoing_it(fake_key):
     with pytest.raises(VLMConfigError) as info:
-        VLMConfig(api_key_env=FAKE_KEY)
-    assert FAKE_KEY not in str(info.value)
+        VLMConfig(api_key_env=fake_key)
+    assert fake_key not in str(info.value)
     with pytest.raises(VLMConfigError, match="image_detail"):
         VLMConfig(image_detail="ultra")
 

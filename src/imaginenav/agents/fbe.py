@@ -65,11 +65,23 @@ from imaginenav.core.geometry import RelativePose
 from imaginenav.core.observations import CameraSpec, agent_pose, views_from_observations
 from imaginenav.core.types import Action
 
-__all__ = ["FBEAgentConfig", "FrontierExplorationAgent", "OccupancyMap", "FBEInputError"]
+__all__ = [
+    "FBEAgentConfig",
+    "FrontierExplorationAgent",
+    "OccupancyMap",
+    "FBEInputError",
+    "close_seen_gaps",
+    "frontier_clusters",
+    "grid_distances",
+    "frontier_goal_cells",
+    "away_from",
+    "path_is_passable",
+    "probe_is_clear",
+    "advance_on_path",
+]
 
 logger = logging.getLogger(__name__)
 
-_FOUR_CONNECTED = ndimage.generate_binary_structure(2, 1)
 _EIGHT_CONNECTED = ndimage.generate_binary_structure(2, 2)
 _COLLISION_WEIGHT = 10_000
 """Hits added to a cell a collision revealed: no number of free sightings outweighs them."""
@@ -156,6 +168,38 @@ class OccupancyMap:
         grid[row, col] += amount
         self.lo = np.minimum(self.lo, [row.min(), col.min()])
         self.hi = np.maximum(self.hi, [row.max(), col.max()])
+
+    def add_evidence(self, hits_xy: np.ndarray, free_xy: np.ndarray, position: np.ndarray, agent_radius: float) -> None:
+        """One step's depth evidence (obstacle points, seen-free points) with the agent's footprint at
+        ``position`` seen free and cleared of hits: it stands there, so nothing else does."""
+        self.add(self.frees, np.concatenate([free_xy, disk_points(position, agent_radius, self.cell_size)]))
+        self.add(self.hits, hits_xy)
+        footprint = disk_points(position, max(agent_radius - self.cell_size, 0.0), self.cell_size)
+        row, col, inside = self.index(footprint)
+        self.hits[row[inside], col[inside]] = 0
+
+    def window_index(
+        self, xy: np.ndarray, offset: np.ndarray, shape: tuple[int, ...]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Row, column of (N, 2) (right, forward) points in a window of the map (its first cell at map
+        (row, col) ``offset``, ``shape`` cells) and which lie inside both the map and the window."""
+        row, col, inside = self.index(xy)
+        row, col = row - offset[0], col - offset[1]
+        ok = inside & (row >= 0) & (row < shape[0]) & (col >= 0) & (col < shape[1])
+        return row, col, ok
+
+    def window_path(
+        self, predecessors: np.ndarray, start: int, target: int, offset: np.ndarray, cols: int, position: np.ndarray
+    ) -> np.ndarray | None:
+        """(K, 2) (right, forward) centres of the cells on the Dijkstra path from window node ``start`` to
+        ``target`` (``row * cols + col``; see ``grid_distances``), the first moved to ``position``; None
+        when unconnected."""
+        chain = trace_path(predecessors, start, target)
+        if chain is None:
+            return None
+        path = self.centre(chain // cols + offset[0], chain % cols + offset[1])
+        path[0] = position
+        return path
 
     def occupied(self, window: tuple[slice, slice] | None = None) -> np.ndarray:
         """Bool map (or window of it): hits outweigh half the free sightings."""
@@ -331,7 +375,7 @@ class FrontierExplorationAgent:
         occupied = self.map.occupied((rows, cols))
         seen = self.map.seen((rows, cols))
         if cfg.close_holes:
-            seen |= _erode(_dilate(seen, 3), 3)
+            seen = close_seen_gaps(seen)
         free = seen & ~occupied
         clearance = clearance_map(occupied, cfg.cell_size)
         frontier = self._frontier(free, seen, occupied)
@@ -343,7 +387,7 @@ class FrontierExplorationAgent:
             if action is not None:
                 return action
         if goal is not None:
-            reason = self._goal_invalid(goal, position, frontier, free, clearance, offset)
+            reason = self._goal_invalid(goal, position, frontier, clearance, offset)
             if reason is not None:
                 self.goal = None
                 if reason == "reached" and self._should_face() and self._frontier_near(goal, frontier, offset):
@@ -381,12 +425,7 @@ class FrontierExplorationAgent:
             hits_xy, free_xy = rig_depth_evidence(obs, pose, self.camera_spec, cfg)
         except ControllerInputError as error:
             raise FBEInputError(str(error)) from None
-        self.map.add(self.map.frees, np.concatenate([free_xy, disk_points(position, cfg.agent_radius, cfg.cell_size)]))
-        self.map.add(self.map.hits, hits_xy)
-        # The agent stands here, so nothing does: no hits under its body.
-        footprint = disk_points(position, max(cfg.agent_radius - cfg.cell_size, 0.0), cfg.cell_size)
-        row, col, inside = self.map.index(footprint)
-        self.map.hits[row[inside], col[inside]] = 0
+        self.map.add_evidence(hits_xy, free_xy, position, cfg.agent_radius)
 
     def _mark_collision(self, position: np.ndarray, heading: float) -> None:
         """Cells just ahead of a blocked agent are obstacles the cameras missed."""
@@ -398,18 +437,7 @@ class FrontierExplorationAgent:
     def _frontier(self, free: np.ndarray, seen: np.ndarray, occupied: np.ndarray) -> np.ndarray:
         """Labelled frontier clusters (0: none) of the window, small ones dropped."""
         cfg = self.config
-        # Unseen cells next to an obstacle are the backs of walls, not openings.
-        near_obstacle = _dilate(occupied, 5)
-        unknown = ~seen & ~near_obstacle
-        frontier = free & ndimage.binary_dilation(unknown, structure=_FOUR_CONNECTED)
-        labels, count = ndimage.label(frontier, structure=_EIGHT_CONNECTED)
-        if count == 0:
-            return labels
-        sizes = np.bincount(labels.ravel(), minlength=count + 1)
-        small = sizes < max(1, int(math.ceil(cfg.min_frontier_size / cfg.cell_size)))
-        small[0] = True
-        labels[small[labels]] = 0
-        return labels
+        return frontier_clusters(free, seen, occupied, wall_band=5, min_size=cfg.min_frontier_size, cell_size=cfg.cell_size)
 
     def _frontier_near(self, goal: _Goal, frontier: np.ndarray, offset: np.ndarray, radius: float | None = None) -> bool:
         cfg = self.config
@@ -420,7 +448,7 @@ class FrontierExplorationAgent:
         return bool(patch.any())
 
     def _goal_invalid(
-        self, goal: _Goal, position: np.ndarray, frontier: np.ndarray, free: np.ndarray, clearance: np.ndarray, offset: np.ndarray
+        self, goal: _Goal, position: np.ndarray, frontier: np.ndarray, clearance: np.ndarray, offset: np.ndarray
     ) -> str | None:
         """Why the current goal must be replaced, or None."""
         cfg = self.config
@@ -431,13 +459,8 @@ class FrontierExplorationAgent:
         if goal.steps >= goal.budget:
             return "budget"
         # The rest of the path must stay passable (new obstacles seen, a collision).
-        rest = goal.path[goal.progress + 1 :]
-        if len(rest):
-            row, col, inside = self.map.index(rest)
-            row, col = row - offset[0], col - offset[1]
-            ok = inside & (row >= 0) & (row < free.shape[0]) & (col >= 0) & (col < free.shape[1])
-            if not ok.all() or (clearance[row, col] < cfg.agent_radius).any():
-                return "blocked"
+        if not path_is_passable(self.map, goal.path[goal.progress + 1 :], clearance, offset, cfg.agent_radius):
+            return "blocked"
         return None
 
     def _finish_goal(self, goal: _Goal, reason: str, frontier: np.ndarray, offset: np.ndarray) -> None:
@@ -457,42 +480,29 @@ class FrontierExplorationAgent:
         self.stats["replans"] += 1
         cfg = self.config
         n = free.shape[0]
-        row, col, inside = self.map.index(position[None])
-        start_rc = np.array([row[0], col[0]]) - offset
-        if not inside[0] or (start_rc < 0).any() or (start_rc >= n).any():
+        row, col, inside = self.map.window_index(position[None], offset, (n, n))
+        if not inside[0]:
             logger.warning("FBE agent left its %.0f m map; stopping exploration", cfg.map_size)
             return None
         if not frontier.any():
             return None
         cost, passable = path_cost(clearance, cfg)
         passable &= free
-        start = int(start_rc[0] * n + start_rc[1])
-        graph = grid_graph(cost, passable, cfg.cell_size)
-        distances, predecessors = dijkstra(graph, indices=start, return_predecessors=True)
-        distances = distances.reshape(n, n)
+        start = int(row[0] * n + col[0])
+        distances, predecessors = grid_distances(cost, passable, start, cfg.cell_size)
 
-        # Each candidate goal cell belongs to the frontier cluster nearest to it.
-        to_frontier, (near_r, near_c) = ndimage.distance_transform_edt(frontier == 0, return_indices=True)
-        candidate = passable & np.isfinite(distances) & (to_frontier * cfg.cell_size <= cfg.frontier_goal_radius)
-        cand_r, cand_c = np.nonzero(candidate)
+        cand_r, cand_c, near_r, near_c = frontier_goal_cells(distances, passable, frontier, cfg.cell_size, cfg.frontier_goal_radius)
         centres = self.map.centre(cand_r + offset[0], cand_c + offset[1])
-        # A goal within reach now would be "reached" at once: nothing to drive to.
-        keep = np.linalg.norm(centres - position, axis=1) > cfg.reach_distance
-        if self._blacklist:
-            black = np.asarray(self._blacklist)
-            d2 = ((centres[:, None, :] - black[None, :, :]) ** 2).sum(-1)
-            keep &= d2.min(axis=1) > cfg.blacklist_radius**2
+        keep = away_from(centres, position, cfg.reach_distance, self._blacklist, cfg.blacklist_radius)
         cand_r, cand_c = cand_r[keep], cand_c[keep]
         self.stats["plan_seconds"] += time.perf_counter() - t0
         if len(cand_r) == 0:
             return None
         best = int(np.argmin(distances[cand_r, cand_c]))
         goal_r, goal_c = int(cand_r[best]), int(cand_c[best])
-        chain = trace_path(predecessors, start, goal_r * n + goal_c)
-        if chain is None:
+        path = self.map.window_path(predecessors, start, goal_r * n + goal_c, offset, n, position)
+        if path is None:
             return None
-        path = self.map.centre(chain // n + offset[0], chain % n + offset[1])
-        path[0] = position
         distance = float(distances[goal_r, goal_c])
         frontier_point = self.map.centre(
             np.array([near_r[goal_r, goal_c] + offset[0]]), np.array([near_c[goal_r, goal_c] + offset[1]])
@@ -510,23 +520,14 @@ class FrontierExplorationAgent:
 
     # ------------------------------------------------------------------ steering
     def _steer(self, position: np.ndarray, pose: RelativePose, goal: _Goal, clearance: np.ndarray, offset: np.ndarray) -> Action:
-        path = goal.path
-        # Progress: the path point nearest the agent, never going back.
-        ahead = path[goal.progress :]
-        goal.progress += int(np.argmin(np.linalg.norm(ahead - position, axis=1)))
-        rest = np.vstack([position, path[goal.progress + 1 :]]) if goal.progress + 1 < len(path) else np.vstack([position, path[-1]])
+        goal.progress, rest = advance_on_path(goal.path, goal.progress, position)
         bearing = bearing_to(pose, lookahead_point(rest, self.config.lookahead))
         return steering_action(
             bearing, self._last_action, self.config, lambda: self._step_is_clear(position, pose.theta, clearance, offset)
         )
 
     def _step_is_clear(self, position: np.ndarray, heading: float, clearance: np.ndarray, offset: np.ndarray) -> bool:
-        row, col, inside = self.map.index(forward_probe(position, heading, self.config))
-        row, col = row - offset[0], col - offset[1]
-        n = clearance.shape[0]
-        if not (inside & (row >= 0) & (row < n) & (col >= 0) & (col < n)).all():
-            return True
-        return step_is_clear(clearance[row, col], self.config.agent_radius)
+        return probe_is_clear(self.map, forward_probe(position, heading, self.config), clearance, offset, self.config.agent_radius)
 
     def _face(self, pose: RelativePose, frontier: np.ndarray, offset: np.ndarray) -> int | None:
         """Turn toward ``_face_target`` (at most half a circle); None once facing it."""
@@ -606,6 +607,98 @@ class FrontierExplorationAgent:
         return self.map.lookup(self.map.seen(), xy)
 
 
+# -- Shared frontier pieces (the FBE agent's; ``where2imagine.demonstrator`` explores with them too) --------
+
+
+def close_seen_gaps(seen: np.ndarray) -> np.ndarray:
+    """The seen mask with one-cell unseen gaps between far rays closed (a 3 x 3 morphological closing)."""
+    return seen | _erode(_dilate(seen, 3), 3)
+
+
+def frontier_clusters(
+    free: np.ndarray, seen: np.ndarray, occupied: np.ndarray, *, wall_band: int, min_size: float, cell_size: float
+) -> np.ndarray:
+    """Labelled frontier clusters (0: none) of a window: free cells 4-adjacent to unseen cells, 8-connected.
+
+    Unseen cells within a ``wall_band`` x ``wall_band`` square of an obstacle do not count: they are the
+    unseen backs of walls, not openings. Clusters of fewer cells than ``min_size`` metres are dropped.
+    """
+    unknown = ~seen & ~_dilate(occupied, wall_band)
+    frontier = free & _dilate_four(unknown)
+    labels, count = ndimage.label(frontier, structure=_EIGHT_CONNECTED)
+    if count == 0:
+        return labels
+    sizes = np.bincount(labels.ravel(), minlength=count + 1)
+    small = sizes < max(1, int(math.ceil(min_size / cell_size)))
+    small[0] = True
+    labels[small[labels]] = 0
+    return labels
+
+
+def grid_distances(cost: np.ndarray, passable: np.ndarray, start: int, cell_size: float) -> tuple[np.ndarray, np.ndarray]:
+    """Dijkstra over ``grid_graph`` from node ``start`` (``row * cols + col``): the (rows, cols) distances
+    (metres times cost; inf where unreachable) and the predecessor array for ``trace_path``."""
+    distances, predecessors = dijkstra(grid_graph(cost, passable, cell_size), indices=start, return_predecessors=True)
+    return distances.reshape(passable.shape), predecessors
+
+
+def frontier_goal_cells(
+    distances: np.ndarray, passable: np.ndarray, frontier: np.ndarray, cell_size: float, goal_radius: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Candidate frontier goals: reachable passable cells within ``goal_radius`` (metres) of a frontier.
+
+    Returns their rows and columns, and the (rows, cols) grids of each cell's nearest frontier cell's row
+    and column (a candidate belongs to the cluster nearest to it).
+    """
+    to_frontier, (near_r, near_c) = ndimage.distance_transform_edt(frontier == 0, return_indices=True)
+    candidate = passable & np.isfinite(distances) & (to_frontier * cell_size <= goal_radius)
+    cand_r, cand_c = np.nonzero(candidate)
+    return cand_r, cand_c, near_r, near_c
+
+
+def away_from(
+    centres: np.ndarray, position: np.ndarray, reach_distance: float, blacklist: list[np.ndarray], blacklist_radius: float
+) -> np.ndarray:
+    """Which (N, 2) goal points are worth driving to: beyond ``reach_distance`` of ``position`` (nearer
+    would be "reached" at once) and beyond ``blacklist_radius`` of every blacklisted goal."""
+    keep = np.linalg.norm(centres - position, axis=1) > reach_distance
+    if blacklist:
+        black = np.asarray(blacklist)
+        d2 = ((centres[:, None, :] - black[None, :, :]) ** 2).sum(-1)
+        keep &= d2.min(axis=1) > blacklist_radius**2
+    return keep
+
+
+def path_is_passable(
+    occupancy: OccupancyMap, points: np.ndarray, clearance: np.ndarray, offset: np.ndarray, agent_radius: float
+) -> bool:
+    """Whether (N, 2) path points all lie in the window (``clearance``, first cell ``offset``) at least
+    ``agent_radius`` from obstacles (new obstacles seen or a collision may block a planned path)."""
+    if not len(points):
+        return True
+    row, col, ok = occupancy.window_index(points, offset, clearance.shape)
+    return bool(ok.all() and not (clearance[row, col] < agent_radius).any())
+
+
+def probe_is_clear(
+    occupancy: OccupancyMap, probe: np.ndarray, clearance: np.ndarray, offset: np.ndarray, agent_radius: float
+) -> bool:
+    """``step_is_clear`` at the probe points (the position, then points along the step) in the window;
+    True when a point lies outside it (nothing known there to block the step)."""
+    row, col, ok = occupancy.window_index(probe, offset, clearance.shape)
+    if not ok.all():
+        return True
+    return step_is_clear(clearance[row, col], agent_radius)
+
+
+def advance_on_path(path: np.ndarray, progress: int, position: np.ndarray) -> tuple[int, np.ndarray]:
+    """The new progress along a (K, 2) path (the index of its point nearest ``position`` from ``progress``
+    on, never going back) and the path still ahead, starting at ``position``."""
+    progress += int(np.argmin(np.linalg.norm(path[progress:] - position, axis=1)))
+    rest = np.vstack([position, path[progress + 1 :]]) if progress + 1 < len(path) else np.vstack([position, path[-1]])
+    return progress, rest
+
+
 def _dilate(mask: np.ndarray, size: int) -> np.ndarray:
     """Binary dilation by a size x size square (separable max filter: faster than binary_dilation)."""
     return ndimage.maximum_filter(mask.view(np.uint8), size=size, mode="constant", cval=0).view(bool)
@@ -614,6 +707,16 @@ def _dilate(mask: np.ndarray, size: int) -> np.ndarray:
 def _erode(mask: np.ndarray, size: int) -> np.ndarray:
     """Binary erosion by a size x size square; outside the array counts as set (no border loss)."""
     return ndimage.minimum_filter(mask.view(np.uint8), size=size, mode="constant", cval=1).view(bool)
+
+
+def _dilate_four(mask: np.ndarray) -> np.ndarray:
+    """The mask and its 4-neighbours (a binary dilation by the 4-connected cross, without its overhead)."""
+    out = mask.copy()
+    out[1:] |= mask[:-1]
+    out[:-1] |= mask[1:]
+    out[:, 1:] |= mask[:, :-1]
+    out[:, :-1] |= mask[:, 1:]
+    return out
 
 
 def _rig_sees_all_around(spec: CameraSpec) -> bool:

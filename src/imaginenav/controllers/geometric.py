@@ -152,22 +152,15 @@ def depth_column_evidence(
     and samples along each image column's ray up to its nearest obstacle (or its farthest point;
     max-range pixels count as free to max range).
     """
-    stride = config.pixel_stride
-    return _column_evidence(depth[::stride, ::stride], camera_to_world_matrix, camera_spec, config)
-
-
-def _column_evidence(
-    depth: np.ndarray, pose_matrix: np.ndarray, spec: CameraSpec, cfg: GridNavigationConfig
-) -> tuple[np.ndarray, np.ndarray]:
-    """``depth_column_evidence`` of a depth image already sub-sampled by ``cfg.pixel_stride``."""
-    x_over_z, y_over_z = camera_rays(spec.intrinsics, cfg.pixel_stride)
-    far = depth >= spec.max_depth - 1e-4
-    z = np.where(np.isfinite(depth), np.minimum(depth, spec.max_depth), spec.max_depth)
-    rot, origin = pose_matrix[:3, :3], pose_matrix[:3, 3]
+    depth = depth[:: config.pixel_stride, :: config.pixel_stride]
+    x_over_z, y_over_z = camera_rays(camera_spec.intrinsics, config.pixel_stride)
+    far = depth >= camera_spec.max_depth - 1e-4
+    z = np.where(np.isfinite(depth), np.minimum(depth, camera_spec.max_depth), camera_spec.max_depth)
+    rot, origin = camera_to_world_matrix[:3, :3], camera_to_world_matrix[:3, 3]
     cam = np.stack([x_over_z * z, y_over_z * z, -z], -1)
     world = cam @ rot.T + origin  # (rows, cols, 3) episode frame, y up, floor at 0
     height = world[..., 1]
-    obstacle = ~far & (height >= cfg.obstacle_min_height) & (height <= cfg.obstacle_max_height)
+    obstacle = ~far & (height >= config.obstacle_min_height) & (height <= config.obstacle_max_height)
     xy = np.stack([world[..., 0], -world[..., 2]], -1)  # (right, forward)
     cam_xy = np.array([origin[0], -origin[2]])
     horizontal = np.linalg.norm(xy - cam_xy, axis=-1)
@@ -176,14 +169,14 @@ def _column_evidence(
     nearest_obstacle = np.where(obstacle, horizontal, big).min(axis=0)
     farthest = np.where(obstacle, 0.0, horizontal).max(axis=0)
     has_obstacle = nearest_obstacle < big
-    free_length = np.where(has_obstacle, nearest_obstacle - cfg.cell_size, farthest)
-    free_length = np.clip(free_length, 0.0, spec.max_depth)
+    free_length = np.where(has_obstacle, nearest_obstacle - config.cell_size, farthest)
+    free_length = np.clip(free_length, 0.0, camera_spec.max_depth)
     # Each column's horizontal direction, from its centre row's ray.
     mid = x_over_z.shape[0] // 2
     direction = np.stack([x_over_z[mid], y_over_z[mid], -np.ones(x_over_z.shape[1])], -1) @ rot.T
     direction = np.stack([direction[:, 0], -direction[:, 2]], -1)
     direction /= np.maximum(np.linalg.norm(direction, axis=-1, keepdims=True), 1e-9)
-    steps = np.arange(0.0, spec.max_depth, cfg.cell_size * 0.7)
+    steps = np.arange(0.0, camera_spec.max_depth, config.cell_size * 0.7)
     samples = cam_xy + direction[:, None, :] * steps[None, :, None]
     keep = steps[None, :] < free_length[:, None]
     return xy[obstacle], samples[keep]
@@ -488,11 +481,6 @@ class GeometricController:
         self._add(self._frees, free_xy)
         self._add(self._hits, hits_xy)
 
-    def _column_evidence(self, depth: np.ndarray, pose_matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``depth_column_evidence`` of a depth image already sub-sampled by ``pixel_stride``, with this
-        controller's camera and settings (kept for callers not yet on the module function)."""
-        return _column_evidence(depth, pose_matrix, self.camera_spec, self.config)
-
     # -- planning ---------------------------------------------------------------------------------
 
     def _clearance(self) -> np.ndarray:
@@ -528,10 +516,6 @@ class GeometricController:
         points = self._centre(chain // n, chain % n)
         points[0] = position
         return np.vstack([points, goal])
-
-    def _graph(self, cost: np.ndarray, passable: np.ndarray) -> csr_matrix:
-        """``grid_graph`` at this controller's cell size (kept for callers not yet on the module function)."""
-        return grid_graph(cost, passable, self.config.cell_size)
 
     def _steer(self, position: np.ndarray, pose: RelativePose, path: np.ndarray, clearance: np.ndarray) -> Action:
         bearing = bearing_to(pose, lookahead_point(path, self.config.lookahead))

@@ -10,5 +10,5 @@
 
 Every proposer pulls a waypoint that lies in or beyond an obstacle back to the free space the
 view's depth shows (:func:`~imaginenav.proposers.common.pull_back_to_free`), and records which
-ones it moved in ``last_pulled_back``.
+ones it moved in ``last_pulled_back`` (both from :class:`~imaginenav.proposers.common.PullBackProposer`).
 """

@@ -12,12 +12,12 @@ from typing import Sequence
 
 from imaginenav.core.geometry import RelativePose
 from imaginenav.core.types import View
-from imaginenav.proposers.common import pull_back_to_free
+from imaginenav.proposers.common import PullBackProposer
 
 __all__ = ["UniformProposer", "NoImaginationProposer"]
 
 
-class UniformProposer:
+class UniformProposer(PullBackProposer):
     """``distance`` metres straight ahead of every view (heading unchanged), pulled back to free space."""
 
     uses_imagination: bool = True
@@ -34,28 +34,10 @@ class UniformProposer:
         if distance <= 0:
             raise ValueError(f"distance must be positive, got {distance}")
         self.distance = float(distance)
-        self.pull_back_enabled = bool(pull_back)
-        self.margin = float(margin)
-        self.agent_radius = float(agent_radius)
-        self.camera_height = camera_height
-        self.last_pulled_back: list[bool] = []
-
-    def pull_back(self, view: View, pose: RelativePose) -> tuple[RelativePose, bool]:
-        """The proposer's pull-back (a no-op when disabled)."""
-        if not self.pull_back_enabled:
-            return pose, False
-        return pull_back_to_free(
-            view, pose, margin=self.margin, agent_radius=self.agent_radius, camera_height=self.camera_height
-        )
+        super().__init__(pull_back=pull_back, margin=margin, agent_radius=agent_radius, camera_height=camera_height)
 
     def propose(self, views: Sequence[View]) -> list[RelativePose]:
-        poses, pulled = [], []
-        for view in views:
-            pose, moved = self.pull_back(view, RelativePose(0.0, self.distance, 0.0))
-            poses.append(pose)
-            pulled.append(moved)
-        self.last_pulled_back = pulled
-        return poses
+        return self._pull_back_all(views, (RelativePose(0.0, self.distance, 0.0) for _ in views))
 
 
 class NoImaginationProposer(UniformProposer):

@@ -20,7 +20,7 @@ import numpy as np
 
 from imaginenav.core.geometry import RelativePose
 from imaginenav.core.types import View
-from imaginenav.proposers.common import pull_back_to_free
+from imaginenav.proposers.common import PullBackProposer
 from imaginenav.where2imagine.checkpoint import MissingCheckpointError
 
 __all__ = ["Where2ImagineProposer", "MissingCheckpointError", "default_checkpoint_path", "DEFAULT_CHECKPOINT_NAME"]
@@ -37,7 +37,7 @@ def default_checkpoint_path() -> Path:
     return Path(str(files("imaginenav"))) / "checkpoints" / DEFAULT_CHECKPOINT_NAME
 
 
-class Where2ImagineProposer:
+class Where2ImagineProposer(PullBackProposer):
     """Learned waypoints: one network forward over all views, then the depth pull-back."""
 
     uses_imagination: bool = True
@@ -73,11 +73,7 @@ class Where2ImagineProposer:
         self.input_size = int(self.config["input_size"])
         # Resize as the training shards were made (PIL to the dataset's size); the model resizes on.
         self.image_size = int((self.config.get("extra") or {}).get("dataset_image_size") or self.input_size)
-        self.pull_back_enabled = bool(pull_back)
-        self.margin = float(margin)
-        self.agent_radius = float(agent_radius)
-        self.camera_height = camera_height
-        self.last_pulled_back: list[bool] = []
+        super().__init__(pull_back=pull_back, margin=margin, agent_radius=agent_radius, camera_height=camera_height)
         self.last_raw: list[RelativePose] = []
         log.info(
             "Where2Imagine proposer: %s (%s, %d px, T=%s) on %s",
@@ -110,20 +106,8 @@ class Where2ImagineProposer:
         poses = self.model.predict(batch).cpu().numpy().astype(float)
         return [RelativePose(float(dx), float(dy), float(theta)) for dx, dy, theta in poses]
 
-    def pull_back(self, view: View, pose: RelativePose) -> tuple[RelativePose, bool]:
-        if not self.pull_back_enabled:
-            return pose, False
-        return pull_back_to_free(
-            view, pose, margin=self.margin, agent_radius=self.agent_radius, camera_height=self.camera_height
-        )
-
     def propose(self, views: Sequence[View]) -> list[RelativePose]:
         raw = self.predict(views)
-        poses, pulled = [], []
-        for view, pose in zip(views, raw):
-            pose, moved = self.pull_back(view, pose)
-            poses.append(pose)
-            pulled.append(moved)
+        poses = self._pull_back_all(views, raw)
         self.last_raw = raw
-        self.last_pulled_back = pulled
         return poses

@@ -15,14 +15,15 @@ built-in world have to move that way, not like a planner.
    it, uses the house's navigable grid and goal view points), with an occasional glance aside, and
    calls STOP on arrival.
 2. **Scripted turns** queued by the behaviours below (the start look-around, pauses, room glances).
-3. **Exploration** from what it has observed only: an occupancy map of the episode frame built
-   from its depth and odometry (gps + compass) with ``agents.fbe.OccupancyMap`` and the geometric
-   controller's depth evidence, frontiers (seen free cells next to unseen ones), and a *human* choice
-   of frontier: a random draw (seeded) weighted by ``exp(utility / temperature)`` where the utility
-   rewards long frontiers, unseen area behind them, door-like openings (a 0.5-1.6 m frontier with
-   obstacles at both ends), distance from where it has already been (unexplored rooms) and being
-   ahead, and charges the walking distance, so it is not the nearest cell. It walks to the chosen
-   opening's middle with a heading tolerance drawn per goal (imperfect steering).
+3. **Exploration** from what it has observed only: an occupancy map of the episode frame built from
+   its depth and odometry (gps + compass) with ``agents.fbe.OccupancyMap`` and the geometric
+   controller's depth evidence, frontiers (seen free cells next to unseen ones; the FBE agent's
+   ``frontier_clusters`` and planning pieces), and a *human* choice of frontier: a random draw
+   (seeded) weighted by ``exp(utility / temperature)`` where the utility rewards long frontiers,
+   unseen area behind them, door-like openings (a 0.5-1.6 m frontier with obstacles at both ends),
+   distance from where it has already been (unexplored rooms) and being ahead, and charges the
+   walking distance, so it is not the nearest cell. It walks to the chosen opening's middle with a
+   heading tolerance drawn per goal (imperfect steering).
 
 Behaviours: at the start a full turn (``full_turn_probability``) or a partial one; a pause-as-turn
 with ``pause_probability`` per step; a short look to one side and the other on entering a room
@@ -53,10 +54,20 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 from scipy import ndimage
-from scipy.sparse.csgraph import dijkstra
 
+from imaginenav.agents.fbe import (
+    OccupancyMap,
+    advance_on_path,
+    away_from,
+    close_seen_gaps,
+    frontier_clusters,
+    frontier_goal_cells,
+    grid_distances,
+    path_is_passable,
+    probe_is_clear,
+)
 from imaginenav.controllers.geometric import bearing_to as _bearing
-from imaginenav.controllers.geometric import clearance_map, depth_column_evidence, disk_points, grid_graph, trace_path
+from imaginenav.controllers.geometric import clearance_map, depth_column_evidence, lookahead_point
 from imaginenav.core.geometry import RelativePose, camera_to_world
 from imaginenav.core.observations import CameraSpec, agent_pose, episode_position
 from imaginenav.core.types import Action, View
@@ -81,7 +92,6 @@ log = logging.getLogger(__name__)
 SUMMARY_NAME = "demonstrations_summary.json"
 PROGRESS_DIR = "_progress"
 _TURNS = (int(Action.TURN_LEFT), int(Action.TURN_RIGHT))
-_EIGHT = ndimage.generate_binary_structure(2, 2)
 _COLLISION_WEIGHT = 10_000
 
 
@@ -244,8 +254,6 @@ class HumanLikeDemonstrator:
 
     # ------------------------------------------------------------------ agent API
     def reset(self, rng: np.random.Generator) -> None:
-        from imaginenav.agents.fbe import OccupancyMap
-
         cfg = self.config
         self.rng = rng
         self.map = OccupancyMap(cfg.map_size, cfg.cell_size)
@@ -421,14 +429,7 @@ class HumanLikeDemonstrator:
             raise DemonstratorError(f"depth is {depth.shape} but the camera spec says {spec.intrinsics.height}x{spec.intrinsics.width}")
         pose_matrix = camera_to_world(episode_position(pose), pose.theta, spec.pitch, spec.camera_height)
         hits, free = depth_column_evidence(depth, pose_matrix, spec, self._grid_config)
-        self.map.add(self.map.frees, np.concatenate([free, self._footprint(position)]))
-        self.map.add(self.map.hits, hits)
-        row, col, inside = self.map.index(self._footprint(position, shrink=cfg.cell_size))
-        self.map.hits[row[inside], col[inside]] = 0
-
-    def _footprint(self, position: np.ndarray, shrink: float = 0.0) -> np.ndarray:
-        cfg = self.config
-        return disk_points(position, max(cfg.agent_radius - shrink, 0.0), cfg.cell_size)
+        self.map.add_evidence(hits, free, position, cfg.agent_radius)
 
     def _collision(self, position: np.ndarray, heading: float) -> None:
         cfg = self.config
@@ -454,7 +455,7 @@ class HumanLikeDemonstrator:
         rows, cols = self.map.window(margin=int(math.ceil(1.5 / cfg.cell_size)))
         occupied = self.map.occupied((rows, cols))
         seen = self.map.seen((rows, cols))
-        seen |= _erode(_dilate(seen, 3), 3)  # close one-cell unseen gaps between far rays
+        seen = close_seen_gaps(seen)
         free = seen & ~occupied
         clearance = clearance_map(occupied, cfg.cell_size)
         offset = np.array([rows.start, cols.start])
@@ -496,18 +497,9 @@ class HumanLikeDemonstrator:
 
     def _frontier(self, free: np.ndarray, seen: np.ndarray, occupied: np.ndarray) -> np.ndarray:
         cfg = self.config
-        # Unseen cells hugging an obstacle are the backs of walls, not openings.
-        near_obstacle = _dilate(occupied, 2 * max(1, int(round(0.1 / cfg.cell_size))) + 1)
-        unknown = ~seen & ~near_obstacle
-        frontier = free & _dilate_four(unknown)
-        labels, count = ndimage.label(frontier, structure=_EIGHT)
-        if count == 0:
-            return labels
-        sizes = np.bincount(labels.ravel(), minlength=count + 1)
-        small = sizes < max(1, int(math.ceil(cfg.min_frontier_size / cfg.cell_size)))
-        small[0] = True
-        labels[small[labels]] = 0
-        return labels
+        # Unseen cells within about 10 cm of an obstacle are the backs of walls, not openings.
+        wall_band = 2 * max(1, int(round(0.1 / cfg.cell_size))) + 1
+        return frontier_clusters(free, seen, occupied, wall_band=wall_band, min_size=cfg.min_frontier_size, cell_size=cfg.cell_size)
 
     def _goal_invalid(self, goal: _Goal, position: np.ndarray, frontier: np.ndarray, clearance: np.ndarray, offset: np.ndarray) -> str | None:
         cfg = self.config
@@ -520,13 +512,8 @@ class HumanLikeDemonstrator:
         n = int(math.ceil(1.2 * cfg.frontier_goal_radius / cfg.cell_size))
         if not frontier[max(0, r - n) : r + n + 1, max(0, c - n) : c + n + 1].any():
             return "vanished"
-        rest = goal.path[goal.progress + 1 :]
-        if len(rest):
-            row, col, inside = self.map.index(rest)
-            row, col = row - offset[0], col - offset[1]
-            ok = inside & (row >= 0) & (row < clearance.shape[0]) & (col >= 0) & (col < clearance.shape[1])
-            if not ok.all() or (clearance[row, col] < cfg.agent_radius).any():
-                return "blocked"
+        if not path_is_passable(self.map, goal.path[goal.progress + 1 :], clearance, offset, cfg.agent_radius):
+            return "blocked"
         return None
 
     def _choose_goal(
@@ -545,29 +532,21 @@ class HumanLikeDemonstrator:
         n = free.shape[0]
         if not frontier.any():
             return None
-        row, col, inside = self.map.index(position[None])
-        start_rc = np.array([row[0], col[0]]) - offset
-        if not inside[0] or (start_rc < 0).any() or (start_rc >= n).any():
+        row, col, inside = self.map.window_index(position[None], offset, (n, n))
+        if not inside[0]:
             return None
         passable = free & (clearance >= cfg.agent_radius)
         soft = np.clip((0.45 - clearance) / 0.2, 0.0, 1.0)
         cost = 1.0 + 2.0 * soft
-        start = int(start_rc[0] * n + start_rc[1])
-        graph = grid_graph(cost, passable, cfg.cell_size)
-        distances, predecessors = dijkstra(graph, indices=start, return_predecessors=True)
-        distances = distances.reshape(n, n)
+        start = int(row[0] * n + col[0])
+        distances, predecessors = grid_distances(cost, passable, start, cfg.cell_size)
 
-        to_frontier, (near_r, near_c) = ndimage.distance_transform_edt(frontier == 0, return_indices=True)
-        candidate = passable & np.isfinite(distances) & (to_frontier * cfg.cell_size <= cfg.frontier_goal_radius)
-        cand_r, cand_c = np.nonzero(candidate)
+        cand_r, cand_c, near_r, near_c = frontier_goal_cells(distances, passable, frontier, cfg.cell_size, cfg.frontier_goal_radius)
         if len(cand_r) == 0:
             return None
         cand_label = frontier[near_r[cand_r, cand_c], near_c[cand_r, cand_c]]
         centres = self.map.centre(cand_r + offset[0], cand_c + offset[1])
-        keep = np.linalg.norm(centres - position, axis=1) > cfg.reach_distance
-        if self._blacklist:
-            black = np.asarray(self._blacklist)
-            keep &= ((centres[:, None, :] - black[None]) ** 2).sum(-1).min(axis=1) > 0.5**2
+        keep = away_from(centres, position, cfg.reach_distance, self._blacklist, 0.5)
         if not keep.any():
             return None
         cand_r, cand_c, cand_label, centres = cand_r[keep], cand_c[keep], cand_label[keep], centres[keep]
@@ -608,11 +587,9 @@ class HumanLikeDemonstrator:
             k = int(np.argmax(utilities))
         utility, pick, walk, length, door, unseen = options[k]
         goal_r, goal_c = int(cand_r[pick]), int(cand_c[pick])
-        chain_arr = trace_path(predecessors, start, goal_r * n + goal_c)
-        if chain_arr is None:
+        path = self.map.window_path(predecessors, start, goal_r * n + goal_c, offset, n, position)
+        if path is None:
             return None
-        path = self.map.centre(chain_arr // n + offset[0], chain_arr % n + offset[1])
-        path[0] = position
         lo, hi = cfg.heading_tolerance_deg
         goal = _Goal(
             point=path[-1].copy(),
@@ -686,12 +663,9 @@ class HumanLikeDemonstrator:
         right = np.array([math.cos(pose.theta), math.sin(pose.theta)])
         steps = np.arange(cfg.cell_size, reach + 1e-9, cfg.cell_size)
         total = 0.0
-        n = occupied.shape[0]
         for side in (right, -right):
             points = position + steps[:, None] * side
-            row, col, inside = self.map.index(points)
-            row, col = row - offset[0], col - offset[1]
-            ok = inside & (row >= 0) & (row < n) & (col >= 0) & (col < n)
+            row, col, ok = self.map.window_index(points, offset, occupied.shape)
             hit = np.zeros(len(points), bool)
             hit[ok] = occupied[row[ok], col[ok]]
             total += float(steps[int(np.argmax(hit))]) if hit.any() else reach
@@ -699,18 +673,13 @@ class HumanLikeDemonstrator:
 
     def _steer(self, position: np.ndarray, pose: RelativePose, goal: _Goal, clearance: np.ndarray, offset: np.ndarray) -> int:
         cfg = self.config
-        path = goal.path
-        ahead = path[goal.progress :]
-        goal.progress += int(np.argmin(np.linalg.norm(ahead - position, axis=1)))
-        rest = np.vstack([position, path[goal.progress + 1 :]]) if goal.progress + 1 < len(path) else np.vstack([position, path[-1]])
-        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(rest, axis=0), axis=1))])
-        point = rest[min(int(np.searchsorted(arc, cfg.lookahead)), len(rest) - 1)]
-        bearing = _bearing(pose, point)
+        goal.progress, rest = advance_on_path(goal.path, goal.progress, position)
+        bearing = _bearing(pose, lookahead_point(rest, cfg.lookahead))
         clear = self._step_is_clear(position, pose.theta, clearance, offset)
         if self._blocked_turns > 0:
             # Blocked: keep turning one way (never left-right) until a step is clear that does not
             # lead away from the path just ahead; after a full turn, give the goal up.
-            near = rest[min(int(np.searchsorted(arc, 0.3)), len(rest) - 1)]
+            near = lookahead_point(rest, 0.3)
             if clear and abs(_bearing(pose, near)) <= math.radians(90.0):
                 self._blocked_turns = 0
                 return int(Action.MOVE_FORWARD)
@@ -723,9 +692,8 @@ class HumanLikeDemonstrator:
             return self._blocked_turn
         turn = int(Action.TURN_LEFT) if bearing > 0 else int(Action.TURN_RIGHT)
         tolerance = goal.tolerance
-        row, col, inside = self.map.index(position[None])
-        r, c = int(row[0] - offset[0]), int(col[0] - offset[1])
-        if inside[0] and 0 <= r < clearance.shape[0] and 0 <= c < clearance.shape[1] and clearance[r, c] < cfg.careful_clearance:
+        row, col, inside = self.map.window_index(position[None], offset, clearance.shape)
+        if inside[0] and clearance[row[0], col[0]] < cfg.careful_clearance:
             tolerance = min(tolerance, math.radians(15.0))
         if self._last_action is not None and {turn, self._last_action} == set(_TURNS):
             tolerance += math.radians(10.0)  # no left-right dithering
@@ -733,7 +701,7 @@ class HumanLikeDemonstrator:
             return turn
         if clear:
             return int(Action.MOVE_FORWARD)
-        near = rest[min(int(np.searchsorted(arc, 0.3)), len(rest) - 1)]
+        near = lookahead_point(rest, 0.3)
         self._blocked_turns = 1
         self._blocked_turn = int(Action.TURN_LEFT) if _bearing(pose, near) > 0 else int(Action.TURN_RIGHT)
         return self._blocked_turn
@@ -742,13 +710,7 @@ class HumanLikeDemonstrator:
         cfg = self.config
         forward = np.array([-math.sin(heading), math.cos(heading)])
         samples = position + forward * np.linspace(cfg.cell_size, 0.25, 4)[:, None]
-        row, col, inside = self.map.index(np.vstack([position, samples]))
-        row, col = row - offset[0], col - offset[1]
-        n = clearance.shape[0]
-        if not (inside & (row >= 0) & (row < n) & (col >= 0) & (col < n)).all():
-            return True
-        here, ahead = clearance[row[0], col[0]], clearance[row[1:], col[1:]]
-        return bool((ahead >= min(cfg.agent_radius, here - 1e-6)).all())
+        return probe_is_clear(self.map, np.vstack([position, samples]), clearance, offset, cfg.agent_radius)
 
     # ------------------------------------------------------------------ small things
     def _turn_deg(self) -> float:
@@ -767,26 +729,6 @@ class HumanLikeDemonstrator:
 
     def _log(self, kind: str, **data: Any) -> None:
         self.events.append({"step": self.steps, "event": kind, **data})
-
-
-def _dilate(mask: np.ndarray, size: int) -> np.ndarray:
-    """Binary dilation by a size x size square (a separable max filter: much faster than binary_dilation)."""
-    return ndimage.maximum_filter(mask.view(np.uint8), size=size, mode="constant", cval=0).view(bool)
-
-
-def _erode(mask: np.ndarray, size: int) -> np.ndarray:
-    """Binary erosion by a size x size square; outside the array counts as set."""
-    return ndimage.minimum_filter(mask.view(np.uint8), size=size, mode="constant", cval=1).view(bool)
-
-
-def _dilate_four(mask: np.ndarray) -> np.ndarray:
-    """The mask and its 4-neighbours."""
-    out = mask.copy()
-    out[1:] |= mask[:-1]
-    out[:-1] |= mask[1:]
-    out[:, 1:] |= mask[:, :-1]
-    out[:, :-1] |= mask[:, 1:]
-    return out
 
 
 # ---------------------------------------------------------------------------------------------------
