@@ -50,10 +50,9 @@ class ImagineNavAgentConfig:
     num_views: int = 6
     """Views per panorama (60° apart for six)."""
     imagine: bool = True
-    """False: the 'w/o Imagination' ablation: the planner sees the current views and the waypoint
-    is ``no_imagination_distance`` along the chosen view."""
-    no_imagination_distance: float = 2.0
-    """Waypoint distance along the chosen view when ``imagine`` is False (paper: 2 m)."""
+    """False: the 'w/o Imagination' ablation: the planner sees the current views and drives to the
+    chosen view's proposal (with the ``none`` proposer: 2 m along it, as the paper). The factory
+    sets it from the proposer's ``uses_imagination``."""
     approach_distance: float = 0.8
     """Stop this far (m, horizontally) from the target's observed surface."""
     stop_tolerance: float = 0.25
@@ -196,8 +195,9 @@ class ImagineNavAgent:
             self._visited.append((here.dx, here.dy))
             if not offered:
                 record.decision = {"choice": None, "reason": "no option leads anywhere: turning around", "fallback": True, "usage": {}}
+                steps_before = self._steps
                 obs = yield from _turn_by(obs, math.pi, cfg.turn_angle_deg)
-                record.controller = {"status": "turned_around", "steps": 6}
+                record.controller = {"status": "turned_around", "steps": self._steps - steps_before}
                 continue
             decision = self.planner.choose(target, [options[i] for i in offered])
             chosen_index = offered[decision.choice]
@@ -248,16 +248,9 @@ class ImagineNavAgent:
         return fresh or far
 
     def _options(self, views: Sequence[View]) -> tuple[list[Option], list[dict[str, Any]]]:
-        cfg = self.config
-        if not cfg.imagine:
-            poses = [RelativePose.along(0.0, cfg.no_imagination_distance, theta=0.0) for _ in views]
-            pulled = [False] * len(views)
-            if hasattr(self.proposer, "pull_back"):
-                poses, pulled = zip(*(self.proposer.pull_back(v, p) for v, p in zip(views, poses)))
-        else:
-            poses = self.proposer.propose(views)
-            pulled = [bool(getattr(self.proposer, "last_pulled_back", [False] * len(views))[i]) for i in range(len(views))]
-        if cfg.imagine:
+        poses = self.proposer.propose(views)
+        pulled = list(getattr(self.proposer, "last_pulled_back", None) or [False] * len(views))
+        if self.config.imagine:
             if hasattr(self.synthesizer, "imagine_batch"):
                 imagined = list(self.synthesizer.imagine_batch(list(views), list(poses)))
             else:
