@@ -141,3 +141,26 @@ def test_user_planner_drives_the_agent_in_an_episode(builtin_dataset):
         assert result["metrics"]["num_steps"] <= 30
     finally:
         env.close()
+
+
+
+class SynthesizerWithoutSemantics:
+    """Like a diffusion server: images only."""
+
+    has_semantics = False
+
+    def imagine(self, view, pose):  # pragma: no cover - never reached
+        return view
+
+
+def test_semantic_planner_refuses_a_synthesizer_without_semantics():
+    from types import SimpleNamespace
+
+    from imaginenav.core.observations import CameraSpec
+    from imaginenav.core.types import Intrinsics
+    from imaginenav.factory import ComponentSpec, RunConfig, build_agent
+
+    env = SimpleNamespace(camera_spec=CameraSpec(Intrinsics.from_hfov(32, 32, 79.0)), category_table={"bed": 2})
+    config = RunConfig(proposer=ComponentSpec("uniform"), synthesizer=ComponentSpec(f"{__name__}:SynthesizerWithoutSemantics"))
+    with pytest.raises(ValueError, match="semantic channel"):
+        build_agent(config, env)

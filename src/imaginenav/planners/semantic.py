@@ -81,6 +81,8 @@ class SemanticPlanner:
     """Offline stand-in for the VLM planner: target pixels first, then free space ahead."""
 
     name = "semantic"
+    needs_semantics = True
+    """It reads the options' category channel: the factory refuses a synthesizer without one."""
 
     def __init__(
         self, config: SemanticPlannerConfig | None = None, category_table: Mapping[str, int] | None = None
