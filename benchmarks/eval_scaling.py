@@ -11,7 +11,7 @@ Both measurements run in spawn worker processes (``in_process=False`` also for o
 they pay the same start-up and thread limits (torch, OpenMP, BLAS and Mesa's llvmpipe: one thread
 per worker by default). ``--fn real`` runs the eval's episode function
 (``imaginenav.eval.episode:run_episode``) on a small built-in dataset made in a temporary folder
-(``--houses`` houses, two episodes each; or ``--dataset``), ``--episodes`` episodes (default 6)
+(``--houses`` houses, two episodes each; or ``--dataset``), ``--episodes`` episodes (default 16)
 of ``--method`` (default ``uniform-warp``: offline, needs no checkpoint), each episode cut at
 ``--max-steps`` steps (default 200, so that the episodes are about equally long and the two
 workers share the work evenly; 0 keeps the env's 500). Episodes per hour include the pool's start.
@@ -114,7 +114,7 @@ def episodes_per_hour(jobs: list[EpisodeJob], run_episode_fn, workers: int,
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--episodes", type=int, default=None, help="episodes per measurement (default: 8 stand-in, 6 real)")
+    parser.add_argument("--episodes", type=int, default=None, help="episodes per measurement (default: 8 stand-in, 16 real)")
     parser.add_argument("--fn", choices=("dummy", "real"), default="dummy",
                         help=f"episode function: the CPU-bound stand-in, or {REAL_EPISODE_FN}")
     parser.add_argument("--work", type=int, default=20, help="stand-in work blocks per episode")
@@ -124,11 +124,11 @@ def main() -> None:
     parser.add_argument("--max-steps", type=int, default=200, help="real arm: step limit per episode (0: the env's)")
     parser.add_argument("--dataset", default=None, help="real arm: an existing built-in dataset root")
     parser.add_argument("--split", default="val", help="real arm: dataset split")
-    parser.add_argument("--houses", type=int, default=3, help="real arm: houses of the temporary dataset")
+    parser.add_argument("--houses", type=int, default=8, help="real arm: houses of the temporary dataset")
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     real = args.fn == "real"
-    n = args.episodes if args.episodes is not None else (6 if real else 8)
+    n = args.episodes if args.episodes is not None else (16 if real else 8)
 
     load_before = os.getloadavg()
     with tempfile.TemporaryDirectory(prefix="eval_scaling_data_") as tmp:
