@@ -195,3 +195,55 @@ def test_target_surface_points_back_project_the_detection_through_its_view() -> 
     # Depth outside the view's valid range (no return) gives no points.
     views[0].depth = np.full((48, 64), 5.0, np.float32)
     assert target_surface_points([Detection(0, centre)], views).shape == (0, 2)
+
+
+def test_a_waypoint_the_controller_cannot_step_toward_is_not_offered_again():
+    """Without this, a cycle that sees the same views chooses the same unreachable waypoint forever."""
+    import math as _math
+
+    import numpy as _np
+
+    from imaginenav.agents.imaginenav import ImagineNavAgent, ImagineNavAgentConfig
+    from imaginenav.core.geometry import RelativePose
+    from imaginenav.core.observations import CameraSpec, camera_key
+    from imaginenav.core.types import Action, Decision, Intrinsics
+
+    headings = tuple(_math.radians(h) for h in (0, 60, 120, 180, 240, 300))
+    spec = CameraSpec(Intrinsics.from_hfov(16, 16, 79.0), rig_headings=headings)
+
+    class TwoMetres:
+        uses_imagination = False
+
+        def propose(self, views):
+            return [RelativePose(0.0, 2.0, 0.0) for _ in views]
+
+    class FirstOption:
+        def choose(self, target, options):
+            return Decision(choice=0, reason="first")
+
+    class NoDetection:
+        def detect(self, target, views):
+            return []
+
+    class GivesUpAtOnce:
+        status = "gave_up"
+
+        def reset(self, goal, obs=None):
+            pass
+
+        def act(self, obs):
+            return None
+
+    agent = ImagineNavAgent(
+        ImagineNavAgentConfig(imagine=False), spec, proposer=TwoMetres(), synthesizer=None, planner=FirstOption(),
+        detector=NoDetection(), controller=GivesUpAtOnce(), target_name="bed",
+    )
+    obs = {"gps": _np.zeros(2, _np.float32), "compass": _np.zeros(1, _np.float32), "objectgoal": _np.array([1])}
+    for k in range(6):
+        obs[camera_key("rgb", k)] = _np.zeros((16, 16, 3), _np.uint8)
+        obs[camera_key("depth", k)] = _np.full((16, 16, 1), 5.0, _np.float32)
+    agent.reset()
+    action = agent.act(obs)
+    chosen = [rec.decision["choice"] for rec in agent.history]
+    assert action in (Action.TURN_LEFT, Action.TURN_RIGHT)  # all six failed: it turns around
+    assert chosen[:6] == [0, 1, 2, 3, 4, 5] and chosen[6] is None

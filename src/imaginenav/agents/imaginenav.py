@@ -59,8 +59,8 @@ class ImagineNavAgentConfig:
     """Call STOP once within ``approach_distance + stop_tolerance`` of the surface, target in view."""
     max_approach_attempts: int = 4
     """Sub-goals tried toward a detected target before stopping where the agent is."""
-    max_cycles: int = 60
-    """Planning cycles before giving up (the env's step limit usually ends first)."""
+    max_cycles: int = 250
+    """Planning cycles before giving up (the env's step limit ends first: a cycle takes steps)."""
     min_waypoint_distance: float = 0.5
     """Options whose waypoint (after the pull-back) is nearer than this are not offered: there is
     nothing to drive to. If none is left the agent turns around."""
@@ -137,6 +137,8 @@ class ImagineNavAgent:
         self._gen: Generator[int, Mapping[str, Any], None] | None = None
         self._steps = 0
         self._visited: list[tuple[float, float]] = []
+        self._unreachable: list[tuple[float, float]] = []
+        """Waypoints (episode frame) the controller could not take one step toward."""
 
     # ------------------------------------------------------------------ habitat Agent API
     def reset(self) -> None:
@@ -145,6 +147,7 @@ class ImagineNavAgent:
         self._gen = None
         self._steps = 0
         self._visited = []
+        self._unreachable = []
 
     def act(self, observations: Mapping[str, Any]) -> int:
         if self._gen is None:
@@ -229,6 +232,11 @@ class ImagineNavAgent:
                 "status": getattr(self.controller, "status", "done"),
                 "steps": self._steps - steps_before,
             }
+            if self._steps == steps_before:
+                # The controller could not take a single step toward it (no path on its map): do not
+                # offer that waypoint again, or the next cycle, seeing the same views, would choose it again.
+                target_pose = compose(here, goal)
+                self._unreachable.append((target_pose.dx, target_pose.dy))
         self._log("max_cycles")
         yield Action.STOP
 
@@ -237,15 +245,17 @@ class ImagineNavAgent:
         recent cycle started (unless nothing else is left)."""
         cfg = self.config
         far = [i for i, o in enumerate(options) if o.pose.distance >= cfg.min_waypoint_distance]
-        if cfg.revisit_radius <= 0 or not self._visited:
-            return far
-        recent = np.asarray(self._visited[-cfg.revisit_memory :])
-        fresh = []
-        for i in far:
-            goal = compose(here, options[i].pose)
-            if np.min(np.hypot(recent[:, 0] - goal.dx, recent[:, 1] - goal.dy)) >= cfg.revisit_radius:
-                fresh.append(i)
-        return fresh or far
+        goals = {i: compose(here, options[i].pose) for i in far}
+
+        def near(points: list[tuple[float, float]], i: int, radius: float) -> bool:
+            if not points or radius <= 0:
+                return False
+            pts = np.asarray(points)
+            return bool(np.min(np.hypot(pts[:, 0] - goals[i].dx, pts[:, 1] - goals[i].dy)) < radius)
+
+        reachable = [i for i in far if not near(self._unreachable, i, cfg.min_waypoint_distance)]
+        fresh = [i for i in reachable if not near(self._visited[-cfg.revisit_memory :], i, cfg.revisit_radius)]
+        return fresh or reachable
 
     def _options(self, views: Sequence[View]) -> tuple[list[Option], list[dict[str, Any]]]:
         poses = self.proposer.propose(views)
