@@ -3,8 +3,11 @@
 #
 #   1. houses + ObjectNav episodes: a train split and a val split (disjoint houses)
 #   2. human-like demonstrations of both (Habitat-Web episode format)
-#   3. the (I_t, P_{t+T}) pairs dataset: train houses / held-out val houses, 128 px
-#   4. training (ResNet-18 from scratch; re-running resumes from the last checkpoint)
+#   3. the (I_t, P_{t+T}) pairs dataset: train houses / held-out val houses, the paper's filters
+#      (depth, |theta| <= 30 deg) and one of ours: pairs that moved less than MIN_DISTANCE in T frames
+#      are dropped (a look-around or a pause says where a person stood, not where they walk next)
+#   4. training (ResNet-18 from scratch, mirrored images with mirrored labels; re-running resumes from
+#      the last checkpoint); the export holds the weights of the lowest held-out loss
 #   5. the fp16 export copied to src/imaginenav/checkpoints/where2imagine_t11.safetensors (+ .json)
 #   6. evaluation on the val houses: held-out loss, the appendix A.2 table and figure 7
 #
@@ -33,7 +36,8 @@ EPISODES_PER_HOUSE="${EPISODES_PER_HOUSE:-20}"
 WORKERS="${WORKERS:-2}"                       # processes for the demonstrations
 T="${T:-11}"                                  # the paper's best sampling step (table 3)
 IMAGE_SIZE="${IMAGE_SIZE:-128}"               # stored images and network input, pixels (<= 128)
-MAX_STEPS="${MAX_STEPS:-1800}"                # training steps of BATCH_SIZE (~55 min on 2 cores, ~7 epochs)
+MAX_STEPS="${MAX_STEPS:-1800}"                # training steps of BATCH_SIZE (~35 min at 96 px on 2 cores)
+MIN_DISTANCE="${MIN_DISTANCE:-1.0}"           # drop pairs that moved less in T frames (look-arounds, pauses), metres
 BATCH_SIZE="${BATCH_SIZE:-64}"
 THREADS="${THREADS:-2}"
 EVAL_POSES="${EVAL_POSES:-50}"
@@ -83,7 +87,7 @@ if [ -f "$PAIRS/manifest.json" ] && [ ! -f "$PAIRS/build_state.json" ]; then
 else
   step "pairs T=$T at $IMAGE_SIZE px"
   LP_NUM_THREADS=2 timed "$IMAGINENAV" where2imagine build --demos "$DEMOS" --world "$WORLD" --train-split train --val-split val \
-    --T "$T" --image-size "$IMAGE_SIZE" --out "$PAIRS" --no-progress
+    --T "$T" --image-size "$IMAGE_SIZE" --min-distance "$MIN_DISTANCE" --out "$PAIRS" --no-progress
 fi
 
 # 4. training (resumes from the latest checkpoint in $RUN; exports $MODEL.safetensors when finished)
@@ -92,7 +96,8 @@ if [ -f "$MODEL.safetensors" ]; then
 else
   step "training: $MAX_STEPS steps of $BATCH_SIZE at $IMAGE_SIZE px"
   timed "$IMAGINENAV" train where2imagine --data-dir "$PAIRS" --out-dir "$RUN" --input-size "$IMAGE_SIZE" \
-    --max-steps "$MAX_STEPS" --batch-size "$BATCH_SIZE" --threads "$THREADS" --num-workers 0 --seed "$SEED" --no-progress
+    --max-steps "$MAX_STEPS" --batch-size "$BATCH_SIZE" --threads "$THREADS" --num-workers 0 --seed "$SEED" --no-progress \
+    --hflip --export-weights best
 fi
 [ -f "$MODEL.safetensors" ] || { step "training did not finish; run this script again to resume"; exit 1; }
 

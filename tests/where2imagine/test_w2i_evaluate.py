@@ -74,6 +74,8 @@ def test_held_out_loss_is_the_train_module_loss_next_to_the_mean_predictor(tmp_p
     assert result["mean_predictor_loss"] == pytest.approx(float(np.mean(normalised**2)), rel=1e-4)
     # An untrained head predicts about the mean: its loss is near the mean predictor's.
     assert abs(result["loss"] - result["mean_predictor_loss"]) < 0.5
+    assert result["mean_target_distance"] == pytest.approx(float(np.hypot(targets[20:, 0], targets[20:, 1]).mean()), rel=1e-5)
+    assert 1.0 < result["mean_predicted_distance"] < 2.0  # about the training mean's 1.5 m
 
 
 @pytest.mark.gl
@@ -90,6 +92,10 @@ def test_compare_proposers_on_held_out_houses(builtin_dataset, tiny_checkpoint, 
         # Off-floor proposals count zero area: per proposal = per navigable proposal x navigable share.
         assert row["new_area_per_proposal"] == pytest.approx(row["new_area_per_navigable_proposal"] * row["navigable_fraction"])
     assert rows["uniform 2 m"]["mean_distance"] == pytest.approx(2.0)
+    # The open views are the same views for every proposer; uniform's are 2 m there too.
+    assert len({row["open_view_fraction"] for row in rows.values()}) == 1
+    assert 0.0 < rows["uniform 2 m"]["open_view_fraction"] < 1.0
+    assert rows["uniform 2 m"]["mean_distance_open_views"] == pytest.approx(2.0)
     assert rows["uniform 2 m"]["pulled_back_fraction"] == 0.0
     assert rows["uniform 2 m + pull-back"]["mean_distance"] < 2.0
     assert rows["uniform 2 m + pull-back"]["pulled_back_fraction"] > 0.0
@@ -115,11 +121,12 @@ def test_table_has_one_line_per_proposer():
         "proposals": 6,
         "navigable_fraction": 0.5,
         "mean_distance": 1.25,
+        "mean_distance_open_views": 1.75,
         "new_area_per_proposal": 1.0,
         "new_area_per_navigable_proposal": 2.0,
         "new_area_per_pose": 3.0,
         "pulled_back_fraction": 0.0,
     }
     table = proposers_table([row, {**row, "proposer": "y"}])
-    assert table.splitlines()[2].startswith("| x | 6 | 0.50 | 1.25 |")
+    assert table.splitlines()[2].startswith("| x | 6 | 0.50 | 1.25 | 1.75 |")
     assert len(table.splitlines()) == 4

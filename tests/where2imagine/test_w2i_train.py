@@ -141,3 +141,25 @@ def test_evaluate_loss_of_a_mean_predictor_is_the_baseline(tiny_dataset):
 def test_cli_reports_bad_data_dir_in_one_line(tmp_path, caplog):
     assert main(["--data-dir", str(tmp_path / "missing"), "--out-dir", str(tmp_path / "out")]) == 2
     assert "no Where2Imagine dataset manifest" in caplog.text
+
+
+def test_export_best_holds_the_weights_of_the_lowest_held_out_loss(tiny_dataset, tmp_path):
+    summary = train(_config(tiny_dataset, tmp_path / "run", export_weights="best", max_steps=15, eval_every=3, lr=3e-3))
+    records = [json.loads(line) for line in (tmp_path / "run" / "train_log.jsonl").read_text().splitlines()]
+    evaluations = [(rec["val_loss"], rec["step"]) for rec in records if "val_loss" in rec]
+    best_loss, best_step = min(evaluations)
+    assert len(evaluations) == 5
+    assert summary["exported_step"] == best_step and summary["exported_val_loss"] == pytest.approx(best_loss)
+    model, config = load_checkpoint(summary["model"])
+    assert config["train_steps"] == best_step and config["extra"]["total_train_steps"] == 15
+    assert config["extra"]["last_val_loss"] == pytest.approx(evaluations[-1][0])
+    # The exported fp16 weights give the best evaluation's loss again (up to fp16 rounding).
+    assert evaluate_loss(model, PairShards(tiny_dataset, "val")) == pytest.approx(best_loss, rel=0.02, abs=1e-3)
+
+
+def test_a_fresh_run_does_not_export_an_earlier_runs_best_weights(tiny_dataset, tmp_path):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "best_val.json").write_text(json.dumps({"extra": {"val_loss": -1.0}}))  # better than any real loss
+    summary = train(_config(tiny_dataset, out, export_weights="best", resume=False))
+    assert summary["finished"] and summary["exported_val_loss"] >= 0.0

@@ -113,6 +113,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         report["held_out"] = held_out_loss(args.checkpoint, args.data_dir, args.data_split)
         h = report["held_out"]
         print(f"held-out loss ({h['pairs']} pairs of {args.data_dir} {h['split']}): {h['loss']:.4f} (mean predictor {h['mean_predictor_loss']:.4f}, {h['loss_kind']})")
+        print(f"mean proposal distance from those views: {h['mean_predicted_distance']:.2f} m (the people walked {h['mean_target_distance']:.2f} m)")
     if args.poses > 0:
         result = compare_proposers(
             args.world,
@@ -214,6 +215,9 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--max-steps", type=int, default=800, help="training steps per T")
     sw.add_argument("--batch-size", type=int, default=64)
     sw.add_argument("--lr", type=float, default=1e-3)
+    sw.add_argument("--min-distance", type=float, default=1.0, help="drop pairs that moved less at T=11, metres, scaled by T/11 (<0: keep all)")
+    sw.add_argument("--hflip", action=argparse.BooleanOptionalAction, default=True, help="also train on mirrored images")
+    sw.add_argument("--export-weights", choices=("best", "last"), default="best", help="lowest held-out loss or the last step's")
     sw.add_argument("--poses", type=int, default=30)
     sw.add_argument("--seed", type=int, default=0)
     sw.add_argument("--threads", type=int, default=None)

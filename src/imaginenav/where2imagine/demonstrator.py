@@ -138,9 +138,9 @@ class DemonstratorConfig:
     """Length of a door-like frontier, metres."""
     novelty_weight: float = 1.0
     """Utility of a frontier 4 m or more from everywhere it has been (linear below)."""
-    forward_weight: float = 0.6
-    """Utility per cosine of the frontier's bearing (ahead preferred)."""
-    distance_weight: float = 1.2
+    forward_weight: float = 2.5
+    """Utility per cosine of the frontier's bearing (ahead preferred: people keep their direction)."""
+    distance_weight: float = 0.8
     """Utility charged per log(1 + walking distance in metres)."""
     temperature: float = 0.5
     """Softness of the frontier draw (0: always the best utility)."""
@@ -164,9 +164,9 @@ class DemonstratorConfig:
     careful_clearance: float = 0.45
     """Nearer than this to an obstacle (a doorway), it steers carefully: heading tolerance 15 degrees."""
     # -- hesitations --------------------------------------------------------------------------
-    pause_probability: float = 0.03
+    pause_probability: float = 0.012
     """Chance per exploring step of a pause: a turn away and back (sometimes two)."""
-    room_look_probability: float = 0.7
+    room_look_probability: float = 0.4
     """Chance of a short look around on entering a room."""
     narrow_width: float = 1.5
     """Free width across the heading below which it is in a doorway or corridor, metres."""
@@ -176,14 +176,14 @@ class DemonstratorConfig:
     """A room is entered when wide within this many steps of being narrow."""
     room_look_cooldown: int = 25
     """Steps between two room look-arounds at least."""
-    look_on_arrival_probability: float = 0.3
+    look_on_arrival_probability: float = 0.12
     """Chance of a glance (one or two turns and back) on reaching a frontier goal."""
     # -- the target ---------------------------------------------------------------------------
     min_target_pixels: int = 20
     """Target pixels (in depth range) needed to count the target as seen."""
     min_target_fraction: float = 0.0015
     """... and at least this fraction of the image."""
-    approach_pause_probability: float = 0.015
+    approach_pause_probability: float = 0.006
     """Chance per approaching step of a glance aside and back."""
     success_distance: float = 0.1
     """The follower walks until this close (geodesic) to a view point (habitat's success distance)."""

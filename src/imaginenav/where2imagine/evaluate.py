@@ -2,7 +2,8 @@
 
 * :func:`held_out_loss`: a checkpoint's loss on a pairs dataset's held-out split (houses it was not
   trained on), through ``train.evaluate_loss``, next to the loss of always predicting the training
-  mean (``train.mean_predictor_loss``; 1.0 in normalised MSE when val looks like train).
+  mean (``train.mean_predictor_loss``; 1.0 in normalised MSE when val looks like train), and the
+  mean distance it proposes from those views next to the mean distance the people walked.
 * :func:`compare_proposers`: appendix A.2 / figure 7. From ``num_poses`` random navigable poses in
   the split's houses (held-out houses: use a split the model was not trained on), the six-view
   panorama (60 degree steps) is rendered, and each proposer gives one pose per view:
@@ -12,7 +13,10 @@
   - both again with the proposers' depth pull-back (``+ pull-back``), as the agent uses them.
 
   For each: the fraction of proposals on navigable ground (``NavGrid.is_navigable`` at the proposed
-  world position: the evaluation may use the layout), the mean proposal distance, and the area
+  world position: the evaluation may use the layout), the mean proposal distance (over all views,
+  and over the *open* views: those the paper's depth filter keeps, mean normalised depth >= 0.3; a
+  view of a wall a metre away has no 1.5 m step to propose, and the training data has no such
+  views), and the area
   newly seen from them. *Seen* cells are navigable grid cells visible in a view: each cell centre
   (on the floor) is projected into the camera and counts when it lies in the image, within the depth
   sensor's range, and not behind the surface the depth image shows at that pixel (depth >= the
@@ -82,9 +86,16 @@ def held_out_loss(
         raise EvaluationError(f"split {split!r} of {data_dir} has no pairs")
     value = evaluate_loss(model, data, loss=kind, batch_size=batch_size)
     baseline = mean_predictor_loss(data.targets, model.target_mean.numpy(), model.target_std.numpy(), kind)
+    # How far the model sends the agent from the people's own views, next to how far they went.
+    predicted = np.concatenate(
+        [model.predict(np.stack([data.image(i) for i in range(lo, min(lo + batch_size, len(data)))])).numpy() for lo in range(0, len(data), batch_size)]
+    )
+    targets = np.asarray(data.targets)
     return {
         "loss": float(value),
         "mean_predictor_loss": float(baseline),
+        "mean_predicted_distance": float(np.hypot(predicted[:, 0], predicted[:, 1]).mean()),
+        "mean_target_distance": float(np.hypot(targets[:, 0], targets[:, 1]).mean()),
         "loss_kind": kind,
         "pairs": len(data),
         "split": split,
@@ -140,6 +151,8 @@ class _Tally:
     proposals: int = 0
     navigable: int = 0
     distance: float = 0.0
+    open_proposals: int = 0
+    open_distance: float = 0.0
     new_area: float = 0.0
     new_area_navigable: float = 0.0
     union_area: float = 0.0
@@ -154,6 +167,8 @@ class _Tally:
             "proposals": self.proposals,
             "navigable_fraction": self.navigable / n,
             "mean_distance": self.distance / n,
+            "mean_distance_open_views": self.open_distance / max(self.open_proposals, 1),
+            "open_view_fraction": self.open_proposals / n,
             "new_area_per_proposal": self.new_area / n,
             "new_area_per_navigable_proposal": self.new_area_navigable / max(self.navigable, 1),
             "new_area_per_pose": self.union_area / max(self.poses, 1),
@@ -205,8 +220,13 @@ def compare_proposers(
     sensor_size: int = 256,
     threads: int | None = None,
     progress: bool = False,
+    open_view_depth: float = 0.3,
 ) -> dict[str, Any]:
     """Where2Imagine vs uniform 2 m proposals from random poses of ``split``'s houses (module docstring).
+
+    ``open_view_depth``: views whose mean normalised depth is at least this are *open* (the ones the
+    paper's depth filter keeps for training, ``dataset.PairFilters``); the mean proposal distance is
+    reported over all views and over the open ones.
 
     Returns ``{"rows": [...], "table": markdown, "figures": [...], ...}``; with ``out_dir`` also
     writes ``proposers.md``, ``proposers.json`` and ``figure7_<k>.png`` for the first ``num_figures``
@@ -215,6 +235,7 @@ def compare_proposers(
     from tqdm.auto import tqdm
 
     from imaginenav.proposers.common import to_body_frame
+    from imaginenav.where2imagine.dataset import depth_score
     from imaginenav.world.config import SensorConfig, SimConfig
     from imaginenav.world.episodes import read_dataset
     from imaginenav.world.world import SceneCache
@@ -276,7 +297,11 @@ def compare_proposers(
                         camera_poses.append(camera_to_world(world, heading, 0.0, camera_height))
                         tally.proposals += 1
                         tally.navigable += int(navigable)
-                        tally.distance += float(RelativePose(rel.dx, rel.dy).distance)
+                        distance = float(RelativePose(rel.dx, rel.dy).distance)
+                        tally.distance += distance
+                        if depth_score(view.depth, view.depth_range) >= open_view_depth:
+                            tally.open_proposals += 1
+                            tally.open_distance += distance
                     tally.pulled_back += int(sum(bool(p) for p in pulled))
                     target_views = scene.renderer.render(camera_poses)
                     for (world, heading, navigable), target_view in zip(targets, target_views):
@@ -332,12 +357,13 @@ def compare_proposers(
 def proposers_table(rows: Sequence[dict[str, Any]]) -> str:
     """The comparison as a markdown table."""
     lines = [
-        "| proposer | proposals | navigable | mean distance (m) | new area / proposal (m²) | new area / navigable proposal (m²) | new area / pose (m², 6 views) | pulled back |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|",
+        "| proposer | proposals | navigable | mean distance (m) | mean distance, open views (m) | new area / proposal (m²) | new area / navigable proposal (m²) | new area / pose (m², 6 views) | pulled back |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
         lines.append(
             f"| {r['proposer']} | {r['proposals']} | {r['navigable_fraction']:.2f} | {r['mean_distance']:.2f} | "
+            f"{r['mean_distance_open_views']:.2f} | "
             f"{r['new_area_per_proposal']:.2f} | {r['new_area_per_navigable_proposal']:.2f} | {r['new_area_per_pose']:.2f} | "
             f"{r['pulled_back_fraction']:.2f} |"
         )

@@ -47,6 +47,7 @@ COLUMNS = (
     "navigable_fraction",
     "new_area_per_proposal",
     "mean_distance",
+    "mean_distance_open_views",
     "uniform_navigable_fraction",
     "uniform_new_area_per_proposal",
     "train_steps",
@@ -82,6 +83,13 @@ class SweepConfig:
     """Samples per step."""
     lr: float = 1e-3
     """Peak learning rate."""
+    min_distance: float | None = 1.0
+    """Pairs that moved less than this at T = 11 are dropped, metres (scaled by T / 11 for the other
+    T, so each T drops the same look-arounds and pauses; None: keep them, as the paper)."""
+    hflip: bool = True
+    """Train on mirrored images with mirrored labels too (``TrainConfig.hflip``)."""
+    export_weights: str = "best"
+    """The weights each T's model holds: best (lowest held-out loss) or last (``TrainConfig.export_weights``)."""
     num_poses: int = 30
     """Random held-out poses for the proposer comparison."""
     seed: int = 0
@@ -100,7 +108,7 @@ def _load_trajectories(demos_root: str, split: str):
 
 def run_sweep(config: SweepConfig) -> dict[str, Any]:
     """Build, train and evaluate each T of ``config.ts``; returns the rows (and writes the table)."""
-    from imaginenav.where2imagine.dataset import build_dataset
+    from imaginenav.where2imagine.dataset import PairFilters, build_dataset
     from imaginenav.where2imagine.demonstrator import builtin_render_fn
     from imaginenav.where2imagine.evaluate import compare_proposers
     from imaginenav.where2imagine.train import TrainConfig, train
@@ -132,6 +140,7 @@ def run_sweep(config: SweepConfig) -> dict[str, Any]:
             T=int(T),
             image_size=config.image_size,
             split_by_scene=split_by_scene,
+            filters=PairFilters(min_distance=None if config.min_distance is None else config.min_distance * T / 11.0),
             seed=config.seed,
             source=f"{config.demos_root} ({config.train_split}, {config.val_split})",
             progress=config.progress,
@@ -147,7 +156,9 @@ def run_sweep(config: SweepConfig) -> dict[str, Any]:
                 seed=config.seed,
                 num_workers=0,
                 threads=config.threads,
-                eval_every=max(config.max_steps // 3, 1),
+                hflip=config.hflip,
+                export_weights=config.export_weights,
+                eval_every=max(config.max_steps // 4, 1),
                 checkpoint_every=max(config.max_steps // 3, 1),
                 progress=config.progress,
             )
@@ -176,6 +187,7 @@ def run_sweep(config: SweepConfig) -> dict[str, Any]:
             "navigable_fraction": float(learned["navigable_fraction"]),
             "new_area_per_proposal": float(learned["new_area_per_proposal"]),
             "mean_distance": float(learned["mean_distance"]),
+            "mean_distance_open_views": float(learned["mean_distance_open_views"]),
             "uniform_navigable_fraction": float(uniform["navigable_fraction"]),
             "uniform_new_area_per_proposal": float(uniform["new_area_per_proposal"]),
             "train_steps": int(summary["steps"]),
@@ -197,13 +209,14 @@ def run_sweep(config: SweepConfig) -> dict[str, Any]:
 def sweep_table(rows: Sequence[dict[str, Any]]) -> str:
     """The sweep as a markdown table (losses in normalised units, areas in m², distances in m)."""
     lines = [
-        "| T | train pairs | val pairs | held-out loss | mean-predictor loss | navigable | new area / proposal (m²) | mean distance (m) | uniform navigable | uniform new area (m²) |",
-        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| T | train pairs | val pairs | held-out loss | mean-predictor loss | navigable | new area / proposal (m²) | mean distance (m) | mean distance, open views (m) | uniform navigable | uniform new area (m²) |",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
         lines.append(
             f"| {r['T']} | {r['train_pairs']} | {r['val_pairs']} | {r['held_out_loss']:.3f} | {r['mean_predictor_loss']:.3f} | "
             f"{r['navigable_fraction']:.2f} | {r['new_area_per_proposal']:.2f} | {r['mean_distance']:.2f} | "
+            f"{r.get('mean_distance_open_views', float('nan')):.2f} | "
             f"{r['uniform_navigable_fraction']:.2f} | {r['uniform_new_area_per_proposal']:.2f} |"
         )
     return "\n".join(lines)
@@ -234,6 +247,9 @@ def config_from_args(args: Any) -> SweepConfig:
         max_steps=args.max_steps,
         batch_size=args.batch_size,
         lr=args.lr,
+        min_distance=None if args.min_distance is not None and args.min_distance < 0 else args.min_distance,
+        hflip=args.hflip,
+        export_weights=args.export_weights,
         num_poses=args.poses,
         seed=args.seed,
         threads=args.threads,

@@ -56,6 +56,8 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 CHECKPOINT_DIR = "checkpoints"
+BEST_NAME = "best_val"
+"""out_dir/best_val.safetensors (+ .json): the weights of the lowest held-out loss so far."""
 
 
 @dataclass
@@ -124,6 +126,10 @@ class TrainConfig:
     """Name of the exported model in out_dir (default where2imagine_t{T})."""
     export_fp16: bool = True
     """Export the final weights as float16 (about 22 MB for a ResNet-18)."""
+    export_weights: str = "last"
+    """Which weights the export holds: last (the final step's) or best (the lowest held-out loss of
+    the evaluations, kept in out_dir/best_val.safetensors as training goes; early stopping without
+    stopping, for runs that overfit a small dataset)."""
     progress: bool | None = None
     """tqdm progress bar (None: only on a terminal)."""
 
@@ -287,6 +293,15 @@ def _save_training_checkpoint(
     return pt_path
 
 
+def _best_saved_val(out_dir: Path) -> float:
+    """The held-out loss of out_dir's best weights (inf when there are none)."""
+    path = out_dir / f"{BEST_NAME}.json"
+    try:
+        return float(json.loads(path.read_text(encoding="utf-8"))["extra"]["val_loss"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return float("inf")
+
+
 def _resolve_device(name: str) -> torch.device:
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
@@ -331,6 +346,8 @@ def train(config: TrainConfig) -> dict[str, Any]:
         raise ValueError(f"optimizer must be 'adam' or 'adamw', got {config.optimizer!r}")
     if config.loss not in ("mse", "smooth_l1"):
         raise ValueError(f"loss must be 'mse' or 'smooth_l1', got {config.loss!r}")
+    if config.export_weights not in ("last", "best"):
+        raise ValueError(f"export_weights must be 'last' or 'best', got {config.export_weights!r}")
     if config.threads:
         torch.set_num_threads(int(config.threads))
     started = time.perf_counter()
@@ -385,12 +402,17 @@ def train(config: TrainConfig) -> dict[str, Any]:
         torch.set_rng_state(saved["torch_rng"])
         step, epoch, batch_in_epoch = int(saved["step"]), int(saved["epoch"]), int(saved["batch_in_epoch"])
         best_val = float(saved.get("best_val", best_val))
+        # The best weights may have been written after the last checkpoint's state: take their loss.
+        best_val = min(best_val, _best_saved_val(out_dir))
         if int(saved.get("total_steps", total_steps)) != total_steps:
             log.warning(
                 "the run's total steps changed (%s -> %s): the schedule changes with it", saved.get("total_steps"), total_steps
             )
         resumed_from = step
         log.info("resumed %s from step %d (epoch %d, batch %d)", out_dir, step, epoch, batch_in_epoch)
+    else:
+        for suffix in (".safetensors", ".json"):  # a fresh run: best weights of an earlier one are not ours
+            (out_dir / f"{BEST_NAME}{suffix}").unlink(missing_ok=True)
     model.train()
     if device.type == "cuda":
         model.to(memory_format=torch.channels_last)
@@ -432,6 +454,10 @@ def train(config: TrainConfig) -> dict[str, Any]:
         if val_set is None:
             return
         last_val = evaluate_loss(model, val_set, loss=config.loss, batch_size=config.eval_batch_size, amp=use_amp)
+        if last_val < best_val:
+            save_checkpoint(
+                model, out_dir / BEST_NAME, T=T, dataset_manifest_sha256=manifest_sha, train_steps=step, extra={"val_loss": last_val}
+            )
         best_val = min(best_val, last_val)
         log.info("step %d: val loss %.4f (mean-predictor baseline %.4f)", step, last_val, baseline_val)
         _append_log(log_path, {"step": step, "val_loss": last_val, "baseline_val_loss": baseline_val})
@@ -523,18 +549,27 @@ def train(config: TrainConfig) -> dict[str, Any]:
         if last_checkpoint is None or last_checkpoint.name != f"{_step_name(step)}.pt":
             last_checkpoint = save_state()
     exported = None
+    exported_step, exported_val = step, last_val
     if finished:
         export_name = config.export_name or f"where2imagine_t{T}"
+        export_model = model
+        best_path = out_dir / f"{BEST_NAME}.safetensors"
+        if config.export_weights == "best" and best_path.is_file() and _best_saved_val(out_dir) < last_val:
+            export_model, best_config = load_checkpoint(best_path, device=device)
+            exported_step, exported_val = int(best_config["train_steps"]), float(best_config["extra"]["val_loss"])
+            log.info("exporting the best held-out weights (step %d, val loss %.4f; last %.4f)", exported_step, exported_val, last_val)
         exported = save_checkpoint(
-            model,
+            export_model,
             out_dir / export_name,
             fp16=config.export_fp16,
             T=T,
             dataset_manifest_sha256=manifest_sha,
-            train_steps=step,
+            train_steps=exported_step,
             extra={
                 "dataset_image_size": int(manifest["image_size"]),
-                "val_loss": last_val,
+                "val_loss": exported_val,
+                "last_val_loss": last_val,
+                "total_train_steps": step,
                 "baseline_val_loss": baseline_val,
                 "loss": config.loss,
                 "train_config": asdict(config),
@@ -557,6 +592,9 @@ def train(config: TrainConfig) -> dict[str, Any]:
         "val_loss": last_val,
         "baseline_val_loss": baseline_val,
         "best_val_loss": best_val if math.isfinite(best_val) else float("nan"),
+        "exported_weights": config.export_weights if exported else None,
+        "exported_step": exported_step if exported else None,
+        "exported_val_loss": exported_val if exported else None,
         "checkpoint": str(last_checkpoint) if last_checkpoint else None,
         "model": str(exported) if exported else None,
         "model_sha256": sha256_of(exported) if exported else None,
@@ -603,6 +641,7 @@ _CHOICES = {
     "optimizer": ("adamw", "adam"),
     "lr_schedule": ("cosine", "constant"),
     "loss": ("mse", "smooth_l1"),
+    "export_weights": ("last", "best"),
 }
 
 
