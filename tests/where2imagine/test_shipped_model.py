@@ -22,6 +22,10 @@ def test_shipped_model_beats_uniform_proposals_on_held_out_houses(builtin_datase
     learned, uniform = rows["where2imagine"], rows["uniform 2 m"]
     assert learned["navigable_fraction"] > uniform["navigable_fraction"]
     assert learned["new_area_per_proposal"] > uniform["new_area_per_proposal"]
+    # Short hops are not a win: over all six views of each pose (walls included), and over the
+    # open views (those the paper's depth filter keeps), the raw proposals go at least 1.5 m.
+    assert learned["mean_distance"] >= 1.5, learned
+    assert learned["mean_distance_open_views"] >= 1.5, learned
 
 
 def test_shipped_model_held_out_loss_is_below_the_mean_predictor(builtin_dataset, tmp_path):
@@ -45,3 +49,4 @@ def test_shipped_model_held_out_loss_is_below_the_mean_predictor(builtin_dataset
     )
     losses = held_out_loss(SHIPPED, tmp_path / "pairs", "val")
     assert losses["loss"] < losses["mean_predictor_loss"], losses
+    assert losses["mean_predicted_distance"] >= 1.5, losses  # from the people's own views, too
