@@ -167,6 +167,12 @@ def test_run_folder_survives_a_cycle_that_turned_around(tmp_path):
     assert "turning around" in (folder / "index.html").read_text()
 
 
+    # A choice among offered views: the page says which view it was and which of the planner's options.
+    record.decision = {"choice": 3, "offered": [2, 3, 4], "reason": "option 2 looks the most open", "fallback": False, "usage": {}}
+    page = (write_episode_folder(tmp_path / "run2", metrics={}, history=[record], events=[]) / "index.html").read_text()
+    assert "chose view 4 of the offered views [3, 4, 5] (the planner's option 2)" in page
+
+
 def test_target_surface_points_back_project_the_detection_through_its_view() -> None:
     """A 5 x 5 patch around a pixel (or a mask) at 2 m depth lands 2 m along the camera's view, in episode (x, z)."""
     from imaginenav.agents.imaginenav import target_surface_points

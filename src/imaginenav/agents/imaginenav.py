@@ -208,8 +208,9 @@ class ImagineNavAgent:
             record.decision = {**_decision_dict(decision), "choice": chosen_index, "offered": offered}
             pulled = [p["view"] + 1 for p in proposals if p["pulled_back"]]
             logger.info(
-                "cycle %d step %d: chose option %d of %s (%s)%s%s",
-                cycle, self._steps, chosen_index + 1, [i + 1 for i in offered], decision.reason[:120],
+                # The planner numbers the offered views 1..n; the log names views by their place in the panorama.
+                "cycle %d step %d: chose view %d of the offered views %s (the planner's option %d: %s)%s%s",
+                cycle, self._steps, chosen_index + 1, [i + 1 for i in offered], decision.choice + 1, decision.reason[:120],
                 " [fallback]" if decision.fallback else "",
                 f"; waypoints {pulled} pulled back to free space" if pulled else "",
             )

@@ -135,7 +135,17 @@ def _write_html(path: Path, metrics, cycle_rows, topdown, target: str) -> None:
         d = rec.decision
         tag = " (fallback)" if d.get("fallback") else ""
         choice = d.get("choice")
-        chose = f"chose option {int(choice) + 1}" if choice is not None else "chose no option"
+        offered = list(d.get("offered") or [])
+        if choice is None:
+            chose = "chose no option"
+        elif int(choice) in offered:
+            # The planner's reason numbers the offered views 1..n, not their place in the panorama.
+            chose = (
+                f"chose view {int(choice) + 1} of the offered views {[i + 1 for i in offered]} "
+                f"(the planner's option {offered.index(int(choice)) + 1})"
+            )
+        else:
+            chose = f"chose view {int(choice) + 1}"
         parts.append(
             f"<h3>Cycle {rec.index} (step {rec.step}): {chose}{tag}</h3>"
             f"<p>{html.escape(str(d.get('reason', '')))}</p>"
