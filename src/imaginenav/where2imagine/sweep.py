@@ -5,7 +5,10 @@ demonstrations (``dataset.build_dataset``: frames rendered at ``render_size`` an
 ``image_size`` pixels), trains a ResNet-18 on it (``train.train``, ``max_steps`` steps), and
 evaluates the exported model: the held-out loss and the mean predictor's (the val houses' pairs),
 and the proposals from ``num_poses`` random poses of the held-out houses
-(``evaluate.compare_proposers``: navigable fraction, new area per proposal, mean distance).
+(``evaluate.compare_proposers``: navigable fraction, new area per proposal, mean distance over all
+views and over the open ones). Datasets and training follow the shipped model's recipe
+(``scripts/train_where2imagine.sh``): pairs that barely moved dropped, mirrored images, the best
+held-out weights exported.
 
 The paper measures each T by navigation success; here the measurement is the model's own
 (loss, and where its proposals land), which needs no planner and runs on a CPU. Everything under

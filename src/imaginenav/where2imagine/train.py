@@ -16,7 +16,9 @@ val targets look like the training ones), and a checkpoint (weights as safetenso
 schedule and RNG state in a torch file) every ``checkpoint_every`` steps. Running the same command
 again resumes from the latest checkpoint in ``out_dir`` with the same step, optimizer state and data
 order. When the last step is done it exports ``<out_dir>/<export_name>.safetensors`` + ``.json``
-(float16 by default) for ``Where2ImagineProposer``.
+(float16 by default) for ``Where2ImagineProposer``: the last step's weights, or with
+``--export-weights best`` those of the lowest held-out loss (kept as ``best_val.safetensors`` while
+training; the shipped model is made this way, as training on a few dozen houses overfits).
 """
 
 from __future__ import annotations
