@@ -185,7 +185,8 @@ def run_sweep(config: SweepConfig) -> dict[str, Any]:
             "T": int(T),
             "train_pairs": int(manifest["splits"].get("train", {}).get("count", 0)),
             "val_pairs": int(manifest["splits"].get("val", {}).get("count", 0)),
-            "held_out_loss": float(summary["val_loss"]),
+            # The exported model's (with export_weights="best", the lowest of the evaluations).
+            "held_out_loss": float(summary.get("exported_val_loss") or summary["val_loss"]),
             "mean_predictor_loss": float(summary["baseline_val_loss"]),
             "navigable_fraction": float(learned["navigable_fraction"]),
             "new_area_per_proposal": float(learned["new_area_per_proposal"]),
