@@ -87,9 +87,11 @@ def held_out_loss(
     value = evaluate_loss(model, data, loss=kind, batch_size=batch_size)
     baseline = mean_predictor_loss(data.targets, model.target_mean.numpy(), model.target_std.numpy(), kind)
     # How far the model sends the agent from the people's own views, next to how far they went.
-    predicted = np.concatenate(
-        [model.predict(np.stack([data.image(i) for i in range(lo, min(lo + batch_size, len(data)))])).numpy() for lo in range(0, len(data), batch_size)]
-    )
+    batches = []
+    for lo in range(0, len(data), batch_size):
+        images = np.stack([data.image(i) for i in range(lo, min(lo + batch_size, len(data)))])
+        batches.append(model.predict(images).numpy())
+    predicted = np.concatenate(batches)
     targets = np.asarray(data.targets)
     return {
         "loss": float(value),
