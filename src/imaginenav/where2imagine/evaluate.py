@@ -84,14 +84,9 @@ def held_out_loss(
     data = PairShards(data_dir, split)
     if len(data) == 0:
         raise EvaluationError(f"split {split!r} of {data_dir} has no pairs")
-    value = evaluate_loss(model, data, loss=kind, batch_size=batch_size)
+    value, predicted = evaluate_loss(model, data, loss=kind, batch_size=batch_size, return_predictions=True)
     baseline = mean_predictor_loss(data.targets, model.target_mean.numpy(), model.target_std.numpy(), kind)
     # How far the model sends the agent from the people's own views, next to how far they went.
-    batches = []
-    for lo in range(0, len(data), batch_size):
-        images = np.stack([data.image(i) for i in range(lo, min(lo + batch_size, len(data)))])
-        batches.append(model.predict(images).numpy())
-    predicted = np.concatenate(batches)
     targets = np.asarray(data.targets)
     return {
         "loss": float(value),
@@ -281,6 +276,8 @@ def compare_proposers(
                 seen_now = np.zeros(len(cells), dtype=bool)
                 for view in views:
                     seen_now |= visible_cells(view, cell_points)
+                # The same views go to every proposer: which are open is decided once.
+                open_views = [depth_score(view.depth, view.depth_range) >= open_view_depth for view in views]
                 record = _PoseRecord(scene_id=scene_id, scene=scene.scene, position=position, yaw=yaw)
                 for name, proposer in proposers.items():
                     relative = proposer.propose(views)
@@ -290,7 +287,7 @@ def compare_proposers(
                     union = np.zeros(len(cells), dtype=bool)
                     targets, target_views = [], []
                     camera_poses = []
-                    for view, rel in zip(views, relative):
+                    for view, rel, is_open in zip(views, relative, open_views):
                         body = to_body_frame(view, rel)
                         world, heading = apply_relative_pose(position, yaw, body)
                         world = np.array([world[0], grid.floor_y, world[2]])
@@ -301,7 +298,7 @@ def compare_proposers(
                         tally.navigable += int(navigable)
                         distance = float(RelativePose(rel.dx, rel.dy).distance)
                         tally.distance += distance
-                        if depth_score(view.depth, view.depth_range) >= open_view_depth:
+                        if is_open:
                             tally.open_proposals += 1
                             tally.open_distance += distance
                     tally.pulled_back += int(sum(bool(p) for p in pulled))

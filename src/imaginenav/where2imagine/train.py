@@ -156,8 +156,13 @@ def evaluate_loss(
     batch_size: int = 256,
     num_workers: int = 0,
     amp: bool = False,
-) -> float:
-    """Mean per-sample loss on normalised targets over a dataset (or an iterable of batches)."""
+    return_predictions: bool = False,
+) -> float | tuple[float, np.ndarray]:
+    """Mean per-sample loss on normalised targets over a dataset (or an iterable of batches).
+
+    With ``return_predictions``: ``(loss, predictions)``, the ``(N, 3)`` predicted poses in metres
+    and radians from the same pass.
+    """
     from torch.utils.data import DataLoader, Dataset
 
     loader = data
@@ -167,6 +172,7 @@ def evaluate_loss(
     was_training = model.training
     model.eval()
     total, count = 0.0, 0
+    predictions: list[np.ndarray] = []
     try:
         for images, targets in loader:
             with torch.autocast(device.type, dtype=torch.bfloat16, enabled=amp and device.type == "cuda"):
@@ -174,11 +180,14 @@ def evaluate_loss(
             per = _per_sample_loss(out.float(), model.normalize_targets(targets.to(device).float()), loss)
             total += float(per.sum())
             count += int(per.numel())
+            if return_predictions:
+                predictions.append(model.denormalize_targets(out.float()).cpu().numpy())
     finally:
         model.train(was_training)
-    if count == 0:
-        return float("nan")
-    return total / count
+    value = total / count if count else float("nan")
+    if return_predictions:
+        return value, np.concatenate(predictions) if predictions else np.zeros((0, 3), dtype=np.float32)
+    return value
 
 
 def mean_predictor_loss(targets: np.ndarray, mean: np.ndarray, std: np.ndarray, loss: str = "mse") -> float:
