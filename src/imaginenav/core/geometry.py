@@ -24,9 +24,14 @@ A camera pose is a 4x4 camera-to-world matrix.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Union
 
 import numpy as np
+
+Vector = Union[Sequence[float], np.ndarray]
+"""A point or quaternion as a list, tuple or numpy array."""
 
 __all__ = [
     "RelativePose",
@@ -92,7 +97,7 @@ def quat_from_yaw(yaw: float) -> list[float]:
     return [0.0, math.sin(yaw / 2.0), 0.0, math.cos(yaw / 2.0)]
 
 
-def yaw_from_quat(quat) -> float:
+def yaw_from_quat(quat: Vector) -> float:
     """Heading about ``+y`` of a quaternion ``[x, y, z, w]``, from where it sends the ``-z`` axis."""
     x, y, z, w = (float(v) for v in quat)
     # Third column of the rotation matrix, negated: the image of (0, 0, -1).
@@ -108,7 +113,7 @@ def heading_vectors(yaw: float) -> tuple[np.ndarray, np.ndarray]:
     return forward, right
 
 
-def relative_pose(from_position, from_yaw: float, to_position, to_yaw: float) -> RelativePose:
+def relative_pose(from_position: Vector, from_yaw: float, to_position: Vector, to_yaw: float) -> RelativePose:
     """Pose of ``to`` in the agent frame of ``from`` (both world positions and headings)."""
     delta = np.asarray(to_position, dtype=float) - np.asarray(from_position, dtype=float)
     forward, right = heading_vectors(from_yaw)
@@ -117,20 +122,20 @@ def relative_pose(from_position, from_yaw: float, to_position, to_yaw: float) ->
     )
 
 
-def apply_relative_pose(position, yaw: float, rel: RelativePose) -> tuple[np.ndarray, float]:
+def apply_relative_pose(position: Vector, yaw: float, rel: RelativePose) -> tuple[np.ndarray, float]:
     """World position and heading reached by moving ``rel`` from ``(position, yaw)``."""
     forward, right = heading_vectors(yaw)
     new_position = np.asarray(position, dtype=float) + rel.dx * right + rel.dy * forward
     return new_position, wrap_angle(yaw + rel.theta)
 
 
-def gps_compass(start_position, start_yaw: float, position, yaw: float) -> tuple[np.ndarray, float]:
+def gps_compass(start_position: Vector, start_yaw: float, position: Vector, yaw: float) -> tuple[np.ndarray, float]:
     """Habitat's ``gps`` (``[forward, right]`` from the start) and ``compass`` observations."""
     rel = relative_pose(start_position, start_yaw, position, yaw)
     return np.array([rel.dy, rel.dx], dtype=np.float32), rel.theta
 
 
-def pose_from_gps_compass(gps, compass: float) -> RelativePose:
+def pose_from_gps_compass(gps: Vector, compass: float) -> RelativePose:
     """The agent's pose in the start frame, from habitat's gps and compass."""
     return RelativePose(dx=float(gps[1]), dy=float(gps[0]), theta=float(compass))
 
@@ -165,7 +170,7 @@ def polar_from_relative(rel: RelativePose) -> tuple[float, float]:
     return rel.distance, math.atan2(-rel.dx, rel.dy)
 
 
-def camera_to_world(position, yaw: float, pitch: float = 0.0, height: float = 0.0) -> np.ndarray:
+def camera_to_world(position: Vector, yaw: float, pitch: float = 0.0, height: float = 0.0) -> np.ndarray:
     """4x4 camera-to-world matrix of a camera at ``position`` (+ ``height`` up) with yaw and pitch.
 
     Pitch is a rotation about the camera's ``+x`` axis, positive looking up.
