@@ -14,13 +14,14 @@ import hashlib
 import json
 import logging
 import os
-import tempfile
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
+
+from imaginenav.core.files import atomic_write_bytes
 
 __all__ = ["VLMCache", "CachedReply", "cache_key", "CACHE_SCHEMA_VERSION"]
 
@@ -136,20 +137,7 @@ class VLMCache:
             "usage": {k: int(reply.usage.get(k, 0) or 0) for k in _USAGE_KEYS},
         }
         data = json.dumps(entry, ensure_ascii=False, sort_keys=True).encode("utf-8")
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{key[:12]}.", suffix=".tmp", dir=path.parent)
-        try:
-            with os.fdopen(fd, "wb") as handle:
-                handle.write(data)
-                handle.flush()
-                os.fsync(handle.fileno())
-            os.replace(tmp_name, path)
-        except BaseException:
-            try:
-                os.unlink(tmp_name)
-            except FileNotFoundError:
-                pass
-            raise
-        _fsync_directory(path.parent)
+        atomic_write_bytes(path, data, sync_folder=True)
         with self._lock:
             self.writes += 1
         return path
@@ -181,17 +169,3 @@ def _validate_entry(entry: Any, key: str) -> CachedReply:
         raise ValueError("entry's usage is malformed")
     model = entry.get("model", "")
     return CachedReply(text=text, usage={k: usage[k] for k in _USAGE_KEYS}, model=model if isinstance(model, str) else "")
-
-
-def _fsync_directory(directory: Path) -> None:
-    """Make the rename durable where the platform allows (POSIX); best effort elsewhere."""
-    try:
-        fd = os.open(directory, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
