@@ -14,6 +14,9 @@ from typing import Any
 
 import numpy as np
 
+# Re-exported: the table lives with the other category tables.
+from imaginenav.world.categories import STRUCTURE_CATEGORIES
+
 __all__ = [
     "Material",
     "SceneMesh",
@@ -37,10 +40,6 @@ class Material:
     METAL = 5
     GLASS = 6
     CARPET = 7
-
-
-STRUCTURE_CATEGORIES = ("floor", "wall", "ceiling", "door_frame", "window")
-"""Categories that make up the building itself; they have instance id 0 except windows and frames."""
 
 
 @dataclass

@@ -1,0 +1,96 @@
+"""Settings of the procedural house generator, its error, and the small shared pieces of its stages.
+
+Imports ``core.body`` only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from imaginenav.core.body import AGENT_RADIUS
+
+__all__ = ["HouseConfig", "HouseGenerationError", "Rect", "JAMB", "snap"]
+
+JAMB = 0.06
+"""Width of a door frame's jamb (and of the wall kept either side of a doorway), metres."""
+
+Rect = tuple[float, float, float, float]
+"""(xmin, zmin, xmax, zmax) on the floor plane."""
+
+
+class HouseGenerationError(RuntimeError):
+    """No valid house could be made with this seed and config."""
+
+
+@dataclass
+class HouseConfig:
+    """Settings of the procedural house generator."""
+
+    min_rooms: int = 3
+    """Fewest rooms (a hallway counts as a room)."""
+    max_rooms: int = 8
+    """Most rooms."""
+    max_extent: float = 15.0
+    """Longest side of the house's footprint, metres."""
+    min_extent: float = 5.0
+    """Shortest side of the footprint, metres."""
+    room_area_range: tuple[float, float] = (11.0, 18.0)
+    """Mean floor area per room, metres^2; the footprint is sized from it and the room count."""
+    min_room_side: float = 2.4
+    """No room (but a hallway) is narrower than this, metres (wall centre to wall centre)."""
+    hallway_probability: float = 0.5
+    """Chance of carving a hallway first, in houses of at least ``hallway_min_rooms`` rooms."""
+    hallway_min_rooms: int = 5
+    """Houses with fewer rooms have no hallway."""
+    hallway_width_range: tuple[float, float] = (1.3, 1.6)
+    """Hallway width, metres (wall centre to wall centre)."""
+    wall_height: float = 2.6
+    """Floor to ceiling, metres."""
+    wall_thickness: float = 0.1
+    """Thickness of a wall between two rooms, metres (exterior walls are half as thick)."""
+    door_width_range: tuple[float, float] = (0.9, 1.2)
+    """Clear width of a doorway, metres."""
+    door_height: float = 2.05
+    """Height of a doorway, metres."""
+    door_corner_margin: float = 0.3
+    """Least distance from a doorway's edge to the end of the shared wall, metres."""
+    door_clearance: float = 1.0
+    """Depth of the square kept free in front of each doorway, on both sides, metres."""
+    extra_door_probability: float = 0.35
+    """Chance of one more door than the spanning tree needs (a loop through the house)."""
+    window_probability: float = 0.75
+    """Chance of a window on each exterior wall of a room that is long enough."""
+    window_width_range: tuple[float, float] = (0.8, 1.6)
+    """Window width, metres."""
+    window_top: float = 2.1
+    """Height of a window's top edge, metres."""
+    agent_radius: float = AGENT_RADIUS
+    """Radius of the agent that must be able to reach every room and object, metres."""
+    walk_margin: float = 0.05
+    """Extra clearance over ``agent_radius`` kept when checking walkability, metres."""
+    object_reach: float = 0.8
+    """Every object has a reachable spot within this distance of its footprint, metres."""
+    nav_cell: float = 0.05
+    """Cell size of the walkability check, metres."""
+    min_goal_categories: int = 4
+    """Add plants and chairs until at least this many HM3D goal categories are present."""
+    max_layout_attempts: int = 50
+    """Layouts tried before giving up on a seed."""
+
+    def validate(self) -> None:
+        if not 1 <= self.min_rooms <= self.max_rooms:
+            raise ValueError(f"HouseConfig: need 1 <= min_rooms <= max_rooms, got {self.min_rooms}, {self.max_rooms}")
+        if not 0 < self.min_extent <= self.max_extent:
+            raise ValueError(f"HouseConfig: need 0 < min_extent <= max_extent, got {self.min_extent}, {self.max_extent}")
+        if self.door_width_range[0] <= 2 * (self.agent_radius + self.walk_margin):
+            raise ValueError(f"HouseConfig: doors narrower than the agent ({self.door_width_range[0]} m)")
+        if self.min_room_side < 2 * (self.door_corner_margin + JAMB) + self.door_width_range[0]:
+            raise ValueError("HouseConfig: min_room_side leaves no room for a doorway")
+        if self.door_height >= self.wall_height:
+            raise ValueError("HouseConfig: door_height must be below wall_height")
+
+
+def snap(value: float, step: float = 0.05) -> float:
+    """``value`` rounded to a multiple of ``step`` (and to 4 decimals, so sums stay exact)."""
+    return round(round(value / step) * step, 4)
+
