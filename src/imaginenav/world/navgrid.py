@@ -1,4 +1,4 @@
-"""Navigation geometry on a top-down grid: navigable cells, geodesic fields, steps and a path follower.
+"""Navigation geometry on a top-down grid: navigable cells, geodesic fields and habitat-style steps.
 
 The grid covers the floor plane (x, z) with square cells of ``cell`` metres. Cell ``(i, j)`` is row
 ``i`` along +z and column ``j`` along +x; its centre is ``origin + ((j + 0.5) * cell, (i + 0.5) * cell)``
@@ -23,6 +23,10 @@ navigable region's corners near the marched route, exact for the grid as a navme
 non-navigable cell and stops there; with sliding it goes to the point nearest the target within the
 navigable region reachable inside the segment's circle. ``collided`` is habitat's
 ``ObjectControls`` test: the squared distance moved is shorter than the one asked (``EPS = 1e-5``).
+
+The rasterisation and ray tests live in ``world.raster``, the greedy path follower in
+``world.follower``; both are re-exported here for the old import paths. Imports ``core``,
+``world.raster``, ``world.follower`` and ``world.scene``; numpy, scipy and scikit-fmm.
 """
 
 from __future__ import annotations
@@ -36,7 +40,9 @@ from typing import Sequence
 import numpy as np
 from scipy import ndimage
 
-from imaginenav.core.types import Action
+from imaginenav.core.body import AGENT_HEIGHT, AGENT_RADIUS
+from imaginenav.world.follower import ShortestPathFollower
+from imaginenav.world.raster import rasterize_triangles, rays_clear, triangle_cell_hits
 from imaginenav.world.scene import Scene
 
 logger = logging.getLogger(__name__)
@@ -62,222 +68,6 @@ class NavGridError(ValueError):
 
 
 # ---------------------------------------------------------------------------------------------------
-# Rasterisation
-# ---------------------------------------------------------------------------------------------------
-
-
-def _slab_bounds(tris: np.ndarray, y_lo: float, y_hi: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """x/z bounds of each triangle's part inside ``y_lo <= y <= y_hi`` and whether it has one.
-
-    The part is a convex polygon whose corners are the triangle's corners inside the slab and the
-    points where its edges cross the slab's two planes.
-    """
-    ys = tris[:, :, 1]
-    points = [tris[:, k, :] for k in range(3)]
-    valid = [(ys[:, k] >= y_lo) & (ys[:, k] <= y_hi) for k in range(3)]
-    for k in range(3):
-        a, b = tris[:, k, :], tris[:, (k + 1) % 3, :]
-        for plane in (y_lo, y_hi):
-            da, db = a[:, 1] - plane, b[:, 1] - plane
-            crosses = da * db < 0
-            t = np.where(crosses, da / np.where(crosses, da - db, 1.0), 0.0)
-            points.append(a + t[:, None] * (b - a))
-            valid.append(crosses)
-    pts = np.stack(points, axis=1)  # (T, 9, 3)
-    ok = np.stack(valid, axis=1)
-    lo = np.where(ok[..., None], pts, np.inf).min(axis=1)[:, [0, 2]]
-    hi = np.where(ok[..., None], pts, -np.inf).max(axis=1)[:, [0, 2]]
-    return lo, hi, ok.any(axis=1)
-
-
-def triangle_cell_hits(
-    tris: np.ndarray,
-    origin: Sequence[float],
-    cell: float,
-    shape: tuple[int, int],
-    y_lo: float,
-    y_hi: float,
-    half_xz: float | None = None,
-    max_pairs: int = 1_500_000,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Which grid cells each triangle touches inside the slab ``y_lo <= y <= y_hi``.
-
-    A cell is hit when the triangle overlaps the box ``[cx ± half_xz] x [y_lo, y_hi] x [cz ± half_xz]``
-    (the separating-axis test of Akenine-Möller, exact and so conservative). ``half_xz`` defaults to
-    half a cell (the whole cell); ``0`` samples the vertical line through the cell centre.
-    Returns ``(triangle_index, flat_cell_index)`` pairs.
-    """
-    tris = np.asarray(tris, dtype=np.float64).reshape(-1, 3, 3)
-    height, width = int(shape[0]), int(shape[1])
-    h = cell / 2.0 if half_xz is None else float(half_xz)
-    empty = (np.zeros(0, np.int64), np.zeros(0, np.int64))
-    if len(tris) == 0:
-        return empty
-    x0, z0 = float(origin[0]), float(origin[1])
-    lo, hi, keep = _slab_bounds(tris, y_lo, y_hi)
-    with np.errstate(invalid="ignore"):
-        j_lo = np.ceil((lo[:, 0] - h - x0) / cell - 0.5)
-        j_hi = np.floor((hi[:, 0] + h - x0) / cell - 0.5)
-        i_lo = np.ceil((lo[:, 1] - h - z0) / cell - 0.5)
-        i_hi = np.floor((hi[:, 1] + h - z0) / cell - 0.5)
-    keep &= np.isfinite(j_lo) & np.isfinite(i_lo)
-    index = np.nonzero(keep)[0]
-    if len(index) == 0:
-        return empty
-    tris = tris[index]
-    j_lo = np.maximum(j_lo[index], 0).astype(np.int64)
-    i_lo = np.maximum(i_lo[index], 0).astype(np.int64)
-    j_hi = np.minimum(j_hi[index], width - 1).astype(np.int64)
-    i_hi = np.minimum(i_hi[index], height - 1).astype(np.int64)
-    inside = (j_hi >= j_lo) & (i_hi >= i_lo)
-    tris, index = tris[inside], index[inside]
-    j_lo, j_hi, i_lo, i_hi = j_lo[inside], j_hi[inside], i_lo[inside], i_hi[inside]
-    if len(index) == 0:
-        return empty
-    nj = j_hi - j_lo + 1
-    counts = (i_hi - i_lo + 1) * nj
-
-    # Candidate separating axes that the cell enumeration does not already settle: the triangle's
-    # normal and the nine cross products of its edges with the box axes.
-    edges = np.stack([tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 1], tris[:, 0] - tris[:, 2]], axis=1)
-    normal = np.cross(edges[:, 0], edges[:, 1])
-    zeros = np.zeros_like(edges[..., 0])
-    ex = np.stack([zeros, -edges[..., 2], edges[..., 1]], axis=-1)  # x-axis cross edge
-    ey = np.stack([edges[..., 2], zeros, -edges[..., 0]], axis=-1)
-    ez = np.stack([-edges[..., 1], edges[..., 0], zeros], axis=-1)
-    axes = np.concatenate([normal[:, None, :], ex, ey, ez], axis=1)  # (T, 10, 3)
-    cy, hy = 0.5 * (y_lo + y_hi), 0.5 * (y_hi - y_lo)
-    proj = np.einsum("tak,tvk->tav", axes, tris)
-    shift = axes[..., 1] * cy
-    pmin = proj.min(axis=2) - shift
-    pmax = proj.max(axis=2) - shift
-    # Relative slack keeps touching contacts (a face exactly on a cell edge) as hits.
-    radius = h * np.abs(axes[..., 0]) + hy * np.abs(axes[..., 1]) + h * np.abs(axes[..., 2])
-    radius = radius + 1e-9 * (np.abs(axes).sum(axis=2) + 1.0)
-
-    # Which axes can still separate: none for an axis-aligned vertical face (its slab part projects
-    # onto the bounds just enumerated), the three in-plane edge normals for a horizontal one, all
-    # ten otherwise.
-    n_len = np.linalg.norm(normal, axis=1) + 1e-300
-    nx, ny, nz = (np.abs(normal[:, k]) / n_len for k in range(3))
-    vertical_aligned = (ny < 1e-9) & ((nx < 1e-9) | (nz < 1e-9))
-    horizontal = (nx < 1e-9) & (nz < 1e-9)
-    classes = [
-        (np.nonzero(vertical_aligned)[0], np.zeros(0, np.int64)),
-        (np.nonzero(horizontal & ~vertical_aligned)[0], np.array([4, 5, 6])),
-        (np.nonzero(~horizontal & ~vertical_aligned)[0], np.arange(10)),
-    ]
-
-    out_t: list[np.ndarray] = []
-    out_c: list[np.ndarray] = []
-    for members, axis_ids in classes:
-        if len(members) == 0:
-            continue
-        bounds = np.cumsum(counts[members])
-        start = 0
-        while start < len(members):
-            base = bounds[start - 1] if start else 0
-            stop = max(int(np.searchsorted(bounds, base + max_pairs, side="right")), start + 1)
-            sel = members[start:stop]
-            c = counts[sel]
-            t_rep = np.repeat(sel, c)
-            offsets = np.repeat(np.cumsum(c) - c, c)
-            k = np.arange(t_rep.size, dtype=np.int64) - offsets
-            di, dj = np.divmod(k, nj[t_rep])
-            ii = i_lo[t_rep] + di
-            jj = j_lo[t_rep] + dj
-            if len(axis_ids):
-                cx = x0 + (jj + 0.5) * cell
-                cz = z0 + (ii + 0.5) * cell
-                hit = np.ones(t_rep.size, bool)
-                for a in axis_ids:
-                    s_proj = axes[t_rep, a, 0] * cx + axes[t_rep, a, 2] * cz
-                    r = radius[t_rep, a]
-                    hit &= ((pmin[t_rep, a] - s_proj) <= r) & ((pmax[t_rep, a] - s_proj) >= -r)
-                t_rep, ii, jj = t_rep[hit], ii[hit], jj[hit]
-            out_t.append(index[t_rep])
-            out_c.append(ii * width + jj)
-            start = stop
-    if not out_t:
-        return empty
-    return np.concatenate(out_t), np.concatenate(out_c)
-
-
-def rasterize_triangles(
-    tris: np.ndarray,
-    origin: Sequence[float],
-    cell: float,
-    shape: tuple[int, int],
-    y_lo: float,
-    y_hi: float,
-    half_xz: float | None = None,
-) -> np.ndarray:
-    """Boolean ``shape`` mask of the cells ``triangle_cell_hits`` finds."""
-    _, flat = triangle_cell_hits(tris, origin, cell, shape, y_lo, y_hi, half_xz)
-    mask = np.zeros(int(shape[0]) * int(shape[1]), bool)
-    mask[flat] = True
-    return mask.reshape(shape)
-
-
-# ---------------------------------------------------------------------------------------------------
-# Line of sight
-# ---------------------------------------------------------------------------------------------------
-
-
-def rays_clear(
-    blocked: np.ndarray,
-    starts: np.ndarray,
-    ends: np.ndarray,
-    stop: np.ndarray | None = None,
-    step: float = 1.0 / 3.0,
-    max_samples: int = 2_000_000,
-) -> np.ndarray:
-    """For each ray from ``starts[k]`` to ``ends[k]`` (continuous cell coordinates ``(row, col)``,
-    cell ``(i, j)`` spanning ``[i, i + 1) x [j, j + 1)``), whether no ``blocked`` cell lies on it.
-
-    The ray is sampled every ``step`` cells; samples in the start cell are ignored. With ``stop``, the
-    ray ends at the first sample inside a ``stop`` cell (the target object's footprint, which may
-    overlap a wall it hangs on); it is clear when no blocked sample comes before that.
-    """
-    starts = np.asarray(starts, float).reshape(-1, 2)
-    ends = np.asarray(ends, float).reshape(-1, 2)
-    n = len(starts)
-    result = np.zeros(n, bool)
-    if n == 0:
-        return result
-    height, width = blocked.shape
-    lengths = np.linalg.norm(ends - starts, axis=1)
-    # Rays sorted by length and cut in chunks, so that each chunk samples only as far as it needs.
-    order = np.argsort(lengths, kind="stable")
-    start_cell = np.floor(starts).astype(np.int64)
-    pos = 0
-    while pos < n:
-        longest = lengths[order[min(n, pos + 256) - 1]]
-        samples = int(np.ceil(longest / step)) + 1
-        count = max(256, max_samples // samples)
-        sel = order[pos : pos + count]
-        samples = int(np.ceil(lengths[sel].max() / step)) + 1
-        pos += len(sel)
-        t = np.linspace(0.0, 1.0, samples)
-        a, b = starts[sel], ends[sel]
-        pts = a[:, None, :] + t[None, :, None] * (b - a)[:, None, :]
-        cells = np.floor(pts).astype(np.int64)
-        rows = np.clip(cells[..., 0], 0, height - 1)
-        cols = np.clip(cells[..., 1], 0, width - 1)
-        in_start = (cells[..., 0] == start_cell[sel, None, 0]) & (cells[..., 1] == start_cell[sel, None, 1])
-        hit_block = blocked[rows, cols] & ~in_start
-        if stop is None:
-            result[sel] = ~hit_block.any(axis=1)
-        else:
-            hit_stop = stop[rows, cols]
-            hit_block &= ~hit_stop
-            first_stop = np.where(hit_stop.any(axis=1), hit_stop.argmax(axis=1), samples)
-            first_block = np.where(hit_block.any(axis=1), hit_block.argmax(axis=1), samples + 1)
-            result[sel] = first_block > first_stop
-    return result
-
-
-# ---------------------------------------------------------------------------------------------------
 # The grid
 # ---------------------------------------------------------------------------------------------------
 
@@ -296,8 +86,8 @@ class NavGrid:
         cell: float,
         origin: Sequence[float],
         floor_y: float = 0.0,
-        agent_radius: float = 0.18,
-        agent_height: float = 0.88,
+        agent_radius: float = AGENT_RADIUS,
+        agent_height: float = AGENT_HEIGHT,
         field_cache_size: int = 32,
     ) -> None:
         floor = np.asarray(floor, bool)
@@ -374,8 +164,8 @@ class NavGrid:
     def from_scene(
         scene: Scene,
         cell: float = 0.05,
-        agent_radius: float = 0.18,
-        agent_height: float = 0.88,
+        agent_radius: float = AGENT_RADIUS,
+        agent_height: float = AGENT_HEIGHT,
         floor_category: str = "floor",
         obstacle_min_height: float = 0.05,
         floor_search_height: float = 0.25,
@@ -806,123 +596,3 @@ class NavGrid:
         x = self.origin[0] + cj[k] * self.cell
         z = self.origin[1] + ci[k] * self.cell
         return np.array([x, self.floor_y, z])
-
-
-# ---------------------------------------------------------------------------------------------------
-# Path follower
-# ---------------------------------------------------------------------------------------------------
-
-
-class ShortestPathFollower:
-    """Greedy geodesic follower: habitat's ``ShortestPathFollower`` (habitat-sim's
-    ``GreedyGeodesicFollower``) over a ``NavGrid`` and a goal distance field.
-
-    Each call scores the primitives ``[LEFT] * k + [FORWARD]`` and ``[RIGHT] * k + [FORWARD]`` for
-    ``k * turn_angle < pi`` by habitat's reward (geodesic progress per step, -0.0125 per turn,
-    -0.25 for a collision, -0.05 when ending within 0.2 m of the navigable edge), stops early when a
-    primitive scores above 0.99, and returns its first action. Left/right thrashing (16 alternating
-    turns) is broken by committing to the whole best primitive, as habitat does.
-    """
-
-    _COLLISION_COST = 0.25
-    _CLOSE_TO_OBSTACLE = 0.2
-    _GOOD_ENOUGH = 0.99
-
-    def __init__(
-        self,
-        grid: NavGrid,
-        goal_radius: float | None = None,
-        forward_step: float = 0.25,
-        turn_angle: float = math.radians(30.0),
-        allow_sliding: bool = False,
-        fix_thrashing: bool = True,
-        thrashing_threshold: int = 16,
-    ) -> None:
-        self.grid = grid
-        self.forward_step = float(forward_step)
-        self.goal_radius = 0.75 * self.forward_step if goal_radius is None else float(goal_radius)
-        """STOP when the field value at the agent is at most this (habitat's default: 0.75 steps)."""
-        self.turn_angle = float(turn_angle)
-        self.allow_sliding = bool(allow_sliding)
-        self.fix_thrashing = fix_thrashing
-        self.thrashing_threshold = int(thrashing_threshold)
-        self._actions: list[int] = []
-        self._committed: list[int] = []
-
-    def reset(self) -> None:
-        self._actions.clear()
-        self._committed.clear()
-
-    def _reward(self, field: np.ndarray, position: np.ndarray, yaw: float, distance: float, turns: int) -> float:
-        forward = np.array([-math.sin(yaw), 0.0, -math.cos(yaw)])
-        new_position, collided = self.grid.try_step(position, position + self.forward_step * forward, self.allow_sliding)
-        after = self.grid.field_value(field, new_position)
-        if not np.isfinite(after):
-            return -math.inf
-        ij = self.grid.world_to_cell(new_position)
-        clearance = self.grid.clearance[ij[0], ij[1]] if self.grid.in_bounds(ij) else 0.0
-        return (
-            (distance - after) / self.forward_step
-            - 0.0125 * turns
-            - (self._COLLISION_COST if collided else 0.0)
-            - (0.05 if clearance < self._CLOSE_TO_OBSTACLE else 0.0)
-        )
-
-    def _is_thrashing(self) -> bool:
-        acts = self._actions
-        n = self.thrashing_threshold
-        if len(acts) < n:
-            return False
-        last = acts[-1]
-        if last not in (Action.TURN_LEFT, Action.TURN_RIGHT):
-            return False
-        for k in range(2, min(n + 1, len(acts) + 1)):
-            prev = acts[-k]
-            if not ((prev == Action.TURN_RIGHT and last == Action.TURN_LEFT) or (prev == Action.TURN_LEFT and last == Action.TURN_RIGHT)):
-                return False
-            last = prev
-        return True
-
-    def best_primitive(self, position, yaw: float, distance_field: np.ndarray) -> list[int] | None:
-        """The best ``[turn] * k + [FORWARD]`` sequence, ``[STOP]`` at the goal, None when stuck."""
-        position = np.asarray(position, float).reshape(3)
-        distance = self.grid.field_value(distance_field, position)
-        if not np.isfinite(distance):
-            return None
-        if distance <= self.goal_radius:
-            return [int(Action.STOP)]
-        best_reward = -self._COLLISION_COST
-        best: list[int] | None = None
-        left_yaw = right_yaw = float(yaw)
-        turns = 0
-        angle = 0.0
-        while angle < math.pi - 1e-9:
-            for turn, turn_yaw in ((Action.TURN_LEFT, left_yaw), (Action.TURN_RIGHT, right_yaw)):
-                reward = self._reward(distance_field, position, turn_yaw, distance, turns)
-                if reward > best_reward:
-                    best_reward = reward
-                    best = [int(turn)] * turns + [int(Action.MOVE_FORWARD)]
-            if best_reward > self._GOOD_ENOUGH:
-                break
-            left_yaw += self.turn_angle
-            right_yaw -= self.turn_angle
-            turns += 1
-            angle += self.turn_angle
-        return best
-
-    def get_next_action(self, position, yaw: float, distance_field: np.ndarray) -> int | None:
-        """Next action id toward the goal set of ``distance_field``: ``Action.STOP`` once the field at
-        ``position`` is within ``goal_radius``; None when no move makes progress (habitat's
-        ``GreedyFollowerError``) or the goal is unreachable."""
-        if self._committed:
-            action = self._committed.pop(0)
-            self._actions.append(action)
-            return action
-        primitive = self.best_primitive(position, yaw, distance_field)
-        if primitive is None:
-            return None
-        if self.fix_thrashing and len(primitive) > 1 and self._is_thrashing():
-            self._committed = primitive[1:]
-        action = primitive[0]
-        self._actions.append(action)
-        return action

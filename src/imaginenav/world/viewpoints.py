@@ -21,7 +21,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from imaginenav.world.navgrid import NavGrid, NavGridError, rays_clear, triangle_cell_hits
+from imaginenav.core.body import CAMERA_HEIGHT, MAX_DEPTH
+from imaginenav.world.navgrid import NavGrid, NavGridError
+from imaginenav.world.raster import rays_clear, triangle_cell_hits
 from imaginenav.world.scene import Scene
 
 logger = logging.getLogger(__name__)
@@ -89,7 +91,7 @@ def _camera_hits(scene: Scene, grid: NavGrid, camera_height: float) -> _CameraHi
     return cache.camera[key]
 
 
-def camera_occupancy(scene: Scene, grid: NavGrid, camera_height: float = 0.88, exclude_instances=()) -> np.ndarray:
+def camera_occupancy(scene: Scene, grid: NavGrid, camera_height: float = CAMERA_HEIGHT, exclude_instances=()) -> np.ndarray:
     """(H, W) cells that something crosses at camera height, leaving out ``exclude_instances``."""
     hits = _camera_hits(scene, grid, camera_height)
     keep = ~np.isin(hits.instance, np.asarray(list(exclude_instances), dtype=np.int64))
@@ -200,7 +202,7 @@ def object_view_points(
     grid: NavGrid,
     instance_id: int,
     radius: float = 1.0,
-    camera_height: float = 0.88,
+    camera_height: float = CAMERA_HEIGHT,
     max_targets: int = 24,
 ) -> np.ndarray:
     """World positions (K, 3) of an object's view points (see the module docstring), at floor height.
@@ -258,8 +260,8 @@ def is_goal_visible_from(
     grid: NavGrid,
     position,
     instance_ids,
-    max_range: float = 5.0,
-    camera_height: float = 0.88,
+    max_range: float = MAX_DEPTH,
+    camera_height: float = CAMERA_HEIGHT,
     max_targets: int = 4096,
 ) -> bool:
     """Whether any of the objects ``instance_ids`` is in line of sight at camera height from
