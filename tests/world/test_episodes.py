@@ -9,6 +9,7 @@ import pytest
 
 from imaginenav.world.episodes import (
     DatasetFormatError,
+    EpisodeGenerationConfig,
     DatasetNotFoundError,
     DatasetWriteError,
     ObjectNavDataset,
@@ -235,8 +236,8 @@ def test_visible_starts_are_capped():
     scene = Scene("open", b.build(), [ObjectAnnotation(1, "chair", "", [4.0, 0.4, 4.0], [0.4, 0.8, 0.4])], [], [], dict(CATS))
     grid = NavGrid.from_scene(scene)
     # Keep every visible start the cap allows, and no straight-line filter: exactly 30 % of 10 remain.
-    episodes = generate_episodes(scene, grid, num_episodes=10, rng=np.random.default_rng(0), max_attempts=400,
-                                 visible_keep_probability=1.0, min_geodesic_to_euclid_ratio=0.0)
+    config = EpisodeGenerationConfig(max_attempts=400, visible_keep_probability=1.0, min_geodesic_to_euclid_ratio=0.0)
+    episodes = generate_episodes(scene, grid, num_episodes=10, rng=np.random.default_rng(0), config=config)
     assert len(episodes) == 3
     assert all(e.info["goal_visible_from_start"] for e in episodes)
     goals = build_goals_by_category(scene, grid)

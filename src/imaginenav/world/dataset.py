@@ -23,8 +23,12 @@ import numpy as np
 from tqdm import tqdm
 
 from imaginenav.world.config import SimConfig
-from imaginenav.world.episodes import DatasetWriteError, ObjectNavDataset, generate_scene_dataset, write_dataset
-from imaginenav.world.house import CATEGORIES, GOAL_CATEGORIES_HM3D, HouseConfig, generate_house
+from imaginenav.core.files import atomic_write_text
+from imaginenav.world.categories import CATEGORIES, GOAL_CATEGORIES_HM3D
+from imaginenav.world.episode_generation import EpisodeGenerationConfig, generate_scene_dataset
+from imaginenav.world.episode_io import write_dataset
+from imaginenav.world.episode_schema import DatasetWriteError, ObjectNavDataset
+from imaginenav.world.house import HouseConfig, generate_house
 from imaginenav.world.io import export_scene
 from imaginenav.world.navgrid import NavGrid
 
@@ -79,6 +83,7 @@ def make_dataset(
     sim = sim or SimConfig()
     scenes_dir = root / "scenes"
     scenes_dir.mkdir(parents=True, exist_ok=True)
+    episode_config = EpisodeGenerationConfig(view_point_radius=sim.view_point_radius, camera_height=sim.sensor.camera_height)
     dataset = ObjectNavDataset()
     task_ids = {k: v for k, v in CATEGORIES.items()}
     per_house = []
@@ -97,8 +102,7 @@ def make_dataset(
             scene_path=f"scenes/{scene.scene_id}.glb",
             episode_categories=episode_categories,
             first_episode_id=len(dataset.episodes),
-            view_point_radius=sim.view_point_radius,
-            camera_height=sim.sensor.camera_height,
+            config=episode_config,
         )
         dataset.extend(part)
         per_house.append({"scene_id": scene.scene_id, "seed": hseed, "episodes": len(part.episodes), "triangles": scene.mesh.num_triangles})
@@ -115,6 +119,6 @@ def make_dataset(
         "per_house": per_house,
         "command": f"imaginenav world make --split {split} --houses {num_houses} --episodes-per-house {episodes_per_house} --seed {seed} --out {root}",
     }
-    (root / split / "manifest.json").write_text(json.dumps(summary, indent=2, sort_keys=True))
+    atomic_write_text(root / split / "manifest.json", json.dumps(summary, indent=2, sort_keys=True))
     logger.info("wrote %d episodes in %d houses to %s", len(dataset.episodes), num_houses, os.fspath(root / split))
     return summary

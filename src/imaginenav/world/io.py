@@ -20,7 +20,6 @@ from __future__ import annotations
 import io
 import json
 import logging
-import os
 import re
 import struct
 from pathlib import Path
@@ -28,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from imaginenav.core.files import atomic_write_bytes
 from imaginenav.world.scene import Door, ObjectAnnotation, Room, Scene, SceneMesh
 
 __all__ = ["FORMAT_NAME", "FORMAT_VERSION", "SceneFormatError", "export_scene", "load_scene"]
@@ -47,12 +47,6 @@ class SceneFormatError(ValueError):
 def _one_line(exc: BaseException) -> str:
     text = " ".join(str(exc).split())
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
-
-
-def _write_atomic(path: Path, data: bytes) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
 
 
 def export_scene(scene: Scene, directory) -> Path:
@@ -123,8 +117,8 @@ def export_scene(scene: Scene, directory) -> Path:
         json_text = json.dumps(doc, indent=1, allow_nan=False)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"export_scene: scene {scene.scene_id!r} has annotations JSON cannot hold ({_one_line(exc)})") from exc
-    _write_atomic(glb_path, glb_bytes)
-    _write_atomic(directory / f"{scene.scene_id}.json", json_text.encode("utf-8"))
+    atomic_write_bytes(glb_path, glb_bytes)
+    atomic_write_bytes(directory / f"{scene.scene_id}.json", json_text.encode("utf-8"))
     logger.debug("exported %s: %d triangles in %d groups", glb_path, n_tri, len(groups))
     return glb_path
 

@@ -22,6 +22,8 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from imaginenav.core.body import SUCCESS_DISTANCE
+
 __all__ = ["distance_to_goal", "success", "spl", "soft_spl", "path_length", "episode_metrics"]
 
 
@@ -39,7 +41,7 @@ def distance_to_goal(position, grid, view_points=None, *, field: np.ndarray | No
     return float(grid.field_value(field, position))
 
 
-def success(called_stop: bool, distance_to_goal: float, success_distance: float = 0.1) -> float:
+def success(called_stop: bool, distance_to_goal: float, success_distance: float = SUCCESS_DISTANCE) -> float:
     """1.0 when STOP was called within ``success_distance`` (m) of the goal, else 0.0."""
     return 1.0 if bool(called_stop) and float(distance_to_goal) <= success_distance else 0.0
 

@@ -10,22 +10,18 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from imaginenav.world.config import SimConfig
+from imaginenav.world.episode_schema import scene_basename  # re-exported: its one home is episode_schema
 from imaginenav.world.io import load_scene
 from imaginenav.world.navgrid import NavGrid
 from imaginenav.world.scene import Scene
 
 if TYPE_CHECKING:
-    from imaginenav.world.episodes import ObjectNavDataset
+    from imaginenav.world.episode_schema import ObjectNavDataset
     from imaginenav.world.render import Renderer
 
 logger = logging.getLogger(__name__)
 
 __all__ = ["BuiltinScene", "SceneCache", "scene_basename"]
-
-
-def scene_basename(scene_id: str) -> str:
-    """habitat's key for ``goals_by_category``: the scene file's name without extensions."""
-    return Path(scene_id).name.split(".")[0]
 
 
 class BuiltinScene:
