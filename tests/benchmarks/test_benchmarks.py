@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import importlib.util
+import math
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 BENCHMARKS = Path(__file__).resolve().parents[2] / "benchmarks"
@@ -75,3 +77,21 @@ def test_real_episode_stops_at_the_step_cap(builtin_dataset):
         for env in episode._ENV_CACHE.values():
             env.close()
         episode._ENV_CACHE.clear()
+
+
+@pytest.mark.gl
+def test_world_speed_measures_a_frame_rate():
+    from imaginenav.world.config import SensorConfig
+
+    world_speed = _load("world_speed")
+    mesh = world_speed.box_house_mesh(rooms=(1, 1), objects_per_room=4)
+    fps = world_speed.measure_fps(mesh, SensorConfig(width=64, height=64), n=10)
+    assert math.isfinite(fps) and fps > 1.0
+
+
+def test_world_speed_scenes_are_what_they_say():
+    world_speed = _load("world_speed")
+    assert 12_000 < world_speed.box_house_mesh().num_triangles < 15_000
+    scene = world_speed.walled_floor_15m()
+    lo, hi = scene.mesh.bounds()
+    assert np.allclose(lo[[0, 2]], -0.05, atol=0.06) and np.allclose(hi[[0, 2]], 15.05, atol=0.06)

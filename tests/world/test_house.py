@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 from collections import deque
 
 import numpy as np
@@ -28,14 +27,7 @@ REACH_SEEDS = 6
 
 @pytest.fixture(scope="module")
 def houses():
-    out = {}
-    times = []
-    for seed in SEEDS:
-        t0 = time.perf_counter()
-        out[seed] = generate_house(seed)
-        times.append(time.perf_counter() - t0)
-    out["_times"] = times
-    return out
+    return {seed: generate_house(seed) for seed in SEEDS}
 
 
 def _footprint(obj):
@@ -327,10 +319,9 @@ def test_floor_materials_by_room_type(houses):
                 assert (floor_mat[inside] == expected[r.room_type]).all(), (seed, r.room_type)
 
 
-def test_generation_is_fast_and_sized(houses):
-    times = houses["_times"]
+def test_generation_is_sized(houses):
+    """(Its speed: ``benchmarks/world_speed.py --only house``.)"""
     triangles = [houses[seed].mesh.num_triangles for seed in SEEDS]
-    assert float(np.mean(times)) < 0.3, f"mean generation time {np.mean(times):.3f} s"
     assert 1500 <= min(triangles) and max(triangles) <= 20000, triangles
 
 

@@ -1,7 +1,6 @@
 """Navigation grid: rasterisation, geodesics, habitat-style steps and the greedy follower."""
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -218,9 +217,9 @@ def test_follower_returns_none_for_an_unreachable_goal():
     assert ShortestPathFollower(grid).get_next_action([1.5, 0, 1.5], 0.0, field) is None
 
 
-def test_build_is_fast_on_a_15m_house():
-    """A 15 x 15 m floor with 8 x 8 rooms' walls and 300 boxes: the rasterisation budget is 0.5 s
-    (measured about 0.1 s); the bound here leaves room for a loaded machine."""
+def test_build_on_a_15m_house():
+    """A 15 x 15 m floor with 8 x 8 rooms' walls and 300 boxes builds a whole grid (its speed:
+    ``benchmarks/world_speed.py --only navgrid``)."""
     b = MeshBuilder()
     _floor(b, 0, 0, 15, 15)
     for k in range(9):
@@ -235,11 +234,8 @@ def test_build_is_fast_on_a_15m_house():
         w, d, h = rng.uniform(0.2, 0.8, 3)
         b.add_box((x, h / 2, z), (w, h, d), (0.5, 0.5, 0.5), category=CATS["box"], instance=k + 1, yaw=float(rng.uniform(0, math.pi)))
     scene = Scene("big", b.build(), [], [], [], dict(CATS))
-    t0 = time.perf_counter()
     grid = NavGrid.from_scene(scene)
-    elapsed = time.perf_counter() - t0
     assert grid.shape[0] >= 300 and grid.navigable.sum() > 10000
-    assert elapsed < 1.5
 
 
 def test_scene_without_floor_is_a_one_line_error():

@@ -1,6 +1,9 @@
 """The built-in renderer: depth, ids, image orientation, culling and errors, on hand-built scenes."""
 
+import importlib.util
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,8 +15,6 @@ from imaginenav.world.render import (
     Renderer,
     RendererInputError,
     RendererUnavailableError,
-    box_house_mesh,
-    measure_fps,
 )
 from imaginenav.world.scene import Material, MeshBuilder, SceneMesh
 
@@ -22,6 +23,19 @@ pytestmark = pytest.mark.gl
 CAMERA_HEIGHT = 0.88
 ROOM_HALF = 3.0  # the room's inner faces are at x, z = +-3 m
 OBJECT_ID, OBJECT_CATEGORY = 7, 3
+
+
+def box_house_mesh(**kwargs) -> SceneMesh:
+    """``benchmarks/world_speed.py``'s house of boxes (many chunks, many occluders)."""
+    name = "bench_world_speed"
+    module = sys.modules.get(name)
+    if module is None:
+        path = Path(__file__).resolve().parents[2] / "benchmarks" / "world_speed.py"
+        spec = importlib.util.spec_from_file_location(name, path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+    return module.box_house_mesh(**kwargs)
 
 
 def closed_room(builder: MeshBuilder | None = None) -> MeshBuilder:
@@ -245,9 +259,3 @@ def test_missing_egl_says_what_to_install(monkeypatch):
     assert "apt-get install -y libegl1 libegl-mesa0 libgl1-mesa-dri" in message
     assert "no display" in message and "eglGetDisplay failed" in message
     assert EGL_INSTALL_HINT in message and "\n" not in message
-
-
-def test_measure_fps_reports_a_rate():
-    mesh = box_house_mesh(rooms=(1, 1), objects_per_room=4)
-    fps = measure_fps(mesh, SensorConfig(width=64, height=64), n=10)
-    assert math.isfinite(fps) and fps > 1.0

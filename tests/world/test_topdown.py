@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 from PIL import Image
@@ -31,8 +29,8 @@ def test_png_is_written_and_non_trivial(house, tmp_path):
     assert (img.reshape(-1, 3) != 255).any(axis=1).mean() > 0.2
 
 
-def test_overlays_change_the_picture_and_it_is_fast(house, tmp_path):
-    draw_topdown(house, tmp_path / "warm.png")  # the first call pays matplotlib's import
+def test_overlays_change_the_picture(house, tmp_path):
+    """(Its speed: ``benchmarks/world_speed.py --only topdown``.)"""
     plain = _pixels(draw_topdown(house, tmp_path / "plain.png"))
     x0, z0, x1, z1 = house.meta["footprint"]
     cell = 0.1
@@ -40,7 +38,6 @@ def test_overlays_change_the_picture_and_it_is_fast(house, tmp_path):
     nav[5:-5, 5:-5] = True
     room = house.rooms[0]
     centre = np.array([(room.xmin + room.xmax) / 2, (room.zmin + room.zmax) / 2])
-    t0 = time.perf_counter()
     out = draw_topdown(
         house, tmp_path / "full.png", navigable=nav, grid_origin=(x0, z0), grid_cell=cell,
         view_points={"bed": np.array([[centre[0], 0.0, centre[1]], [centre[0] + 0.3, 0.0, centre[1]]])},
@@ -48,9 +45,7 @@ def test_overlays_change_the_picture_and_it_is_fast(house, tmp_path):
         waypoints=[(*(centre + [0.5, -0.5]), False), (*(centre + [1.0, 1.0]), True)], start=centre, goal_category="bed",
         title="episode 3",
     )
-    elapsed = time.perf_counter() - t0
     full = _pixels(out)
-    assert elapsed < 1.0, f"draw_topdown took {elapsed:.2f} s"
     assert full.shape == plain.shape and (full != plain).any(axis=2).mean() > 0.02
     # The start star is yellow: some strongly yellow pixels exist only with the overlays.
     yellow = lambda im: ((im[..., 0] > 230) & (im[..., 1] > 180) & (im[..., 2] < 60)).sum()

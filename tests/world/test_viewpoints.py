@@ -1,7 +1,5 @@
 """View points and goal visibility on a hand-built two-room scene."""
 
-import time
-
 import numpy as np
 import pytest
 
@@ -97,11 +95,8 @@ def test_goal_visibility_from_a_start(scene_grid):
     assert is_goal_visible_from(scene, grid, [4.5, 0, 1.0], [3])
 
 
-def test_view_points_are_fast_and_unknown_ids_fail(scene_grid):
+def test_unknown_ids_fail(scene_grid):
+    """(The speed of view points: ``benchmarks/world_speed.py --only viewpoints``.)"""
     scene, grid = scene_grid
-    t0 = time.perf_counter()
-    for iid in (1, 2, 3):
-        object_view_points(scene, grid, iid)
-    assert (time.perf_counter() - t0) / 3 < 0.25  # about 10 ms each when the machine is idle
     with pytest.raises(NavGridError, match="no triangles with instance id 99"):
         object_view_points(scene, grid, 99)

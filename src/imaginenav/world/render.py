@@ -26,15 +26,14 @@ A context must not exist in a process that later forks workers (they hang), so n
 one at import time; each worker makes its own ``Renderer``. Several renderers may live in one
 process: each makes its context current around its own calls.
 
-Benchmark: ``LP_NUM_THREADS=1 python -m imaginenav.world.render --frames 200 --size 256``.
+Its frames per second on a house of boxes: ``benchmarks/world_speed.py --only render``. Imports
+``core`` and ``world.config``/``world.scene``; numpy and moderngl.
 """
 
 from __future__ import annotations
 
-import argparse
 import functools
 import logging
-import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -48,8 +47,6 @@ __all__ = [
     "Renderer",
     "RendererUnavailableError",
     "RendererInputError",
-    "measure_fps",
-    "box_house_mesh",
     "projection_matrix",
     "material_patterns",
 ]
@@ -602,86 +599,3 @@ class Renderer:
             depth_range=self._depth_range,
             heading_offset=heading_offset,
         )
-
-
-def box_house_mesh(rooms: tuple[int, int] = (3, 3), room_size: float = 4.0, objects_per_room: int = 24, seed: int = 0) -> SceneMesh:
-    """A benchmark house made of boxes: a grid of rooms with doorways, and table-like objects of
-    five boxes each along the walls (about 13.5k triangles with the defaults)."""
-    from imaginenav.world.scene import MeshBuilder
-
-    rng = np.random.default_rng(seed)
-    builder = MeshBuilder()
-    width, depth, height, thickness, door = rooms[0] * room_size, rooms[1] * room_size, 2.6, 0.1, 1.0
-    builder.add_box([width / 2, -0.05, depth / 2], [width, 0.1, depth], (0.55, 0.42, 0.3), Material.WOOD)
-    builder.add_box([width / 2, height + 0.05, depth / 2], [width, 0.1, depth], (0.92, 0.92, 0.9), Material.PAINT)
-    for axis in (0, 1):  # axis 0: walls at x = const running along z; axis 1: the other way
-        count_across, count_along = (rooms[0], rooms[1]) if axis == 0 else (rooms[1], rooms[0])
-        for i in range(count_across + 1):
-            for j in range(count_along):
-                lo, hi = j * room_size, (j + 1) * room_size
-                inner = 0 < i < count_across
-                pieces = [(lo, (lo + hi - door) / 2, height / 2, height), ((lo + hi + door) / 2, hi, height / 2, height)] if inner else [(lo, hi, height / 2, height)]
-                if inner:
-                    pieces.append(((lo + hi - door) / 2, (lo + hi + door) / 2, height - 0.3, 0.6))  # lintel
-                material = Material.TILE if axis == 1 and inner else Material.PAINT
-                for a, b, y, h in pieces:
-                    along, across = (a + b) / 2, i * room_size
-                    center = [across, y, along] if axis == 0 else [along, y, across]
-                    size = [thickness, h, b - a] if axis == 0 else [b - a, h, thickness]
-                    builder.add_box(center, size, (0.82, 0.82, 0.78), material)
-    instance = 0
-    for i in range(rooms[0]):
-        for j in range(rooms[1]):
-            for _ in range(objects_per_room):
-                instance += 1
-                side = int(rng.integers(4))
-                along, off = rng.uniform(0.5, room_size - 0.5), rng.uniform(0.35, 1.0)
-                cx = i * room_size + (along if side < 2 else (off if side == 2 else room_size - off))
-                cz = j * room_size + (along if side >= 2 else (off if side == 0 else room_size - off))
-                sx, sz, sy = rng.uniform(0.3, 0.8), rng.uniform(0.3, 0.8), rng.uniform(0.4, 1.0)
-                color = rng.uniform(0.2, 0.9, 3)
-                material, category = int(rng.integers(8)), int(rng.integers(1, 20))
-                builder.add_box([cx, sy, cz], [sx, 0.05, sz], color, material, instance, category)
-                for dx in (-1, 1):
-                    for dz in (-1, 1):
-                        leg = [cx + dx * (sx / 2 - 0.03), sy / 2, cz + dz * (sz / 2 - 0.03)]
-                        builder.add_box(leg, [0.04, sy, 0.04], color, material, instance, category)
-    return builder.build()
-
-
-def measure_fps(mesh: SceneMesh, sensor: SensorConfig, n: int = 200) -> float:
-    """Frames per second of ``Renderer.render`` (rgb + depth + ids, read back), one camera per frame.
-
-    The camera stands at the mesh's bounding-box centre at camera height above its lowest point
-    and turns through a full circle over the ``n`` frames (after a few warm-up frames).
-    """
-    from imaginenav.core.geometry import camera_to_world
-
-    if n <= 0:
-        raise RendererInputError(f"n must be positive, got {n}")
-    lo, hi = mesh.bounds()
-    position = [(lo[0] + hi[0]) / 2.0, float(lo[1]) + sensor.camera_height, (lo[2] + hi[2]) / 2.0]
-    poses = [camera_to_world(position, 2.0 * np.pi * k / n) for k in range(n)]
-    with Renderer(mesh, sensor) as renderer:
-        renderer.render(poses[:5])
-        start = time.perf_counter()
-        for pose in poses:
-            renderer.render([pose])
-        elapsed = time.perf_counter() - start
-    return n / elapsed
-
-
-def main(argv: Sequence[str] | None = None) -> None:
-    """Benchmark: ``LP_NUM_THREADS=1 python -m imaginenav.world.render --frames 200 --size 256``."""
-    parser = argparse.ArgumentParser(description="Frames per second of the built-in renderer on a box house.")
-    parser.add_argument("--frames", type=int, default=200)
-    parser.add_argument("--size", type=int, default=256, help="square image side, pixels")
-    parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args(argv)
-    mesh = box_house_mesh(seed=args.seed)
-    fps = measure_fps(mesh, SensorConfig(width=args.size, height=args.size), n=args.frames)
-    print(f"{mesh.num_triangles} triangles, {args.size}x{args.size} rgb+depth+ids: {fps:.0f} frames/s")
-
-
-if __name__ == "__main__":
-    main()
