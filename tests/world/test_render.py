@@ -4,6 +4,7 @@ import importlib.util
 import math
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -25,7 +26,7 @@ ROOM_HALF = 3.0  # the room's inner faces are at x, z = +-3 m
 OBJECT_ID, OBJECT_CATEGORY = 7, 3
 
 
-def box_house_mesh(**kwargs) -> SceneMesh:
+def box_house_mesh(**kwargs: Any) -> SceneMesh:
     """``benchmarks/world_speed.py``'s house of boxes (many chunks, many occluders)."""
     name = "bench_world_speed"
     module = sys.modules.get(name)

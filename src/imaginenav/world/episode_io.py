@@ -18,8 +18,9 @@ import json
 import logging
 import os
 import zlib
+from collections.abc import Iterable, Mapping
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any
 
 from imaginenav.core.files import atomic_write_bytes, gzip_bytes, read_json_gz, to_jsonable
 from imaginenav.world.episode_schema import (

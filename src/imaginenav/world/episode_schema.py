@@ -228,7 +228,7 @@ class ObjectNavDataset:
             )
         return goals
 
-    def extend(self, other: "ObjectNavDataset") -> None:
+    def extend(self, other: ObjectNavDataset) -> None:
         """Add another dataset's episodes and goals (category maps must agree where they overlap)."""
         for name, mine, theirs in (
             ("category_to_task_category_id", self.category_to_task_category_id, other.category_to_task_category_id),

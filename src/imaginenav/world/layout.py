@@ -16,7 +16,7 @@ import numpy as np
 from imaginenav.world.house_config import JAMB, HouseConfig, HouseGenerationError, Rect, snap
 from imaginenav.world.scene import Door
 
-__all__ = ["Window", "plan_layout", "place_doors", "place_windows"]
+__all__ = ["SharedWall", "Window", "plan_layout", "place_doors", "place_windows"]
 
 # Size order of room types: the largest rectangle gets the type with the highest rank.
 _SIZE_RANK = {"living_room": 6.0, "dining_room": 5.0, "bedroom": 4.2, "kitchen": 3.8, "office": 2.8, "bathroom": 1.0}
@@ -115,7 +115,9 @@ def _assign_types(rng: np.random.Generator, rects: list[Rect], hallway: int | No
 
 
 @dataclass
-class _SharedWall:
+class SharedWall:
+    """The stretch ``[lo, hi]`` of wall that rooms ``a`` and ``b`` share, on the line ``line``."""
+
     a: int
     b: int
     axis: str
@@ -125,7 +127,7 @@ class _SharedWall:
     hi: float
 
 
-def _shared_walls(rects: list[Rect], min_length: float) -> list[_SharedWall]:
+def _shared_walls(rects: list[Rect], min_length: float) -> list[SharedWall]:
     eps = 1e-6
     walls = []
     for i in range(len(rects)):
@@ -135,12 +137,12 @@ def _shared_walls(rects: list[Rect], min_length: float) -> list[_SharedWall]:
                 if abs(line_a - line_b) < eps:
                     lo, hi = max(a[0], b[0]), min(a[2], b[2])
                     if hi - lo >= min_length:
-                        walls.append(_SharedWall(i, j, "x", line_a, lo, hi))
+                        walls.append(SharedWall(i, j, "x", line_a, lo, hi))
             for line_a, line_b in ((a[2], b[0]), (a[0], b[2])):
                 if abs(line_a - line_b) < eps:
                     lo, hi = max(a[1], b[1]), min(a[3], b[3])
                     if hi - lo >= min_length:
-                        walls.append(_SharedWall(i, j, "z", line_a, lo, hi))
+                        walls.append(SharedWall(i, j, "z", line_a, lo, hi))
     return walls
 
 
@@ -161,7 +163,7 @@ def _edge_bias(ta: str, tb: str) -> float:
     return 0.0
 
 
-def _connect(rng: np.random.Generator, cfg: HouseConfig, walls: list[_SharedWall], types: list[str]) -> list[_SharedWall] | None:
+def _connect(rng: np.random.Generator, cfg: HouseConfig, walls: list[SharedWall], types: list[str]) -> list[SharedWall] | None:
     """A spanning tree of doors (Kruskal on biased random weights), maybe one loop; None if disconnected."""
     n = len(types)
     weights = [float(rng.random()) + _edge_bias(types[w.a], types[w.b]) for w in walls]
@@ -194,6 +196,9 @@ def _connect(rng: np.random.Generator, cfg: HouseConfig, walls: list[_SharedWall
 
 @dataclass
 class Window:
+    """A window in room ``room``'s exterior wall: centre (x, z) on the wall line, ``axis`` the
+    wall's direction, glass from ``sill`` to ``top``."""
+
     x: float
     z: float
     width: float
@@ -245,7 +250,7 @@ def place_windows(rng: np.random.Generator, cfg: HouseConfig, rects: list[Rect],
 
 def plan_layout(
     rng: np.random.Generator, cfg: HouseConfig, seed: int
-) -> tuple[list[Rect], Rect, list[str], list[_SharedWall]]:
+) -> tuple[list[Rect], Rect, list[str], list[SharedWall]]:
     """Rooms, their types and the walls that get a door: ``(rects, footprint, types, connections)``.
 
     Tries up to ``cfg.max_layout_attempts`` layouts; raises ``HouseGenerationError`` (naming
@@ -269,7 +274,7 @@ def plan_layout(
     return rects, footprint, types, connections
 
 
-def place_doors(rng: np.random.Generator, cfg: HouseConfig, connections: list[_SharedWall], room_ids: list[str]) -> list[Door]:
+def place_doors(rng: np.random.Generator, cfg: HouseConfig, connections: list[SharedWall], room_ids: list[str]) -> list[Door]:
     """One doorway on each connecting wall: a random width and position, clear of the wall's ends."""
     doors: list[Door] = []
     for wall in connections:

@@ -35,7 +35,7 @@ import logging
 import math
 import time
 from collections import OrderedDict
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from scipy import ndimage
@@ -170,7 +170,7 @@ class NavGrid:
         obstacle_min_height: float = 0.05,
         floor_search_height: float = 0.25,
         margin_cells: int = 2,
-    ) -> "NavGrid":
+    ) -> NavGrid:
         """Rasterise ``scene``'s mesh (see the module docstring for the rules)."""
         t0 = time.perf_counter()
         mesh = scene.mesh

@@ -9,7 +9,7 @@ along +x, with its centre at ``origin + ((j + 0.5) * cell, (i + 0.5) * cell)`` i
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
