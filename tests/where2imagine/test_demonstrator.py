@@ -132,6 +132,17 @@ def test_bad_inputs_say_what_is_wrong(builtin_dataset, tmp_path):
         record_demonstrations(builtin_dataset, "val", tmp_path, num_episodes=0, progress=False)
     with pytest.raises(DemonstratorError, match="temperature"):
         demo_module.DemonstratorConfig(temperature=-1.0)
+    with pytest.raises(DemonstratorError, match="make no map"):
+        demo_module.DemonstratorConfig(grid={"cell_size": 5.0})
+
+
+def test_config_round_trips_through_a_workers_job():
+    """A worker rebuilds the config from ``asdict`` (nested mappings for the mapping configs)."""
+    from dataclasses import asdict
+
+    config = demo_module.DemonstratorConfig(grid={"pixel_stride": 4}, temperature=0.3)
+    assert demo_module.DemonstratorConfig(**asdict(config)) == config
+    assert config.grid.collision_weight == 10_000 and config.costs.inflation_cost == 2.0
 
 
 def test_turn_fraction_counts_turns_among_actions():

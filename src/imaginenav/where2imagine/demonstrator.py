@@ -16,9 +16,9 @@ built-in world have to move that way, not like a planner.
    calls STOP on arrival.
 2. **Scripted turns** queued by the behaviours below (the start look-around, pauses, room glances).
 3. **Exploration** from what it has observed only: an occupancy map of the episode frame built from
-   its depth and odometry (gps + compass) with ``agents.fbe.OccupancyMap`` and the geometric
-   controller's depth evidence, frontiers (seen free cells next to unseen ones; the FBE agent's
-   ``frontier_clusters`` and planning pieces), and a *human* choice of frontier: a random draw
+   its depth and odometry (gps + compass) with ``mapping.OccupancyGrid`` and ``mapping.evidence``,
+   frontiers (seen free cells next to unseen ones; ``mapping.frontiers``, as the FBE agent's) and
+   paths (``mapping.planning``), and a *human* choice of frontier: a random draw
    (seeded) weighted by ``exp(utility / temperature)`` where the utility rewards long frontiers,
    unseen area behind them, door-like openings (a 0.5-1.6 m frontier with obstacles at both ends),
    distance from where it has already been (unexplored rooms) and being ahead, and charges the
@@ -55,22 +55,27 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 from scipy import ndimage
 
-from imaginenav.agents.fbe import (
-    OccupancyMap,
-    advance_on_path,
-    away_from,
-    close_seen_gaps,
-    frontier_clusters,
-    frontier_goal_cells,
-    grid_distances,
-    path_is_passable,
-    probe_is_clear,
-)
-from imaginenav.controllers.geometric import bearing_to as _bearing
-from imaginenav.controllers.geometric import clearance_map, depth_column_evidence, lookahead_point
+from imaginenav.core.body import CAMERA_HEIGHT, FORWARD_STEP
 from imaginenav.core.geometry import RelativePose, camera_to_world
-from imaginenav.core.observations import CameraSpec, agent_pose, episode_position
+from imaginenav.core.loop import drive_episode
+from imaginenav.core.observations import CameraSpec, agent_pose
 from imaginenav.core.types import Action, View
+from imaginenav.mapping.config import MapGridConfig, PathCostConfig, config_from
+from imaginenav.mapping.evidence import DepthInputError, rig_depth_evidence
+from imaginenav.mapping.frontiers import FrontierGoal, MapWindow, frontier_goal_candidates, frontier_window, goal_invalid
+from imaginenav.mapping.grid import OccupancyGrid
+from imaginenav.mapping.planning import grid_path, path_cost
+from imaginenav.mapping.steering import (
+    advance_on_path,
+    bearing_to,
+    collision_points,
+    forward_probe,
+    forward_step_blocked,
+    lookahead_point,
+    probe_is_clear,
+    turn_toward,
+    undoes_turn,
+)
 
 __all__ = [
     "DemonstratorConfig",
@@ -92,11 +97,18 @@ log = logging.getLogger(__name__)
 SUMMARY_NAME = "demonstrations_summary.json"
 PROGRESS_DIR = "_progress"
 _TURNS = (int(Action.TURN_LEFT), int(Action.TURN_RIGHT))
-_COLLISION_WEIGHT = 10_000
+_GOAL_CHECKS = ("reached", "budget", "vanished", "blocked")
+"""A goal's checks in the demonstrator's order (a goal out of steps is blacklisted even if its frontier went)."""
 
 
 class DemonstratorError(RuntimeError):
     """A split or a setting the demonstrator cannot work with."""
+
+
+def demonstrator_path_costs() -> PathCostConfig:
+    """A person's path costs: a soft cost keeps off walls (2 per metre at 0.25 m, none from 0.45 m
+    on), but no heavy inflation near them (doorways are walked through, not avoided)."""
+    return PathCostConfig(clearance_margin=0.07, soft_clearance=0.45, inflation_cost=2.0, soft_cost=2.0)
 
 
 @dataclass
@@ -104,18 +116,12 @@ class DemonstratorConfig:
     """How the human-like demonstrator behaves (see the module docstring)."""
 
     # -- its own map --------------------------------------------------------------------------
-    cell_size: float = 0.05
-    """Occupancy map cell, metres (coarser than the 5 cm navgrid: it only picks where to head)."""
+    grid: MapGridConfig = field(default_factory=MapGridConfig)
+    """Its occupancy map (``mapping``): cells, body radius, obstacle band, depth stride, collision weight."""
+    costs: PathCostConfig = field(default_factory=demonstrator_path_costs)
+    """Path costs near obstacles."""
     map_size: float = 40.0
     """Side of the square map centred on the start, metres."""
-    agent_radius: float = 0.18
-    """The agent's radius, metres; nearer an obstacle is impassable."""
-    pixel_stride: int = 2
-    """Use every n-th depth pixel along each axis."""
-    obstacle_min_height: float = 0.10
-    """Depth points higher than this above the floor are obstacles, metres."""
-    obstacle_max_height: float = 1.0
-    """Depth points higher than this are overhangs the agent passes under, metres."""
     # -- looking around at the start ----------------------------------------------------------
     full_turn_probability: float = 0.6
     """Chance the demonstration starts with a full turn in place (else a partial one)."""
@@ -189,10 +195,13 @@ class DemonstratorConfig:
     """The follower walks until this close (geodesic) to a view point (habitat's success distance)."""
 
     def __post_init__(self) -> None:
-        if self.cell_size <= 0 or self.map_size <= 20 * self.cell_size:
-            raise DemonstratorError(f"cell_size {self.cell_size} and map_size {self.map_size} make no map")
-        if self.pixel_stride < 1:
-            raise DemonstratorError(f"pixel_stride must be >= 1, got {self.pixel_stride}")
+        self.grid = config_from(self.grid, MapGridConfig)
+        self.costs = config_from(self.costs, demonstrator_path_costs)
+        cell_size = self.grid.cell_size
+        if cell_size <= 0 or self.map_size <= 20 * cell_size:
+            raise DemonstratorError(f"cell_size {cell_size} and map_size {self.map_size} make no map")
+        if self.grid.pixel_stride < 1:
+            raise DemonstratorError(f"pixel_stride must be >= 1, got {self.grid.pixel_stride}")
         if self.temperature < 0:
             raise DemonstratorError(f"temperature must be >= 0, got {self.temperature}")
         lo, hi = self.partial_turn_range
@@ -213,18 +222,12 @@ def turn_fraction(actions: Sequence[int]) -> float:
     return sum(1 for a in actions if int(a) in _TURNS) / len(actions)
 
 
-@dataclass
-class _Goal:
-    """The frontier goal being walked to (episode frame, (right, forward) metres)."""
+@dataclass(kw_only=True)
+class _WalkGoal(FrontierGoal):
+    """The frontier goal being walked to, with its heading tolerance."""
 
-    point: np.ndarray
-    path: np.ndarray
-    distance: float
-    budget: int
     tolerance: float
     """Heading error (radians) accepted before turning."""
-    steps: int = 0
-    progress: int = 0
 
 
 class HumanLikeDemonstrator:
@@ -235,33 +238,23 @@ class HumanLikeDemonstrator:
     """
 
     def __init__(self, env: Any, config: DemonstratorConfig | None = None) -> None:
-        from imaginenav.controllers.geometric import GridNavigationConfig
-
         self.env = env
-        self.config = cfg = config or DemonstratorConfig()
+        self.config = config or DemonstratorConfig()
         self.camera_spec: CameraSpec = env.camera_spec
         if len(self.camera_spec.rig_headings) != 1:
             raise DemonstratorError("the demonstrator drives one camera, as Habitat-Web's people did; use a one-camera rig")
-        # The geometric controller's depth evidence (column free space + obstacle hits), at this map's cell.
-        self._grid_config = GridNavigationConfig(
-            cell_size=cfg.cell_size,
-            agent_radius=cfg.agent_radius,
-            obstacle_min_height=cfg.obstacle_min_height,
-            obstacle_max_height=cfg.obstacle_max_height,
-            pixel_stride=cfg.pixel_stride,
-        )
         self.reset(np.random.default_rng(0))
 
     # ------------------------------------------------------------------ agent API
     def reset(self, rng: np.random.Generator) -> None:
         cfg = self.config
         self.rng = rng
-        self.map = OccupancyMap(cfg.map_size, cfg.cell_size)
+        self.map = OccupancyGrid(cfg.map_size, cfg.grid.cell_size)
         self.phase = "looking"
         """'looking' (start look-around), 'exploring', 'approaching' (target seen), 'stopped'."""
         self.events: list[dict[str, Any]] = []
         self.steps = 0
-        self.goal: _Goal | None = None
+        self.goal: _WalkGoal | None = None
         self.visited: list[np.ndarray] = []
         self._queue: deque[int] = deque()
         self._last_action: int | None = None
@@ -297,11 +290,11 @@ class HumanLikeDemonstrator:
         pose = agent_pose(obs)
         position = np.array([pose.dx, pose.dy])
         self.visited.append(position)
-        if self._last_action == Action.MOVE_FORWARD and self._last_position is not None:
-            if np.linalg.norm(position - self._last_position) < cfg.collision_min_motion:
-                self._collision(position, pose.theta)
-            else:
-                self._collision_run = 0
+        blocked = forward_step_blocked(self._last_action, self._last_position, position, cfg.collision_min_motion)
+        if blocked:
+            self._collision(position, pose.theta)
+        elif blocked is not None:
+            self._collision_run = 0
         self._last_position = position
         self._integrate(obs, pose, position)
 
@@ -420,26 +413,22 @@ class HumanLikeDemonstrator:
 
     # ------------------------------------------------------------------ map
     def _integrate(self, obs: Mapping[str, Any], pose: RelativePose, position: np.ndarray) -> None:
-        spec, cfg = self.camera_spec, self.config
-        if "depth" not in obs:
-            raise DemonstratorError("the demonstrator maps from depth: the observation has no 'depth'")
-        depth = np.asarray(obs["depth"], dtype=np.float32)
-        depth = depth.reshape(depth.shape[:2])
-        if depth.shape != (spec.intrinsics.height, spec.intrinsics.width):
-            raise DemonstratorError(f"depth is {depth.shape} but the camera spec says {spec.intrinsics.height}x{spec.intrinsics.width}")
-        pose_matrix = camera_to_world(episode_position(pose), pose.theta, spec.pitch, spec.camera_height)
-        hits, free = depth_column_evidence(depth, pose_matrix, spec, self._grid_config)
-        self.map.add_evidence(hits, free, position, cfg.agent_radius)
+        grid = self.config.grid
+        try:
+            hits, free = rig_depth_evidence(obs, pose, self.camera_spec, grid)
+        except DepthInputError as error:
+            raise DemonstratorError(f"the demonstrator maps from depth: {error}") from None
+        self.map.add_step_evidence(hits, free, position, grid.agent_radius)
 
     def _collision(self, position: np.ndarray, heading: float) -> None:
         cfg = self.config
-        forward = np.array([-math.sin(heading), math.cos(heading)])
-        right = np.array([math.cos(heading), math.sin(heading)])
-        ahead = position + forward * (cfg.agent_radius + cfg.cell_size * 0.5)
-        # Something is right ahead of the body's front; mark a narrow strip, not the whole width,
-        # so a bump on a door jamb does not close the doorway in its map.
-        lateral = np.linspace(-0.5 * cfg.agent_radius, 0.5 * cfg.agent_radius, 3)[:, None] * right
-        self.map.add(self.map.hits, ahead + lateral, amount=_COLLISION_WEIGHT)
+        grid = cfg.grid
+        # Something is right ahead of the body's front (half a cell); mark a narrow strip (half its
+        # width), not the whole width, so a bump on a door jamb does not close the doorway in its map.
+        points = collision_points(
+            position, heading, agent_radius=grid.agent_radius, cell_size=grid.cell_size, gap_cells=0.5, width_fraction=0.5, count=3
+        )
+        self.map.mark_collision(points, grid.collision_weight)
         self._collision_run += 1
         self.goal = None
         self._log("collision")
@@ -452,22 +441,26 @@ class HumanLikeDemonstrator:
     # ------------------------------------------------------------------ exploring
     def _explore(self, pose: RelativePose, position: np.ndarray) -> int:
         cfg = self.config
-        rows, cols = self.map.window(margin=int(math.ceil(1.5 / cfg.cell_size)))
-        occupied = self.map.occupied((rows, cols))
-        seen = self.map.seen((rows, cols))
-        seen = close_seen_gaps(seen)
-        free = seen & ~occupied
-        clearance = clearance_map(occupied, cfg.cell_size)
-        offset = np.array([rows.start, cols.start])
-        frontier = self._frontier(free, seen, occupied)
+        # Unseen cells within about 10 cm of an obstacle are the backs of walls, not openings.
+        wall_band = 2 * max(1, int(round(0.1 / cfg.grid.cell_size))) + 1
+        window = frontier_window(self.map, margin=1.5, close_holes=True, wall_band=wall_band, min_frontier_size=cfg.min_frontier_size)
 
-        self._room_entry(pose, position, occupied, offset)
+        self._room_entry(pose, position, window.occupied, window.offset)
         if self._queue:
             return self._queue.popleft()
 
         goal = self.goal
         if goal is not None:
-            reason = self._goal_invalid(goal, position, frontier, clearance, offset)
+            reason = goal_invalid(
+                goal,
+                self.map,
+                window,
+                position,
+                reach_distance=cfg.reach_distance,
+                frontier_radius=1.2 * cfg.frontier_goal_radius,
+                agent_radius=cfg.grid.agent_radius,
+                checks=_GOAL_CHECKS,
+            )
             if reason is not None:
                 self._log("goal_" + reason, steps=goal.steps)
                 if reason == "budget":
@@ -477,7 +470,7 @@ class HumanLikeDemonstrator:
                     self._queue_glance(int(self.rng.integers(1, 3)))
                     return self._queue.popleft()
         if goal is None:
-            goal = self.goal = self._choose_goal(pose, position, free, seen, occupied, clearance, frontier, offset)
+            goal = self.goal = self._choose_goal(pose, position, window)
             if goal is None:
                 self._no_goal_steps += 1
                 if self._no_goal_steps > cfg.give_up_turns:
@@ -493,67 +486,41 @@ class HumanLikeDemonstrator:
             self._queue_glance(1 if self.rng.random() < 0.7 else 2)
             self._log("pause")
             return self._queue.popleft()
-        return self._steer(position, pose, goal, clearance, offset)
+        return self._steer(position, pose, goal, window.clearance, window.offset)
 
-    def _frontier(self, free: np.ndarray, seen: np.ndarray, occupied: np.ndarray) -> np.ndarray:
-        cfg = self.config
-        # Unseen cells within about 10 cm of an obstacle are the backs of walls, not openings.
-        wall_band = 2 * max(1, int(round(0.1 / cfg.cell_size))) + 1
-        return frontier_clusters(free, seen, occupied, wall_band=wall_band, min_size=cfg.min_frontier_size, cell_size=cfg.cell_size)
-
-    def _goal_invalid(self, goal: _Goal, position: np.ndarray, frontier: np.ndarray, clearance: np.ndarray, offset: np.ndarray) -> str | None:
-        cfg = self.config
-        if np.linalg.norm(position - goal.point) <= cfg.reach_distance:
-            return "reached"
-        if goal.steps >= goal.budget:
-            return "budget"
-        row, col, _ = self.map.index(goal.point[None])
-        r, c = int(row[0] - offset[0]), int(col[0] - offset[1])
-        n = int(math.ceil(1.2 * cfg.frontier_goal_radius / cfg.cell_size))
-        if not frontier[max(0, r - n) : r + n + 1, max(0, c - n) : c + n + 1].any():
-            return "vanished"
-        if not path_is_passable(self.map, goal.path[goal.progress + 1 :], clearance, offset, cfg.agent_radius):
-            return "blocked"
-        return None
-
-    def _choose_goal(
-        self,
-        pose: RelativePose,
-        position: np.ndarray,
-        free: np.ndarray,
-        seen: np.ndarray,
-        occupied: np.ndarray,
-        clearance: np.ndarray,
-        frontier: np.ndarray,
-        offset: np.ndarray,
-    ) -> _Goal | None:
+    def _choose_goal(self, pose: RelativePose, position: np.ndarray, window: MapWindow) -> _WalkGoal | None:
         """Draw a frontier by its human utility; the path to the middle of its opening."""
         cfg = self.config
-        n = free.shape[0]
+        cell_size = cfg.grid.cell_size
+        frontier, offset, occupied = window.frontier, window.offset, window.occupied
+        n = window.free.shape[0]
         if not frontier.any():
             return None
         row, col, inside = self.map.window_index(position[None], offset, (n, n))
         if not inside[0]:
             return None
-        passable = free & (clearance >= cfg.agent_radius)
-        soft = np.clip((0.45 - clearance) / 0.2, 0.0, 1.0)
-        cost = 1.0 + 2.0 * soft
-        start = int(row[0] * n + col[0])
-        distances, predecessors = grid_distances(cost, passable, start, cfg.cell_size)
-
-        cand_r, cand_c, near_r, near_c = frontier_goal_cells(distances, passable, frontier, cfg.cell_size, cfg.frontier_goal_radius)
+        cost, passable = path_cost(window.clearance, cfg.grid.agent_radius, cfg.costs)
+        passable &= window.free
+        candidates = frontier_goal_candidates(
+            self.map,
+            window,
+            (row[0], col[0]),
+            cost,
+            passable,
+            goal_radius=cfg.frontier_goal_radius,
+            position=position,
+            reach_distance=cfg.reach_distance,
+            blacklist=self._blacklist,
+            blacklist_radius=0.5,
+        )
+        cand_r, cand_c, centres, distances = candidates.rows, candidates.cols, candidates.centres, candidates.distances
         if len(cand_r) == 0:
             return None
-        cand_label = frontier[near_r[cand_r, cand_c], near_c[cand_r, cand_c]]
-        centres = self.map.centre(cand_r + offset[0], cand_c + offset[1])
-        keep = away_from(centres, position, cfg.reach_distance, self._blacklist, 0.5)
-        if not keep.any():
-            return None
-        cand_r, cand_c, cand_label, centres = cand_r[keep], cand_c[keep], cand_label[keep], centres[keep]
+        cand_label = frontier[candidates.nearest_rows[cand_r, cand_c], candidates.nearest_cols[cand_r, cand_c]]
 
-        unknown = (~seen).astype(np.float32)
-        box = max(3, int(round(2 * cfg.openness_radius / cfg.cell_size)) | 1)
-        unseen_area = ndimage.uniform_filter(unknown, size=box, mode="constant") * (box * cfg.cell_size) ** 2
+        unknown = (~window.seen).astype(np.float32)
+        box = max(3, int(round(2 * cfg.openness_radius / cell_size)) | 1)
+        unseen_area = ndimage.uniform_filter(unknown, size=box, mode="constant") * (box * cell_size) ** 2
         visited = np.asarray(self.visited)
         options = []
         for label in np.unique(cand_label):
@@ -564,14 +531,14 @@ class HumanLikeDemonstrator:
             # The passable cell nearest the opening's middle (a person heads for the middle of a door).
             pick = members[np.argmin(np.linalg.norm(centres[members] - middle, axis=1) + 0.1 * distances[cand_r[members], cand_c[members]])]
             walk = float(distances[cand_r[pick], cand_c[pick]])
-            length = self._extent(cells) * cfg.cell_size
+            length = self._extent(cells) * cell_size
             door = self._door_like(cells, length, occupied)
             mr, mc = int(round(middle_rc[0])), int(round(middle_rc[1]))
             unseen = float(unseen_area[min(max(mr, 0), n - 1), min(max(mc, 0), n - 1)])
             novelty = float(np.min(np.linalg.norm(visited - middle, axis=1))) if len(visited) else 0.0
-            bearing = _bearing(pose, middle)
+            bearing = bearing_to(pose, middle)
             utility = (
-                cfg.size_weight * math.log1p(len(cells) * cfg.cell_size)
+                cfg.size_weight * math.log1p(len(cells) * cell_size)
                 + cfg.openness_weight * math.log1p(unseen)
                 + cfg.door_weight * float(door)
                 + cfg.novelty_weight * min(novelty, 4.0) / 4.0
@@ -587,11 +554,12 @@ class HumanLikeDemonstrator:
             k = int(np.argmax(utilities))
         utility, pick, walk, length, door, unseen = options[k]
         goal_r, goal_c = int(cand_r[pick]), int(cand_c[pick])
-        path = self.map.window_path(predecessors, start, goal_r * n + goal_c, offset, n, position)
+        path = grid_path(self.map, candidates.predecessors, candidates.start, goal_r * n + goal_c, offset, n, position)
         if path is None:
             return None
         lo, hi = cfg.heading_tolerance_deg
-        goal = _Goal(
+        goal = _WalkGoal(
+            cell=(goal_r + int(offset[0]), goal_c + int(offset[1])),
             point=path[-1].copy(),
             path=path,
             distance=walk,
@@ -629,7 +597,7 @@ class HumanLikeDemonstrator:
         centred = cells - cells.mean(axis=0)
         _, _, vt = np.linalg.svd(centred, full_matrices=False)
         along = centred @ vt[0]
-        reach = int(math.ceil(0.35 / cfg.cell_size))
+        reach = int(math.ceil(0.35 / cfg.grid.cell_size))
         n = occupied.shape[0]
         for end in (cells[int(np.argmin(along))], cells[int(np.argmax(along))]):
             r, c = int(end[0]), int(end[1])
@@ -661,7 +629,7 @@ class HumanLikeDemonstrator:
         """Free distance to the left plus to the right of the agent (unseen counts as free), metres."""
         cfg = self.config
         right = np.array([math.cos(pose.theta), math.sin(pose.theta)])
-        steps = np.arange(cfg.cell_size, reach + 1e-9, cfg.cell_size)
+        steps = np.arange(cfg.grid.cell_size, reach + 1e-9, cfg.grid.cell_size)
         total = 0.0
         for side in (right, -right):
             points = position + steps[:, None] * side
@@ -671,16 +639,16 @@ class HumanLikeDemonstrator:
             total += float(steps[int(np.argmax(hit))]) if hit.any() else reach
         return total
 
-    def _steer(self, position: np.ndarray, pose: RelativePose, goal: _Goal, clearance: np.ndarray, offset: np.ndarray) -> int:
+    def _steer(self, position: np.ndarray, pose: RelativePose, goal: _WalkGoal, clearance: np.ndarray, offset: np.ndarray) -> int:
         cfg = self.config
         goal.progress, rest = advance_on_path(goal.path, goal.progress, position)
-        bearing = _bearing(pose, lookahead_point(rest, cfg.lookahead))
+        bearing = bearing_to(pose, lookahead_point(rest, cfg.lookahead))
         clear = self._step_is_clear(position, pose.theta, clearance, offset)
         if self._blocked_turns > 0:
             # Blocked: keep turning one way (never left-right) until a step is clear that does not
             # lead away from the path just ahead; after a full turn, give the goal up.
             near = lookahead_point(rest, 0.3)
-            if clear and abs(_bearing(pose, near)) <= math.radians(90.0):
+            if clear and abs(bearing_to(pose, near)) <= math.radians(90.0):
                 self._blocked_turns = 0
                 return int(Action.MOVE_FORWARD)
             self._blocked_turns += 1
@@ -690,12 +658,12 @@ class HumanLikeDemonstrator:
                 self._blocked_turns = 0
                 self._log("goal_stuck")
             return self._blocked_turn
-        turn = int(Action.TURN_LEFT) if bearing > 0 else int(Action.TURN_RIGHT)
+        turn = int(turn_toward(bearing))
         tolerance = goal.tolerance
         row, col, inside = self.map.window_index(position[None], offset, clearance.shape)
         if inside[0] and clearance[row[0], col[0]] < cfg.careful_clearance:
             tolerance = min(tolerance, math.radians(15.0))
-        if self._last_action is not None and {turn, self._last_action} == set(_TURNS):
+        if undoes_turn(turn, self._last_action):
             tolerance += math.radians(10.0)  # no left-right dithering
         if abs(bearing) > tolerance:
             return turn
@@ -703,14 +671,13 @@ class HumanLikeDemonstrator:
             return int(Action.MOVE_FORWARD)
         near = lookahead_point(rest, 0.3)
         self._blocked_turns = 1
-        self._blocked_turn = int(Action.TURN_LEFT) if _bearing(pose, near) > 0 else int(Action.TURN_RIGHT)
+        self._blocked_turn = int(turn_toward(bearing_to(pose, near)))
         return self._blocked_turn
 
     def _step_is_clear(self, position: np.ndarray, heading: float, clearance: np.ndarray, offset: np.ndarray) -> bool:
-        cfg = self.config
-        forward = np.array([-math.sin(heading), math.cos(heading)])
-        samples = position + forward * np.linspace(cfg.cell_size, 0.25, 4)[:, None]
-        return probe_is_clear(self.map, np.vstack([position, samples]), clearance, offset, cfg.agent_radius)
+        grid = self.config.grid
+        probe = forward_probe(position, heading, cell_size=grid.cell_size, step=FORWARD_STEP, samples=4)
+        return probe_is_clear(self.map, probe, clearance, offset, grid.agent_radius)
 
     # ------------------------------------------------------------------ small things
     def _turn_deg(self) -> float:
@@ -766,14 +733,15 @@ def run_demonstration(env: Any, demonstrator: HumanLikeDemonstrator, episode_id:
     positions = [[float(v) for v in state.position]]
     yaws = [float(state.yaw)]
     actions = [int(Action.STOP)]
-    while not env.episode_over:
-        action = demonstrator.act(obs)
-        obs = env.step(action)
+
+    def record(action: int, _obs: Mapping[str, Any]) -> None:
         state = env.agent_state
         positions.append([float(v) for v in state.position])
         yaws.append(float(state.yaw))
         actions.append(int(action))
-    metrics = {k: v for k, v in env.get_metrics().items() if isinstance(v, (int, float, str, bool))}
+
+    final = drive_episode(env, demonstrator, obs, reset_agent=False, on_step=record)
+    metrics = {k: v for k, v in final.items() if isinstance(v, (int, float, str, bool))}
     taken = actions[1:]
     metrics["turn_fraction"] = turn_fraction(taken)
     metrics["saw_target"] = any(e["event"] == "target_seen" for e in demonstrator.events)
@@ -795,20 +763,29 @@ def _run_reference(env: Any, episode_id: str) -> dict[str, float]:
     from imaginenav.world.navgrid import ShortestPathFollower
 
     sim = env.sim_config
-    env.reset(episode_id=episode_id)
+    obs = env.reset(episode_id=episode_id)
     follower = ShortestPathFollower(
         env.scene.grid, goal_radius=sim.success_distance, forward_step=sim.forward_step, turn_angle=math.radians(sim.turn_angle_deg)
     )
     field = env.scene.goal_distance_field(env.dataset, env.current_episode.object_category)
-    actions = []
-    while not env.episode_over:
-        state = env.agent_state
-        action = follower.get_next_action(state.position, state.yaw, field)
-        action = int(Action.STOP if action is None else action)
-        actions.append(action)
-        env.step(action)
-    metrics = env.get_metrics()
+    actions: list[int] = []
+    metrics = drive_episode(env, _FollowerAgent(env, follower, field), obs, reset_agent=False, on_step=lambda action, _obs: actions.append(action))
     return {"success": float(metrics["success"]), "spl": float(metrics["spl"]), "turn_fraction": turn_fraction(actions), "num_steps": len(actions)}
+
+
+class _FollowerAgent:
+    """The shortest-path follower as an agent (STOP where it has no next action)."""
+
+    def __init__(self, env: Any, follower: Any, field: np.ndarray) -> None:
+        self.env, self.follower, self.field = env, follower, field
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, observations: Mapping[str, Any]) -> int:
+        state = self.env.agent_state
+        action = self.follower.get_next_action(state.position, state.yaw, self.field)
+        return int(Action.STOP if action is None else action)
 
 
 def _make_env(
@@ -996,7 +973,7 @@ def record_demonstrations(
             finish(_record_scene(job))
     bar.close()
 
-    camera_height = 0.88
+    camera_height = CAMERA_HEIGHT
     runs: list[DemoRun] = []
     references: list[dict[str, float]] = []
     per_house = []
