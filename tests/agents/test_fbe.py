@@ -14,6 +14,7 @@ from imaginenav.core.observations import CameraSpec
 from imaginenav.core.protocols import Agent
 from imaginenav.core.types import Action, Intrinsics
 from imaginenav.detectors.semantic import SemanticDetector
+from imaginenav.mapping.config import MapGridConfig
 
 CELL = 0.02
 HALF = 5.0  # the world spans [-5, 5] m on x and z
@@ -187,7 +188,7 @@ def occupied_near(agent: FrontierExplorationAgent, xy: np.ndarray, radius: float
 @pytest.mark.parametrize("rig", [6, 1], ids=["six_camera_rig", "one_camera"])
 def test_explores_both_rooms_then_stops(rig: int) -> None:
     world = TwoRoomWorld(make_spec(rig), yaw=0.5)
-    agent = FrontierExplorationAgent(FBEAgentConfig(pixel_stride=1), world.spec)
+    agent = FrontierExplorationAgent(FBEAgentConfig(grid=MapGridConfig(pixel_stride=1)), world.spec)
     assert isinstance(agent, Agent)
     actions = run(world, agent, limit=400)
     assert actions[-1] == Action.STOP and agent.status == "stopped", agent.events[-5:]
@@ -208,7 +209,7 @@ def test_collisions_mark_an_unseen_obstacle_and_exploration_ends() -> None:
     """A glass pane closes the door: the cameras see room B, the body cannot enter it."""
     world = TwoRoomWorld(make_spec(6))
     world.add_invisible(-0.05, -1.6, 0.05, -0.4)
-    agent = FrontierExplorationAgent(FBEAgentConfig(pixel_stride=1), world.spec)
+    agent = FrontierExplorationAgent(FBEAgentConfig(grid=MapGridConfig(pixel_stride=1)), world.spec)
     actions = run(world, agent, limit=300)
     assert actions[-1] == Action.STOP and agent.status == "stopped"
     assert 1 <= world.collisions <= 4 and agent.stats["collisions"] == world.collisions
@@ -224,7 +225,7 @@ def test_semantic_detector_target_approached_and_stop() -> None:
     chair = (0.5, 0.4, 0.9, 0.8)  # in room B, behind the wall between the rooms: not in view from room A's middle
     world.add_box(*chair, category=CHAIR_ID)
     detector = SemanticDetector(category_table={"chair": CHAIR_ID})
-    agent = FrontierExplorationAgent(FBEAgentConfig(pixel_stride=1), world.spec, detector=detector, category_names={CHAIR_ID: "chair"})
+    agent = FrontierExplorationAgent(FBEAgentConfig(grid=MapGridConfig(pixel_stride=1)), world.spec, detector=detector, category_names={CHAIR_ID: "chair"})
     actions = run(world, agent, limit=300)
     assert actions[-1] == Action.STOP and agent.status == "stopped"
     kinds = [e["event"] for e in agent.events]
@@ -348,3 +349,12 @@ def test_semantic_detector_finds_the_target_in_a_builtin_house(builtin_dataset) 
     success, events = results[-1]
     assert success == 1.0, [r[0] for r in results]
     assert "target_seen" in events and events[-1] == "stop"
+
+
+def test_config_composes_mapping_and_approach_settings_from_options() -> None:
+    """Options (eval's ``agent_options``) name nested fields as mappings; FBE's own defaults stay."""
+    assert FBEAgentConfig().grid == MapGridConfig(pixel_stride=4, collision_weight=10_000)
+    config = FBEAgentConfig(**{"grid": {"cell_size": 0.1}, "steering": {"lookahead": 0.7}, "approach": {"approach_distance": 1.0}})
+    assert config.grid == MapGridConfig(cell_size=0.1, pixel_stride=4)
+    assert config.steering.lookahead == 0.7 and config.steering.reach_distance == 0.3
+    assert config.approach.approach_distance == 1.0 and config.approach.record_images is False

@@ -7,17 +7,9 @@ import math
 import numpy as np
 import pytest
 from scipy import ndimage
-from scipy.sparse.csgraph import dijkstra
 
-from imaginenav.controllers.geometric import (
-    ControllerInputError,
-    GeometricController,
-    GeometricControllerConfig,
-    depth_column_evidence,
-    grid_graph,
-    trace_path,
-)
-from imaginenav.core.geometry import RelativePose, apply_relative_pose, camera_to_world, gps_compass, heading_vectors
+from imaginenav.controllers.geometric import ControllerInputError, GeometricController, GeometricControllerConfig
+from imaginenav.core.geometry import RelativePose, apply_relative_pose, gps_compass, heading_vectors
 from imaginenav.core.observations import CameraSpec
 from imaginenav.core.protocols import PointGoalController
 from imaginenav.core.types import Action, Intrinsics
@@ -219,46 +211,10 @@ def test_budget_and_errors() -> None:
         bad.act({"depth": obs["depth"]})
 
 
-def test_grid_graph_on_a_rectangular_grid() -> None:
-    """Nodes are r * cols + c; edges are cell-length (diagonals sqrt 2) times the mean cost; none enters a blocked cell."""
-    cost = np.ones((3, 5))
-    passable = np.ones((3, 5), bool)
-    graph = grid_graph(cost, passable, 0.1)
-    assert graph.shape == (15, 15)
-    distances = dijkstra(graph, indices=0)
-    assert distances[2 * 5 + 4] == pytest.approx(2 * 0.1 * math.sqrt(2) + 2 * 0.1)
-    assert graph[0, 1] == pytest.approx(0.1) and graph[0, 5] == pytest.approx(0.1) and graph[0, 6] == pytest.approx(0.1 * math.sqrt(2))
-    cost[0, 1] = 3.0
-    passable[1, :4] = False  # a wall across all but the last column
-    graph = grid_graph(cost, passable, 0.1)
-    assert graph[0, 1] == pytest.approx(0.1 * 2.0)  # mean of the two ends' costs
-    assert graph[0, 5] == 0 and graph[5, 0] > 0  # into a blocked cell: no edge; out of it: yes
-    _, predecessors = dijkstra(graph, indices=0, return_predecessors=True)
-    chain = trace_path(predecessors, 0, 2 * 5)
-    assert chain[0] == 0 and chain[-1] == 10 and 9 in chain  # around the wall's open end (row 1, column 4)
-    assert trace_path(predecessors, 0, 0).tolist() == [0]
-    isolated = passable.copy()
-    isolated[:, 3:] = False
-    _, predecessors = dijkstra(grid_graph(cost, isolated, 0.1), indices=0, return_predecessors=True)
-    assert trace_path(predecessors, 0, 10) is None
-
-
-def test_depth_column_evidence_of_a_wall_ahead() -> None:
-    """A camera at the origin facing forward sees a wall 2 m ahead (constant z-depth): hits on it, free short of it."""
-    spec = make_spec()
-    config = GeometricControllerConfig(pixel_stride=4, cell_size=0.05)
-    intr = spec.intrinsics
-    depth = np.full((intr.height, intr.width), 2.0, np.float32)
-    pose = camera_to_world(np.zeros(3), 0.0, 0.0, CAMERA_HEIGHT)
-    hits, frees = depth_column_evidence(depth, pose, spec, config)
-    assert hits.shape[1] == 2 and len(hits) > 0
-    assert np.allclose(hits[:, 1], 2.0)  # (right, forward): all on the wall plane
-    assert np.abs(hits[:, 0]).max() <= 2.0 * intr.width / 2 / intr.fx + 1e-6
-    assert frees[:, 1].max() < 2.0 and np.hypot(*frees.T).max() > 2.0 - 0.1
-    # Every 4th column gives one ray of free samples; every 4th row in the height band a hit per column.
-    columns = len(range(0, intr.width, 4))
-    assert len(np.unique(np.round(hits[:, 0], 6))) == columns
-    # Nothing in the band (a wall beyond max range): no hits, free out to max range.
-    far = np.full_like(depth, np.inf)
-    hits, frees = depth_column_evidence(far, pose, spec, config)
-    assert len(hits) == 0 and np.hypot(*frees.T).max() > spec.max_depth - 0.1
+def test_config_composes_the_mapping_settings() -> None:
+    """The controller's grid weighs a collision 5 sightings; options name nested fields as mappings."""
+    assert GeometricControllerConfig().grid.collision_weight == 5
+    config = GeometricControllerConfig(**{"grid": {"cell_size": 0.1}, "costs": {"soft_cost": 1.0}})
+    assert config.grid.cell_size == 0.1 and config.grid.collision_weight == 5 and config.costs.soft_cost == 1.0
+    with pytest.raises(ValueError, match="goal_region"):
+        GeometricController(GeometricControllerConfig(steering={"reach_distance": 0.2}))
