@@ -106,8 +106,8 @@ class DemonstratorError(RuntimeError):
 
 
 def demonstrator_path_costs() -> PathCostConfig:
-    """A person's path costs: a soft cost keeps off walls (2 per metre at 0.25 m, none from 0.45 m
-    on), but no heavy inflation near them (doorways are walked through, not avoided)."""
+    """A person's path costs: 2 extra per metre within 0.25 m of an obstacle, falling to none at
+    0.45 m; no heavier inflation nearer walls than that (doorways are walked through, not avoided)."""
     return PathCostConfig(clearance_margin=0.07, soft_clearance=0.45, inflation_cost=2.0, soft_cost=2.0)
 
 
