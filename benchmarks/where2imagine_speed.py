@@ -25,7 +25,7 @@ import time
 import torch
 
 from imaginenav.where2imagine.model import BACKBONES, DEFAULT_INPUT_SIZE, Where2ImagineNet, parameter_count
-from imaginenav.where2imagine.train import TrainConfig, augment_batch
+from imaginenav.training.trainer import TrainConfig, augment_batch
 
 log = logging.getLogger("where2imagine_speed")
 

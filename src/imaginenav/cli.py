@@ -104,13 +104,13 @@ def _cmd_eval(args) -> int:
 def _cmd_train(args) -> int:
     if args.what != "where2imagine":
         raise CLIError(f"unknown training target {args.what!r}; choose where2imagine")
-    from imaginenav.where2imagine.train import main as train_main
+    from imaginenav.training.trainer import main as train_main
 
     return int(train_main(args.rest) or 0)
 
 
 def _cmd_w2i(args) -> int:
-    from imaginenav.where2imagine.cli import main as w2i_main
+    from imaginenav.training.cli import main as w2i_main
 
     return int(w2i_main(args.rest) or 0)
 

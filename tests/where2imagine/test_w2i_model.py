@@ -17,7 +17,7 @@ from imaginenav.where2imagine.checkpoint import (
     sha256_of,
 )
 from imaginenav.where2imagine.model import Where2ImagineNet, resize_rgb
-from imaginenav.where2imagine.train import augment_batch, hflip_batch
+from imaginenav.training.trainer import augment_batch, hflip_batch
 
 torch.set_num_threads(2)
 

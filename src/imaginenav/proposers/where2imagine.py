@@ -5,7 +5,7 @@ the model's own resize to its input size), the six views go through the network 
 ``(dx, dy, theta)`` (in that view's camera frame) is pulled back to the free space the view's depth
 shows, and one ``RelativePose`` per view comes back.
 
-Train a checkpoint with ``imaginenav train where2imagine`` (see ``imaginenav.where2imagine.train``);
+Train a checkpoint with ``imaginenav train where2imagine`` (see ``imaginenav.training.trainer``);
 the package looks for a shipped one at ``imaginenav/checkpoints/where2imagine_t11.safetensors``.
 """
 

@@ -1,14 +1,13 @@
-"""Where2Imagine (paper section 3.2, appendix A.3, tables 3-4): where to imagine the next view.
+"""Where2Imagine at run time (paper section 3.2): the network and its checkpoints.
 
 * :mod:`~imaginenav.where2imagine.model`: the network (ResNet-18 from scratch, 3-value head) and
   the one image resize used for training and inference.
 * :mod:`~imaginenav.where2imagine.checkpoint`: safetensors + JSON checkpoints.
-* :mod:`~imaginenav.where2imagine.demos`: Habitat-Web demonstration files (read and write) and
-  trajectories.
-* :mod:`~imaginenav.where2imagine.dataset`: the ``(I_t, P_{t+T})`` pairs, their filters, shards and
-  manifest, and the torch dataset over them.
-* :mod:`~imaginenav.where2imagine.train`: training, evaluation, resume, export
-  (``imaginenav train where2imagine``).
 
-Nothing is imported here, so ``import imaginenav.where2imagine.demos`` does not pull in torch.
+The proposer that uses them is :mod:`imaginenav.proposers.where2imagine`; demonstrations, datasets,
+training, evaluation and the T sweep are in :mod:`imaginenav.training`. Imports: ``core`` only
+(and torch, torchvision, safetensors, PIL); never ``proposers`` or ``training``.
+
+(``demonstrator.py`` and the two temporary re-export modules ``demos.py`` and ``dataset.py`` that it
+imports are training code on their way to :mod:`imaginenav.training`.)
 """

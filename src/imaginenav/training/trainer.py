@@ -5,7 +5,7 @@ Usage::
     imaginenav train where2imagine --data-dir data/where2imagine_t11 --out-dir runs/w2i_t11 --epochs 30
     imaginenav train where2imagine --data-dir data/where2imagine_t11 --out-dir runs/w2i_t11 --max-steps 2000 \\
         --backbone mobilenet_v3_small --input-size 96 --batch-size 128 --device cuda
-    python -m imaginenav.where2imagine.train --help
+    python -m imaginenav.training.trainer --help
 
 What it does: regresses the normalised ``(dx, dy, theta)`` (mean/std of the *training* targets,
 stored with the model) with MSE (or smooth L1), AdamW (or Adam) with a warm-up + cosine schedule,
@@ -41,7 +41,7 @@ import torch
 from torch import nn
 
 from imaginenav.where2imagine.checkpoint import CheckpointError, load_checkpoint, save_checkpoint, sha256_of
-from imaginenav.where2imagine.dataset import DatasetError, PairShards, epoch_order, read_manifest
+from imaginenav.training.dataset import DatasetError, PairShards, epoch_order, read_manifest
 from imaginenav.where2imagine.model import BACKBONES, DEFAULT_INPUT_SIZE, Where2ImagineNet
 
 __all__ = [

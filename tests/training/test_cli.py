@@ -6,8 +6,8 @@ import json
 
 import pytest
 
-from imaginenav.where2imagine import cli
-from imaginenav.where2imagine.cli import build_parser, main
+from imaginenav.training import cli
+from imaginenav.training.cli import build_parser, main
 
 
 def test_every_subcommand_is_documented_with_an_example():
@@ -49,7 +49,7 @@ def test_top_level_command_reaches_these_subcommands(tmp_path, capsys):
 @pytest.mark.gl
 @pytest.mark.slow
 def test_pipeline_end_to_end_at_a_tiny_size(builtin_dataset, tmp_path, capsys):
-    from imaginenav.where2imagine.train import main as train_main
+    from imaginenav.training.trainer import main as train_main
 
     demos, pairs, run = tmp_path / "demos", tmp_path / "pairs", tmp_path / "run"
     assert main(["demos", "--world", str(builtin_dataset), "--split", "val", "--out", str(demos), "--no-progress"]) == 0

@@ -104,17 +104,17 @@ class SweepConfig:
 
 
 def _load_trajectories(demos_root: str, split: str):
-    from imaginenav.where2imagine.demos import iter_trajectories, read_demonstrations
+    from imaginenav.training.demos import iter_trajectories, read_demonstrations
 
     return list(iter_trajectories(read_demonstrations(demos_root, split).episodes))
 
 
 def run_sweep(config: SweepConfig) -> dict[str, Any]:
     """Build, train and evaluate each T of ``config.ts``; returns the rows (and writes the table)."""
-    from imaginenav.where2imagine.dataset import PairFilters, build_dataset
+    from imaginenav.training.dataset import PairFilters, build_dataset
     from imaginenav.where2imagine.demonstrator import builtin_render_fn
-    from imaginenav.where2imagine.evaluate import compare_proposers
-    from imaginenav.where2imagine.train import TrainConfig, train
+    from imaginenav.training.evaluate import compare_proposers
+    from imaginenav.training.trainer import TrainConfig, train
 
     out = Path(config.out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -264,6 +264,6 @@ def config_from_args(args: Any) -> SweepConfig:
 if __name__ == "__main__":  # pragma: no cover
     import sys
 
-    from imaginenav.where2imagine.cli import main
+    from imaginenav.training.cli import main
 
     raise SystemExit(main(["sweep", *sys.argv[1:]]))

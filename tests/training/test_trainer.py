@@ -11,8 +11,8 @@ import pytest
 import torch
 
 from imaginenav.where2imagine.checkpoint import load_checkpoint
-from imaginenav.where2imagine.dataset import PairShards, write_pairs_dataset
-from imaginenav.where2imagine.train import TrainConfig, evaluate_loss, latest_checkpoint, main, mean_predictor_loss, train
+from imaginenav.training.dataset import PairShards, write_pairs_dataset
+from imaginenav.training.trainer import TrainConfig, evaluate_loss, latest_checkpoint, main, mean_predictor_loss, train
 
 torch.set_num_threads(2)
 

@@ -9,8 +9,8 @@ import torch
 from imaginenav.core.geometry import camera_to_world
 from imaginenav.core.types import Intrinsics, View
 from imaginenav.where2imagine.checkpoint import save_checkpoint
-from imaginenav.where2imagine.dataset import write_pairs_dataset
-from imaginenav.where2imagine.evaluate import (
+from imaginenav.training.dataset import write_pairs_dataset
+from imaginenav.training.evaluate import (
     PROPOSER_NAMES,
     EvaluationError,
     compare_proposers,

@@ -66,9 +66,9 @@ def _cmd_demos(args: argparse.Namespace) -> int:
 
 
 def _cmd_build(args: argparse.Namespace) -> int:
-    from imaginenav.where2imagine.dataset import PairFilters, build_dataset
+    from imaginenav.training.dataset import PairFilters, build_dataset
     from imaginenav.where2imagine.demonstrator import builtin_render_fn
-    from imaginenav.where2imagine.demos import iter_trajectories, read_demonstrations
+    from imaginenav.training.demos import iter_trajectories, read_demonstrations
 
     trajectories = list(iter_trajectories(read_demonstrations(args.demos, args.train_split).episodes))
     split_by_scene = None
@@ -105,7 +105,7 @@ def _cmd_build(args: argparse.Namespace) -> int:
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
-    from imaginenav.where2imagine.evaluate import compare_proposers, held_out_loss
+    from imaginenav.training.evaluate import compare_proposers, held_out_loss
 
     out = Path(args.out) if args.out else None
     report: dict = {}
@@ -138,7 +138,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from imaginenav.where2imagine.sweep import config_from_args, run_sweep
+    from imaginenav.training.sweep import config_from_args, run_sweep
 
     result = run_sweep(config_from_args(args))
     print(result["table"])
@@ -239,10 +239,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     elif logging.getLogger("imaginenav").level == logging.NOTSET:
         logging.getLogger("imaginenav").setLevel(logging.INFO)
     from imaginenav.where2imagine.checkpoint import CheckpointError
-    from imaginenav.where2imagine.dataset import DatasetError
+    from imaginenav.training.dataset import DatasetError
     from imaginenav.where2imagine.demonstrator import DemonstratorError
-    from imaginenav.where2imagine.demos import DemoFormatError
-    from imaginenav.where2imagine.evaluate import EvaluationError
+    from imaginenav.training.demos import DemoFormatError
+    from imaginenav.training.evaluate import EvaluationError
     from imaginenav.world.episodes import DatasetError as WorldDatasetError
 
     try:

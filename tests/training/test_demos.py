@@ -16,8 +16,8 @@ import pytest
 
 from imaginenav.core.geometry import quat_from_yaw, relative_pose
 from imaginenav.core.types import Action
-from imaginenav.where2imagine.dataset import pair_targets
-from imaginenav.where2imagine.demos import (
+from imaginenav.training.dataset import pair_targets
+from imaginenav.training.demos import (
     DemoFormatError,
     action_id,
     demo_episode,

@@ -11,7 +11,7 @@ import torch
 
 from imaginenav.core.geometry import camera_to_world
 from imaginenav.core.types import Action, Intrinsics, View
-from imaginenav.where2imagine.dataset import (
+from imaginenav.training.dataset import (
     DatasetError,
     PairFilters,
     PairShards,
@@ -20,7 +20,7 @@ from imaginenav.where2imagine.dataset import (
     epoch_order,
     read_manifest,
 )
-from imaginenav.where2imagine.demos import Trajectory
+from imaginenav.training.demos import Trajectory
 
 torch.set_num_threads(2)
 
@@ -222,7 +222,7 @@ def test_pose_renderer_adapter_loads_each_house_once(tmp_path):
         made.append(scene_id)
         return SceneRenderer(scene_id)
 
-    from imaginenav.where2imagine.dataset import render_fn_from_pose_renderers
+    from imaginenav.training.dataset import render_fn_from_pose_renderers
 
     # Houses interleaved in the input: the builder groups them, so each scene loads once.
     trajectories = [_walk(f"{h}{k}", h, [F] * 4, start=(float(k), 0.0, 0.0)) for k in range(2) for h in ("hA", "hB")]

@@ -7,7 +7,7 @@ The model was trained on the train split's houses (``scripts/train_where2imagine
 import pytest
 
 from imaginenav.proposers.where2imagine import default_checkpoint_path
-from imaginenav.where2imagine.evaluate import compare_proposers, held_out_loss
+from imaginenav.training.evaluate import compare_proposers, held_out_loss
 
 pytestmark = pytest.mark.gl
 
@@ -30,9 +30,9 @@ def test_shipped_model_beats_uniform_proposals_on_held_out_houses(builtin_datase
 
 def test_shipped_model_held_out_loss_is_below_the_mean_predictor(builtin_dataset, tmp_path):
     from imaginenav.where2imagine.checkpoint import read_checkpoint_config
-    from imaginenav.where2imagine.dataset import PairFilters, build_dataset
+    from imaginenav.training.dataset import PairFilters, build_dataset
     from imaginenav.where2imagine.demonstrator import builtin_render_fn, record_demonstrations
-    from imaginenav.where2imagine.demos import iter_trajectories, read_demonstrations
+    from imaginenav.training.demos import iter_trajectories, read_demonstrations
 
     config = read_checkpoint_config(SHIPPED)
     record_demonstrations(builtin_dataset, "val", tmp_path / "demos", seed=5, progress=False, reference=False)

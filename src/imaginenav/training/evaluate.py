@@ -76,8 +76,8 @@ def held_out_loss(
 ) -> dict[str, Any]:
     """The checkpoint's loss on ``split`` of a pairs dataset, and the mean predictor's (normalised units)."""
     from imaginenav.where2imagine.checkpoint import load_checkpoint
-    from imaginenav.where2imagine.dataset import PairShards
-    from imaginenav.where2imagine.train import evaluate_loss, mean_predictor_loss
+    from imaginenav.training.dataset import PairShards
+    from imaginenav.training.trainer import evaluate_loss, mean_predictor_loss
 
     model, config = load_checkpoint(checkpoint)
     kind = loss or (config.get("extra") or {}).get("loss") or "mse"
@@ -232,7 +232,7 @@ def compare_proposers(
     from tqdm.auto import tqdm
 
     from imaginenav.proposers.common import to_body_frame
-    from imaginenav.where2imagine.dataset import depth_score
+    from imaginenav.training.dataset import depth_score
     from imaginenav.world.config import SensorConfig, SimConfig
     from imaginenav.world.episodes import read_dataset
     from imaginenav.world.world import SceneCache
