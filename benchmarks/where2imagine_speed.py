@@ -24,8 +24,9 @@ import time
 
 import torch
 
+from imaginenav.training.config import TrainConfig
+from imaginenav.training.trainer import augment_batch
 from imaginenav.where2imagine.model import BACKBONES, DEFAULT_INPUT_SIZE, Where2ImagineNet, parameter_count
-from imaginenav.training.trainer import TrainConfig, augment_batch
 
 log = logging.getLogger("where2imagine_speed")
 

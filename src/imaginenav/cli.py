@@ -9,7 +9,7 @@ Examples::
     imaginenav run --dataset data/builtin --split val --episode 0 --planner semantic --synthesizer oracle
     imaginenav run --goal fridge --planner vlm --vlm-base-url http://127.0.0.1:8000/v1 --vlm-model llava
     imaginenav eval --dataset data/builtin --split val --episodes 50 --methods imaginenav,fbe,random
-    imaginenav train where2imagine --data data/w2i --out outputs/w2i
+    imaginenav where2imagine train --data-dir data/w2i/pairs_t11 --out-dir outputs/w2i
 """
 
 from __future__ import annotations
@@ -101,20 +101,6 @@ def _cmd_eval(args) -> int:
     return run_eval_command(args)
 
 
-def _cmd_train(args) -> int:
-    if args.what != "where2imagine":
-        raise CLIError(f"unknown training target {args.what!r}; choose where2imagine")
-    from imaginenav.training.trainer import main as train_main
-
-    return int(train_main(args.rest) or 0)
-
-
-def _cmd_w2i(args) -> int:
-    from imaginenav.training.cli import main as w2i_main
-
-    return int(w2i_main(args.rest) or 0)
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="imaginenav", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("-v", "--verbose", action="count", default=1, help="more logging (-vv for debug)")
@@ -160,14 +146,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_eval_arguments(ev)
     ev.set_defaults(func=_cmd_eval)
 
-    tr = sub.add_parser("train", help="train a model (where2imagine)")
-    tr.add_argument("what")
-    tr.add_argument("rest", nargs=argparse.REMAINDER)
-    tr.set_defaults(func=_cmd_train)
+    from imaginenav.training.cli import add_where2imagine_parser
 
-    w2i = sub.add_parser("where2imagine", help="Where2Imagine: demonstrations, dataset, evaluation, T sweep")
-    w2i.add_argument("rest", nargs=argparse.REMAINDER)
-    w2i.set_defaults(func=_cmd_w2i)
+    add_where2imagine_parser(sub)
     return parser
 
 

@@ -131,8 +131,8 @@ def test_agent_finds_the_bed_in_the_other_room_where2imagine(two_room_dataset, t
     path = default_checkpoint_path()
     if not path.exists():
         pytest.skip(
-            f"no Where2Imagine checkpoint at {path}: train one with `imaginenav train where2imagine --data-dir DATA "
-            f"--out-dir OUT` (DATA: pairs from imaginenav.training.dataset.build_dataset) and copy "
+            f"no Where2Imagine checkpoint at {path}: train one with `imaginenav where2imagine train --data-dir DATA "
+            f"--out-dir OUT` (DATA: pairs from `imaginenav where2imagine build`) and copy "
             f"OUT/where2imagine_t11.safetensors and OUT/where2imagine_t11.json into {path.parent}"
         )
     _run_and_check(two_room_dataset, "where2imagine", tmp_path)

@@ -79,7 +79,7 @@ def test_where2imagine_proposer_batches_views_and_pulls_back(constant_checkpoint
 
 
 def test_missing_checkpoint_says_how_to_train_one(tmp_path):
-    with pytest.raises(MissingCheckpointError, match="imaginenav train where2imagine") as err:
+    with pytest.raises(MissingCheckpointError, match="imaginenav where2imagine train") as err:
         Where2ImagineProposer(tmp_path / "none.safetensors")
     assert "\n" not in str(err.value) and str(tmp_path / "none.safetensors") in str(err.value)
     assert default_checkpoint_path().name == "where2imagine_t11.safetensors"

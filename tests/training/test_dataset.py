@@ -12,8 +12,8 @@ import torch
 from imaginenav.core.geometry import camera_to_world
 from imaginenav.core.types import Action, Intrinsics, View
 from imaginenav.training.dataset import (
-    DatasetError,
     PairFilters,
+    PairsDatasetError,
     PairShards,
     build_dataset,
     depth_score,
@@ -162,11 +162,11 @@ def test_interrupted_build_resumes_without_redoing_shards(tmp_path):
     clean = build_dataset(trajectories, FakeRenderer(), tmp_path / "clean", **kwargs)
 
     crashing = FakeRenderer(fail_after=10)
-    with pytest.raises(DatasetError, match="rendering scene .* failed: renderer crashed"):
+    with pytest.raises(PairsDatasetError, match="rendering scene .* failed: renderer crashed"):
         build_dataset(trajectories, crashing, tmp_path / "ds", **kwargs)
     written = sorted((tmp_path / "ds" / "train").glob("shard_*.npz"))
     assert len(written) == 2  # 8 pairs kept from the first 10 renders: two full shards survive
-    with pytest.raises(DatasetError, match="unfinished build"):
+    with pytest.raises(PairsDatasetError, match="unfinished build"):
         read_manifest(tmp_path / "ds")
 
     finishing = FakeRenderer()
@@ -181,7 +181,7 @@ def test_interrupted_build_resumes_without_redoing_shards(tmp_path):
     idle = FakeRenderer()
     build_dataset(trajectories, idle, tmp_path / "ds", **kwargs)
     assert idle.calls == 0
-    with pytest.raises(DatasetError, match="other inputs"):
+    with pytest.raises(PairsDatasetError, match="other inputs"):
         build_dataset(trajectories[:2], FakeRenderer(), tmp_path / "ds", **kwargs)
 
 
@@ -197,7 +197,7 @@ def test_lazy_shards_match_in_memory_and_epoch_order_is_seeded(tmp_path):
     assert not np.array_equal(order, epoch_order(lazy, epoch=1, seed=1))
     for i in order:
         assert torch.equal(lazy[i][0], memory[i][0]) and torch.equal(lazy[i][1], memory[i][1])
-    with pytest.raises(DatasetError, match="no split 'val'"):
+    with pytest.raises(PairsDatasetError, match="no split 'val'"):
         PairShards(tmp_path / "ds", "val")
     manifest = json.loads((tmp_path / "ds" / "manifest.json").read_text())
     assert manifest["render"]["depth_range"] == [0.5, 5.0]

@@ -8,7 +8,6 @@ import torch
 
 from imaginenav.core.geometry import camera_to_world
 from imaginenav.core.types import Intrinsics, View
-from imaginenav.where2imagine.checkpoint import save_checkpoint
 from imaginenav.training.dataset import write_pairs_dataset
 from imaginenav.training.evaluate import (
     PROPOSER_NAMES,
@@ -18,6 +17,7 @@ from imaginenav.training.evaluate import (
     proposers_table,
     visible_cells,
 )
+from imaginenav.where2imagine.checkpoint import save_checkpoint
 from imaginenav.where2imagine.model import Where2ImagineNet
 
 torch.set_num_threads(2)

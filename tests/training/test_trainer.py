@@ -10,9 +10,11 @@ import numpy as np
 import pytest
 import torch
 
-from imaginenav.where2imagine.checkpoint import load_checkpoint
+from imaginenav.training.cli import main
+from imaginenav.training.config import TrainConfig
 from imaginenav.training.dataset import PairShards, write_pairs_dataset
-from imaginenav.training.trainer import TrainConfig, evaluate_loss, latest_checkpoint, main, mean_predictor_loss, train
+from imaginenav.training.trainer import augment_batch, evaluate_loss, hflip_batch, latest_checkpoint, mean_predictor_loss, train
+from imaginenav.where2imagine.checkpoint import load_checkpoint
 
 torch.set_num_threads(2)
 
@@ -138,9 +140,10 @@ def test_evaluate_loss_of_a_mean_predictor_is_the_baseline(tiny_dataset):
     assert evaluate_loss(model, val_set, batch_size=5) == pytest.approx(mean_predictor_loss(val_set.targets, mean, std), rel=1e-5)
 
 
-def test_cli_reports_bad_data_dir_in_one_line(tmp_path, caplog):
-    assert main(["--data-dir", str(tmp_path / "missing"), "--out-dir", str(tmp_path / "out")]) == 2
-    assert "no Where2Imagine dataset manifest" in caplog.text
+def test_cli_reports_bad_data_dir_in_one_line(tmp_path, capsys):
+    assert main(["train", "--data-dir", str(tmp_path / "missing"), "--out-dir", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("imaginenav where2imagine train: error: no Where2Imagine dataset manifest") and "\n" not in err
 
 
 def test_export_best_holds_the_weights_of_the_lowest_held_out_loss(tiny_dataset, tmp_path):
@@ -163,3 +166,25 @@ def test_a_fresh_run_does_not_export_an_earlier_runs_best_weights(tiny_dataset, 
     (out / "best_val.json").write_text(json.dumps({"extra": {"val_loss": -1.0}}))  # better than any real loss
     summary = train(_config(tiny_dataset, out, export_weights="best", resume=False))
     assert summary["finished"] and summary["exported_val_loss"] >= 0.0
+
+
+def test_hflip_mirrors_the_image_and_negates_dx_and_theta():
+    images = torch.arange(2 * 3 * 2 * 4, dtype=torch.float32).reshape(2, 3, 2, 4)
+    targets = torch.tensor([[0.5, 1.5, 0.2], [-0.3, 1.0, -0.1]])
+    flipped, new_targets = hflip_batch(images, targets, torch.tensor([True, False]))
+    assert torch.equal(flipped[0], images[0].flip(-1)) and torch.equal(flipped[1], images[1])
+    assert torch.allclose(new_targets[0], torch.tensor([-0.5, 1.5, -0.2]))
+    assert torch.equal(new_targets[1], targets[1])
+    assert torch.equal(targets[0], torch.tensor([0.5, 1.5, 0.2]))  # inputs untouched
+
+
+def test_colour_augmentations_keep_labels_and_range():
+    x = torch.rand(8, 3, 16, 16)
+    targets = torch.randn(8, 3)
+    generator = torch.Generator().manual_seed(0)
+    out, out_targets = augment_batch(x, targets, generator, color_jitter=0.3, blur_prob=1.0, hflip=False)
+    assert torch.equal(out_targets, targets)
+    assert out.shape == x.shape and float(out.min()) >= 0.0 and float(out.max()) <= 1.0
+    assert not torch.allclose(out, x)
+    again, _ = augment_batch(x, targets, torch.Generator().manual_seed(0), color_jitter=0.3, blur_prob=1.0)
+    assert torch.equal(out, again)

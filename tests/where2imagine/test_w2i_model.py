@@ -14,10 +14,8 @@ from imaginenav.where2imagine.checkpoint import (
     load_checkpoint,
     read_checkpoint_config,
     save_checkpoint,
-    sha256_of,
 )
 from imaginenav.where2imagine.model import Where2ImagineNet, resize_rgb
-from imaginenav.training.trainer import augment_batch, hflip_batch
 
 torch.set_num_threads(2)
 
@@ -76,7 +74,6 @@ def test_fp16_checkpoint_round_trip_gives_close_outputs(tmp_path):
     assert float((got - expected).abs().max()) < 0.02 * spread
     # The stem without extension names the same checkpoint; the JSON beside it is what was written.
     assert read_checkpoint_config(tmp_path / "w2i") == json.loads((tmp_path / "w2i.json").read_text())
-    assert len(sha256_of(path)) == 64
 
 
 def test_lone_weights_file_loads_from_its_embedded_config(tmp_path):
@@ -102,28 +99,6 @@ def test_missing_and_corrupt_checkpoints_give_one_line_errors(tmp_path):
     (tmp_path / "r18.json").write_text(json.dumps(config))
     with pytest.raises(CheckpointError, match="does not fit a resnet34"):
         load_checkpoint(tmp_path / "r18")
-
-
-def test_hflip_mirrors_the_image_and_negates_dx_and_theta():
-    images = torch.arange(2 * 3 * 2 * 4, dtype=torch.float32).reshape(2, 3, 2, 4)
-    targets = torch.tensor([[0.5, 1.5, 0.2], [-0.3, 1.0, -0.1]])
-    flipped, new_targets = hflip_batch(images, targets, torch.tensor([True, False]))
-    assert torch.equal(flipped[0], images[0].flip(-1)) and torch.equal(flipped[1], images[1])
-    assert torch.allclose(new_targets[0], torch.tensor([-0.5, 1.5, -0.2]))
-    assert torch.equal(new_targets[1], targets[1])
-    assert torch.equal(targets[0], torch.tensor([0.5, 1.5, 0.2]))  # inputs untouched
-
-
-def test_colour_augmentations_keep_labels_and_range():
-    x = torch.rand(8, 3, 16, 16)
-    targets = torch.randn(8, 3)
-    generator = torch.Generator().manual_seed(0)
-    out, out_targets = augment_batch(x, targets, generator, color_jitter=0.3, blur_prob=1.0, hflip=False)
-    assert torch.equal(out_targets, targets)
-    assert out.shape == x.shape and float(out.min()) >= 0.0 and float(out.max()) <= 1.0
-    assert not torch.allclose(out, x)
-    again, _ = augment_batch(x, targets, torch.Generator().manual_seed(0), color_jitter=0.3, blur_prob=1.0)
-    assert torch.equal(out, again)
 
 
 def test_resize_rgb_is_square_uint8_and_drops_alpha():

@@ -5,7 +5,7 @@ the model's own resize to its input size), the six views go through the network 
 ``(dx, dy, theta)`` (in that view's camera frame) is pulled back to the free space the view's depth
 shows, and one ``RelativePose`` per view comes back.
 
-Train a checkpoint with ``imaginenav train where2imagine`` (see ``imaginenav.training.trainer``);
+Train a checkpoint with ``imaginenav where2imagine train`` (see ``imaginenav.training``);
 the package looks for a shipped one at ``imaginenav/checkpoints/where2imagine_t11.safetensors``.
 """
 
@@ -62,7 +62,7 @@ class Where2ImagineProposer(PullBackProposer):
         if not weights.is_file():
             raise MissingCheckpointError(
                 f"Where2Imagine checkpoint not found at {weights}; train one with "
-                f"`imaginenav train where2imagine --data-dir DATASET --out-dir OUT` and pass "
+                f"`imaginenav where2imagine train --data-dir DATASET --out-dir OUT` and pass "
                 f"checkpoint=OUT/where2imagine_t11.safetensors (or choose the 'uniform' proposer)"
             )
         if threads:
@@ -86,11 +86,11 @@ class Where2ImagineProposer(PullBackProposer):
 
     def describe(self) -> dict[str, Any]:
         """Provenance for run records."""
-        from imaginenav.where2imagine.checkpoint import sha256_of
+        from imaginenav.core.files import file_sha256
 
         return {
             "checkpoint": str(self.checkpoint_path),
-            "sha256": sha256_of(self.checkpoint_path),
+            "sha256": file_sha256(self.checkpoint_path),
             "backbone": self.config.get("backbone"),
             "input_size": self.input_size,
             "T": self.config.get("T"),

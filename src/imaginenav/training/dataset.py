@@ -52,14 +52,17 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 import numpy as np
 from torch.utils.data import Dataset
 
+from imaginenav.core.errors import DatasetError
+from imaginenav.core.files import atomic_write_bytes
 from imaginenav.core.geometry import relative_pose
+from imaginenav.core.provenance import git_revision
 from imaginenav.core.types import View
 from imaginenav.training.demos import Trajectory, scene_key
 from imaginenav.where2imagine.model import resize_rgb
 
 __all__ = [
     "DATASET_FORMAT",
-    "DatasetError",
+    "PairsDatasetError",
     "PairFilters",
     "RenderFn",
     "pair_targets",
@@ -85,7 +88,7 @@ RenderFn = Callable[[str, np.ndarray, float], View]
 """``render(scene_id, position, yaw) -> View``: the level camera at ``position`` (floor point) facing ``yaw``."""
 
 
-class DatasetError(RuntimeError):
+class PairsDatasetError(DatasetError, RuntimeError):
     """A pairs dataset that is missing, inconsistent, or built from other inputs."""
 
 
@@ -166,7 +169,7 @@ def assign_splits(
         by_house = {scene_key(k): v for k, v in split_by_scene.items()}
         missing = [h for h in houses if h not in by_house]
         if missing:
-            raise DatasetError(f"split_by_scene has no split for {len(missing)} houses, e.g. {missing[:3]}")
+            raise PairsDatasetError(f"split_by_scene has no split for {len(missing)} houses, e.g. {missing[:3]}")
         return {h: str(by_house[h]) for h in houses}
     if not 0.0 <= val_fraction < 1.0:
         raise ValueError(f"val_fraction must be in [0, 1), got {val_fraction}")
@@ -186,9 +189,7 @@ def assign_splits(
 
 def _atomic_write(path: Path, data: bytes) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
+    atomic_write_bytes(path, data)
 
 
 def _write_json(path: Path, data: Any) -> None:
@@ -236,7 +237,6 @@ def _shard_name(index: int) -> str:
 
 def _code_version() -> dict[str, Any]:
     from imaginenav import __version__
-    from imaginenav.where2imagine.checkpoint import git_revision
 
     return {"imaginenav": __version__, "git_revision": git_revision()}
 
@@ -297,18 +297,18 @@ def write_pairs_dataset(
 
 
 def read_manifest(data_dir: str | os.PathLike) -> dict[str, Any]:
-    """The manifest of a pairs dataset (raises DatasetError with the path when missing or unreadable)."""
+    """The manifest of a pairs dataset (raises PairsDatasetError with the path when missing or unreadable)."""
     path = Path(data_dir) / MANIFEST_NAME
     if not path.is_file():
         unfinished = (Path(data_dir) / STATE_NAME).is_file()
         hint = " (an unfinished build: run build_dataset again to finish it)" if unfinished else ""
-        raise DatasetError(f"no Where2Imagine dataset manifest at {path}{hint}")
+        raise PairsDatasetError(f"no Where2Imagine dataset manifest at {path}{hint}")
     try:
         manifest = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
-        raise DatasetError(f"cannot read dataset manifest {path}: {exc}") from exc
+        raise PairsDatasetError(f"cannot read dataset manifest {path}: {exc}") from exc
     if manifest.get("format") != DATASET_FORMAT:
-        raise DatasetError(f"{path} is not a Where2Imagine pairs manifest (format {manifest.get('format')!r})")
+        raise PairsDatasetError(f"{path} is not a Where2Imagine pairs manifest (format {manifest.get('format')!r})")
     return manifest
 
 
@@ -355,7 +355,7 @@ def _group_by_house(indices: Sequence[int], trajectories: Sequence[Trajectory]) 
 
 def _check_view(view: Any, where: str) -> View:
     if not hasattr(view, "rgb") or not hasattr(view, "depth"):
-        raise DatasetError(f"render_fn returned {type(view).__name__} for {where}; expected a View with rgb and depth")
+        raise PairsDatasetError(f"render_fn returned {type(view).__name__} for {where}; expected a View with rgb and depth")
     return view
 
 
@@ -386,7 +386,7 @@ def build_dataset(
     filters = filters or PairFilters()
     trajectories = list(trajectories)
     if not trajectories:
-        raise DatasetError("build_dataset got no trajectories")
+        raise PairsDatasetError("build_dataset got no trajectories")
     if shard_size < 1:
         raise ValueError("shard_size must be at least 1")
     out = Path(out_dir)
@@ -415,7 +415,7 @@ def build_dataset(
             state = previous
             log.info("resuming the dataset build in %s", out)
         elif not overwrite:
-            raise DatasetError(
+            raise PairsDatasetError(
                 f"{out} holds a dataset built from other inputs or settings; choose another out_dir or pass overwrite=True"
             )
         else:
@@ -492,10 +492,10 @@ def build_dataset(
             where = f"scene {traj.scene_id} episode {traj.episode_id} frame {t}"
             try:
                 view = _check_view(render_fn(traj.scene_id, traj.positions[t], float(traj.yaws[t])), where)
-            except DatasetError:
+            except PairsDatasetError:
                 raise
             except Exception as exc:
-                raise DatasetError(f"rendering {where} failed: {exc}") from exc
+                raise PairsDatasetError(f"rendering {where} failed: {exc}") from exc
             rendered += 1
             if not render_info:
                 render_info = {
@@ -605,7 +605,7 @@ class PairShards(Dataset):
         self.split = split
         self.manifest = read_manifest(self.data_dir)
         if split not in self.manifest["splits"]:
-            raise DatasetError(
+            raise PairsDatasetError(
                 f"dataset {self.data_dir} has no split {split!r} (it has {', '.join(self.manifest['splits'])})"
             )
         self.image_size = int(self.manifest["image_size"])
@@ -614,7 +614,7 @@ class PairShards(Dataset):
         targets, scenes, episodes, frames, shard_of, offsets = [], [], [], [], [], []
         for k, path in enumerate(self.shard_files):
             if not path.is_file():
-                raise DatasetError(f"shard {path} listed in the manifest is missing")
+                raise PairsDatasetError(f"shard {path} listed in the manifest is missing")
             with np.load(path) as shard:
                 t = shard["targets"]
                 targets.append(t)

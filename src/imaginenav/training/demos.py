@@ -30,7 +30,6 @@ habitat's ``[x, y, z, w]`` coefficients; ``sensor_data`` poses are relative to t
 
 from __future__ import annotations
 
-import gzip
 import json
 import logging
 import math
@@ -41,6 +40,8 @@ from typing import Any, Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 
+from imaginenav.core.errors import DatasetError
+from imaginenav.core.files import atomic_write_bytes, gzip_bytes, read_json_gz
 from imaginenav.core.geometry import yaw_from_quat
 from imaginenav.core.types import Action
 
@@ -90,7 +91,7 @@ _CAMEL_ACTIONS = {
 }
 
 
-class DemoFormatError(ValueError):
+class DemoFormatError(DatasetError, ValueError):
     """A demonstration file or episode that does not follow the Habitat-Web layout."""
 
 
@@ -285,9 +286,7 @@ class Trajectory:
 
 def _load_json_gz(path: Path) -> dict[str, Any]:
     try:
-        opener = gzip.open if path.name.endswith(".gz") else open
-        with opener(path, "rt", encoding="utf-8") as handle:
-            data = json.load(handle)
+        data = read_json_gz(path)
     except FileNotFoundError:
         raise DemoFormatError(f"demonstration file not found: {path}") from None
     except (OSError, EOFError, ValueError) as exc:
@@ -372,10 +371,8 @@ def _merge_top_level(dataset: DemoDataset, top: Mapping[str, Any]) -> None:
 
 def _write_json_gz(path: Path, data: Mapping[str, Any]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    with gzip.open(tmp, "wt", encoding="utf-8") as handle:
-        json.dump(data, handle)
-    os.replace(tmp, path)
+    # compresslevel 9 as gzip.open's default, which wrote these files before.
+    atomic_write_bytes(path, gzip_bytes(json.dumps(data).encode("utf-8"), compresslevel=9))
 
 
 def write_demonstrations(

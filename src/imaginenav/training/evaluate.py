@@ -1,8 +1,8 @@
 """How good are Where2Imagine's proposals? The held-out loss, and the paper's appendix A.2 comparison.
 
 * :func:`held_out_loss`: a checkpoint's loss on a pairs dataset's held-out split (houses it was not
-  trained on), through ``train.evaluate_loss``, next to the loss of always predicting the training
-  mean (``train.mean_predictor_loss``; 1.0 in normalised MSE when val looks like train), and the
+  trained on), through ``trainer.evaluate_loss``, next to the loss of always predicting the training
+  mean (``trainer.mean_predictor_loss``; 1.0 in normalised MSE when val looks like train), and the
   mean distance it proposes from those views next to the mean distance the people walked.
 * :func:`compare_proposers`: appendix A.2 / figure 7. From ``num_poses`` random navigable poses in
   the split's houses (held-out houses: use a split the model was not trained on), the six-view
@@ -44,6 +44,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from imaginenav.core.files import atomic_write_text
 from imaginenav.core.geometry import RelativePose, apply_relative_pose, camera_to_world
 from imaginenav.core.types import View
 
@@ -75,9 +76,9 @@ def held_out_loss(
     checkpoint: str | os.PathLike, data_dir: str | os.PathLike, split: str = "val", *, batch_size: int = 256, loss: str | None = None
 ) -> dict[str, Any]:
     """The checkpoint's loss on ``split`` of a pairs dataset, and the mean predictor's (normalised units)."""
-    from imaginenav.where2imagine.checkpoint import load_checkpoint
     from imaginenav.training.dataset import PairShards
     from imaginenav.training.trainer import evaluate_loss, mean_predictor_loss
+    from imaginenav.where2imagine.checkpoint import load_checkpoint
 
     model, config = load_checkpoint(checkpoint)
     kind = loss or (config.get("extra") or {}).get("loss") or "mse"
@@ -342,8 +343,8 @@ def compare_proposers(
         for k, record in enumerate(records):
             path = draw_figure7(record.scene, record, out / f"figure7_{k}.png")
             result["figures"].append(str(path))
-        (out / "proposers.md").write_text(table + "\n", encoding="utf-8")
-        (out / "proposers.json").write_text(json.dumps({k: v for k, v in result.items() if k != "table"}, indent=2) + "\n", encoding="utf-8")
+        atomic_write_text(out / "proposers.md", table + "\n")
+        atomic_write_text(out / "proposers.json", json.dumps({k: v for k, v in result.items() if k != "table"}, indent=2) + "\n")
     log.info(
         "proposals compared over %d poses of %s: navigable %s",
         num_poses,

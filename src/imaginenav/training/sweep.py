@@ -2,7 +2,7 @@
 
 For every ``T`` (8, 10, 11, 12, 15 by default) it builds the pairs dataset from the same
 demonstrations (``dataset.build_dataset``: frames rendered at ``render_size`` and stored at
-``image_size`` pixels), trains a ResNet-18 on it (``train.train``, ``max_steps`` steps), and
+``image_size`` pixels), trains a ResNet-18 on it (``trainer.train``, ``max_steps`` steps), and
 evaluates the exported model: the held-out loss and the mean predictor's (the val houses' pairs),
 and the proposals from ``num_poses`` random poses of the held-out houses
 (``evaluate.compare_proposers``: navigable fraction, new area per proposal, mean distance over all
@@ -27,12 +27,15 @@ Layout of ``out_dir``::
 from __future__ import annotations
 
 import csv
+import io
 import json
 import logging
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Literal, Sequence
+
+from imaginenav.core.files import atomic_write_text
 
 __all__ = ["SweepConfig", "run_sweep", "sweep_table", "DEFAULT_TS", "COLUMNS"]
 
@@ -73,7 +76,7 @@ class SweepConfig:
     train_split: str = "train"
     """Demonstration split whose houses train."""
     val_split: str | None = "val"
-    """Demonstration split whose houses are held out (None: a tenth of the training houses)."""
+    """Demonstration split whose houses are held out (None or '': a tenth of the training houses)."""
     eval_split: str | None = None
     """World split whose houses the proposals are compared in (default: val_split)."""
     image_size: int = 64
@@ -88,10 +91,10 @@ class SweepConfig:
     """Peak learning rate."""
     min_distance: float | None = 1.0
     """Pairs that moved less than this at T = 11 are dropped, metres (scaled by T / 11 for the other
-    T, so each T drops the same look-arounds and pauses; None: keep them, as the paper)."""
+    T, so each T drops the same look-arounds and pauses; None or < 0: keep them, as the paper)."""
     hflip: bool = True
     """Train on mirrored images with mirrored labels too (``TrainConfig.hflip``)."""
-    export_weights: str = "best"
+    export_weights: Literal["best", "last"] = "best"
     """The weights each T's model holds: best (lowest held-out loss) or last (``TrainConfig.export_weights``)."""
     num_poses: int = 30
     """Random held-out poses for the proposer comparison."""
@@ -111,11 +114,18 @@ def _load_trajectories(demos_root: str, split: str):
 
 def run_sweep(config: SweepConfig) -> dict[str, Any]:
     """Build, train and evaluate each T of ``config.ts``; returns the rows (and writes the table)."""
+    from imaginenav.training.config import TrainConfig
     from imaginenav.training.dataset import PairFilters, build_dataset
-    from imaginenav.where2imagine.demonstrator import builtin_render_fn
     from imaginenav.training.evaluate import compare_proposers
-    from imaginenav.training.trainer import TrainConfig, train
+    from imaginenav.training.trainer import train
+    from imaginenav.where2imagine.demonstrator import builtin_render_fn
 
+    # '' and a negative distance are how the command line says None.
+    config = replace(
+        config,
+        val_split=config.val_split or None,
+        min_distance=None if config.min_distance is None or config.min_distance < 0 else config.min_distance,
+    )
     out = Path(config.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     trajectories = _load_trajectories(config.demos_root, config.train_split)
@@ -197,16 +207,17 @@ def run_sweep(config: SweepConfig) -> dict[str, Any]:
             "train_steps": int(summary["steps"]),
             "seconds": round(time.perf_counter() - started, 1),
         }
-        result_path.write_text(json.dumps(row, indent=2) + "\n", encoding="utf-8")
+        atomic_write_text(result_path, json.dumps(row, indent=2) + "\n")
         log.info("T=%d: %s", T, row)
         rows.append(row)
     table = sweep_table(rows)
-    (out / "sweep.md").write_text(table + "\n", encoding="utf-8")
-    with open(out / "sweep.csv", "w", newline="", encoding="utf-8") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(COLUMNS))
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({k: row.get(k) for k in COLUMNS})
+    atomic_write_text(out / "sweep.md", table + "\n")
+    buffer = io.StringIO(newline="")
+    writer = csv.DictWriter(buffer, fieldnames=list(COLUMNS))
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: row.get(k) for k in COLUMNS})
+    atomic_write_text(out / "sweep.csv", buffer.getvalue())
     return {"rows": rows, "table": table, "markdown": str(out / "sweep.md"), "csv": str(out / "sweep.csv")}
 
 
@@ -224,46 +235,3 @@ def sweep_table(rows: Sequence[dict[str, Any]]) -> str:
             f"{r['uniform_navigable_fraction']:.2f} | {r['uniform_new_area_per_proposal']:.2f} |"
         )
     return "\n".join(lines)
-
-
-def _parse_ts(text: str) -> tuple[int, ...]:
-    try:
-        values = tuple(int(v) for v in text.split(",") if v.strip())
-    except ValueError:
-        raise ValueError(f"--ts must be comma-separated integers, got {text!r}") from None
-    if not values or any(v < 1 for v in values):
-        raise ValueError(f"--ts needs positive integers, got {text!r}")
-    return values
-
-
-def config_from_args(args: Any) -> SweepConfig:
-    """The sweep's config from ``cli.py``'s parsed arguments."""
-    return SweepConfig(
-        demos_root=args.demos,
-        world_root=args.world,
-        out_dir=args.out,
-        ts=_parse_ts(args.ts),
-        train_split=args.train_split,
-        val_split=args.val_split or None,
-        eval_split=args.eval_split,
-        image_size=args.image_size,
-        render_size=args.render_size,
-        max_steps=args.max_steps,
-        batch_size=args.batch_size,
-        lr=args.lr,
-        min_distance=None if args.min_distance is not None and args.min_distance < 0 else args.min_distance,
-        hflip=args.hflip,
-        export_weights=args.export_weights,
-        num_poses=args.poses,
-        seed=args.seed,
-        threads=args.threads,
-        progress=args.progress,
-    )
-
-
-if __name__ == "__main__":  # pragma: no cover
-    import sys
-
-    from imaginenav.training.cli import main
-
-    raise SystemExit(main(["sweep", *sys.argv[1:]]))

@@ -1,11 +1,14 @@
-"""Train Where2Imagine on a pairs dataset (``dataset.build_dataset``) and export a checkpoint.
+"""Train Where2Imagine on a pairs dataset and export a checkpoint: :class:`Where2ImagineTrainer`.
 
 Usage::
 
-    imaginenav train where2imagine --data-dir data/where2imagine_t11 --out-dir runs/w2i_t11 --epochs 30
-    imaginenav train where2imagine --data-dir data/where2imagine_t11 --out-dir runs/w2i_t11 --max-steps 2000 \\
+    imaginenav where2imagine train --data-dir data/where2imagine_t11 --out-dir runs/w2i_t11 --epochs 30
+    imaginenav where2imagine train --data-dir data/where2imagine_t11 --out-dir runs/w2i_t11 --max-steps 2000 \\
         --backbone mobilenet_v3_small --input-size 96 --batch-size 128 --device cuda
-    python -m imaginenav.training.trainer --help
+
+    from imaginenav.training.config import TrainConfig
+    from imaginenav.training.trainer import Where2ImagineTrainer
+    summary = Where2ImagineTrainer(TrainConfig(data_dir=..., out_dir=...)).run()
 
 What it does: regresses the normalised ``(dx, dy, theta)`` (mean/std of the *training* targets,
 stored with the model) with MSE (or smooth L1), AdamW (or Adam) with a warm-up + cosine schedule,
@@ -23,36 +26,33 @@ training; the shipped model is made this way, as training on a few dozen houses 
 
 from __future__ import annotations
 
-import argparse
-import ast
-import dataclasses
-import inspect
 import json
 import logging
 import math
 import os
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable
 
 import numpy as np
 import torch
 from torch import nn
 
-from imaginenav.where2imagine.checkpoint import CheckpointError, load_checkpoint, save_checkpoint, sha256_of
-from imaginenav.training.dataset import DatasetError, PairShards, epoch_order, read_manifest
-from imaginenav.where2imagine.model import BACKBONES, DEFAULT_INPUT_SIZE, Where2ImagineNet
+from imaginenav.core.files import atomic_write_text, file_sha256
+from imaginenav.training.config import TrainConfig
+from imaginenav.training.dataset import PairsDatasetError, PairShards, epoch_order, read_manifest
+from imaginenav.where2imagine.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from imaginenav.where2imagine.model import BACKBONES, Where2ImagineNet
 
 __all__ = [
-    "TrainConfig",
+    "Where2ImagineTrainer",
     "train",
     "evaluate_loss",
     "mean_predictor_loss",
     "augment_batch",
     "hflip_batch",
     "latest_checkpoint",
-    "main",
 ]
 
 log = logging.getLogger(__name__)
@@ -60,80 +60,6 @@ log = logging.getLogger(__name__)
 CHECKPOINT_DIR = "checkpoints"
 BEST_NAME = "best_val"
 """out_dir/best_val.safetensors (+ .json): the weights of the lowest held-out loss so far."""
-
-
-@dataclass
-class TrainConfig:
-    """Settings of one Where2Imagine training run."""
-
-    data_dir: str = "data/where2imagine_t11"
-    """A pairs dataset folder (``manifest.json`` + shards) made by ``dataset.build_dataset``."""
-    out_dir: str = "runs/where2imagine"
-    """Where checkpoints, the log and the exported model go; rerunning resumes from it."""
-    backbone: str = "resnet18"
-    """resnet18 (the paper's), resnet34 or mobilenet_v3_small; always from scratch."""
-    input_size: int = DEFAULT_INPUT_SIZE
-    """Square network input, pixels (images are resized to it); the shipped model uses <= 128."""
-    batch_size: int = 64
-    """Samples per step."""
-    lr: float = 1e-3
-    """Peak learning rate."""
-    weight_decay: float = 1e-4
-    """Weight decay (decoupled for AdamW)."""
-    optimizer: str = "adamw"
-    """adamw or adam."""
-    epochs: int = 30
-    """Passes over the training split, when max_steps is not given."""
-    max_steps: int | None = None
-    """Total optimisation steps; overrides epochs."""
-    warmup_steps: int = 200
-    """Linear warm-up steps (capped at a tenth of the run)."""
-    lr_schedule: str = "cosine"
-    """cosine (to zero after warm-up) or constant."""
-    loss: str = "mse"
-    """mse or smooth_l1, on the normalised targets."""
-    seed: int = 0
-    """Seeds the weights, the data order and the augmentations."""
-    num_workers: int = 2
-    """DataLoader worker processes (0: load in the main process)."""
-    device: str = "auto"
-    """auto (cuda when there is one), cpu, cuda, cuda:1, ..."""
-    amp: bool = True
-    """bfloat16 autocast on a GPU (ignored on the CPU)."""
-    threads: int | None = None
-    """torch CPU threads (None: torch's default)."""
-    eval_every: int = 500
-    """Steps between held-out evaluations (and at the end)."""
-    checkpoint_every: int = 500
-    """Steps between training checkpoints (and at the end)."""
-    keep_checkpoints: int = 3
-    """Training checkpoints kept in out_dir/checkpoints (the latest ones)."""
-    log_every: int = 50
-    """Steps between logged training losses."""
-    augment: bool = True
-    """Colour jitter and blur (labels unchanged)."""
-    color_jitter: float = 0.3
-    """Brightness, contrast and saturation factors drawn from [1 - j, 1 + j]."""
-    blur_prob: float = 0.2
-    """Share of images blurred (Gaussian, sigma 0.1-1.2 px)."""
-    hflip: bool = False
-    """Mirror half the images left-right, negating dx and theta with them."""
-    eval_batch_size: int = 256
-    """Batch size for the held-out evaluation."""
-    resume: bool = True
-    """Resume from the latest checkpoint in out_dir when there is one."""
-    stop_after: int | None = None
-    """Stop (after a checkpoint) once this run has done this many steps; rerun to go on."""
-    export_name: str | None = None
-    """Name of the exported model in out_dir (default where2imagine_t{T})."""
-    export_fp16: bool = True
-    """Export the final weights as float16 (about 22 MB for a ResNet-18)."""
-    export_weights: str = "last"
-    """Which weights the export holds: last (the final step's) or best (the lowest held-out loss of
-    the evaluations, kept in out_dir/best_val.safetensors as training goes; early stopping without
-    stopping, for runs that overfit a small dataset)."""
-    progress: bool | None = None
-    """tqdm progress bar (None: only on a terminal)."""
 
 
 # -- losses and evaluation ------------------------------------------------------------------------
@@ -293,7 +219,8 @@ def _save_training_checkpoint(
     folder = out_dir / CHECKPOINT_DIR
     name = _step_name(state["step"])
     save_checkpoint(model, folder / name, fp16=False, T=T, dataset_manifest_sha256=manifest_sha, train_steps=state["step"])
-    # The .pt is written last and atomically: its presence marks a complete checkpoint.
+    # The .pt is written last and atomically: its presence marks a complete checkpoint. torch.save
+    # writes the temporary file itself (the archive's record names come from the file's name).
     pt_path = folder / f"{name}.pt"
     tmp = pt_path.with_name(pt_path.name + ".tmp")
     torch.save(state, tmp)
@@ -322,7 +249,7 @@ def _resolve_device(name: str) -> torch.device:
     return device
 
 
-def _lr_lambda(total_steps: int, warmup_steps: int, schedule: str):
+def _lr_lambda(total_steps: int, warmup_steps: int, schedule: str) -> Callable[[int], float]:
     warmup = min(warmup_steps, max(total_steps // 10, 0))
 
     def factor(step: int) -> float:
@@ -346,11 +273,7 @@ def _append_log(path: Path, record: dict[str, Any]) -> None:
 # -- training -------------------------------------------------------------------------------------
 
 
-def train(config: TrainConfig) -> dict[str, Any]:
-    """Train (or resume) one run; returns a summary dict (also written to ``out_dir/summary.json``)."""
-    from torch.utils.data import DataLoader
-    from tqdm.auto import tqdm
-
+def _validate(config: TrainConfig) -> None:
     if config.backbone not in BACKBONES:
         raise ValueError(f"unknown backbone {config.backbone!r}; choose one of: {', '.join(BACKBONES)}")
     if config.optimizer not in ("adam", "adamw"):
@@ -359,342 +282,348 @@ def train(config: TrainConfig) -> dict[str, Any]:
         raise ValueError(f"loss must be 'mse' or 'smooth_l1', got {config.loss!r}")
     if config.export_weights not in ("last", "best"):
         raise ValueError(f"export_weights must be 'last' or 'best', got {config.export_weights!r}")
-    if config.threads:
-        torch.set_num_threads(int(config.threads))
-    started = time.perf_counter()
-    device = _resolve_device(config.device)
-    out_dir = Path(config.out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    manifest = read_manifest(config.data_dir)
-    manifest_sha = sha256_of(Path(config.data_dir) / "manifest.json")
-    T = int(manifest["T"])
-    train_set = PairShards(config.data_dir, "train")
-    val_set = None
-    if manifest["splits"].get("val", {}).get("count", 0) > 0:
-        val_set = PairShards(config.data_dir, "val")
-    else:
-        log.warning("dataset %s has no val split: no held-out loss will be reported", config.data_dir)
-    if len(train_set) < 2:
-        raise DatasetError(f"the training split of {config.data_dir} has {len(train_set)} pairs; need at least 2")
-    batch_size = min(config.batch_size, len(train_set))
-    steps_per_epoch = len(train_set) // batch_size
-    total_steps = int(config.max_steps) if config.max_steps is not None else int(config.epochs) * steps_per_epoch
-    if total_steps < 1:
-        raise ValueError("the run has no steps: give epochs >= 1 or max_steps >= 1")
 
-    torch.manual_seed(config.seed)
-    mean, std = train_set.target_stats()
-    model = Where2ImagineNet(config.backbone, config.input_size, target_mean=mean, target_std=std).to(device)
-    optim_cls = torch.optim.AdamW if config.optimizer == "adamw" else torch.optim.Adam
-    # foreach=True: torch's per-tensor Adam loop is ~25x slower on the CPU (1.4 s vs 0.05 s a step
-    # for a ResNet-18 measured here); the multi-tensor path gives the same numbers.
-    optimizer = optim_cls(model.parameters(), lr=config.lr, weight_decay=config.weight_decay, foreach=True)
-    scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, _lr_lambda(total_steps, config.warmup_steps, config.lr_schedule))
-    aug_generator = torch.Generator().manual_seed(config.seed + 1)
-    step = epoch = batch_in_epoch = 0
-    best_val = float("inf")
-    resumed_from = None
 
-    latest = latest_checkpoint(out_dir) if config.resume else None
-    if latest is not None:
+class Where2ImagineTrainer:
+    """One training run: built from a :class:`TrainConfig` (data, model, optimiser, schedule, and the
+    state of an earlier run in ``out_dir`` when it resumes), then :meth:`run`.
+
+    The order in which things are made and random numbers drawn is part of the contract: the same
+    config and data give the same weights, whether the run goes through at once or stops and resumes.
+    """
+
+    def __init__(self, config: TrainConfig) -> None:
+        _validate(config)
+        if config.threads:
+            torch.set_num_threads(int(config.threads))
+        self.config = config
+        self._started = time.perf_counter()
+        self.device = _resolve_device(config.device)
+        self.out_dir = Path(config.out_dir)
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        self._load_data()
+
+        torch.manual_seed(config.seed)
+        mean, std = self.train_set.target_stats()
+        self.model = Where2ImagineNet(config.backbone, config.input_size, target_mean=mean, target_std=std).to(self.device)
+        optim_cls = torch.optim.AdamW if config.optimizer == "adamw" else torch.optim.Adam
+        # foreach=True: torch's per-tensor Adam loop is ~25x slower on the CPU (1.4 s vs 0.05 s a step
+        # for a ResNet-18 measured here); the multi-tensor path gives the same numbers.
+        self.optimizer = optim_cls(self.model.parameters(), lr=config.lr, weight_decay=config.weight_decay, foreach=True)
+        self.scheduler = torch.optim.lr_scheduler.LambdaLR(
+            self.optimizer, _lr_lambda(self.total_steps, config.warmup_steps, config.lr_schedule)
+        )
+        self.aug_generator = torch.Generator().manual_seed(config.seed + 1)
+        self.step = self.epoch = self.batch_in_epoch = 0
+        self.best_val = float("inf")
+        self.resumed_from: int | None = None
+        self.last_checkpoint: Path | None = latest_checkpoint(self.out_dir) if config.resume else None
+        if self.last_checkpoint is not None:
+            self._resume(self.last_checkpoint)
+        else:
+            for suffix in (".safetensors", ".json"):  # a fresh run: best weights of an earlier one are not ours
+                (self.out_dir / f"{BEST_NAME}{suffix}").unlink(missing_ok=True)
+        self.model.train()
+        if self.device.type == "cuda":
+            self.model.to(memory_format=torch.channels_last)
+
+        norm_mean, norm_std = self.model.target_mean.cpu().numpy(), self.model.target_std.cpu().numpy()
+        self.baseline_val = (
+            mean_predictor_loss(self.val_set.targets, norm_mean, norm_std, config.loss) if self.val_set is not None else float("nan")
+        )
+        self.baseline_train = mean_predictor_loss(self.train_set.targets, norm_mean, norm_std, config.loss)
+        self.log_path = self.out_dir / "train_log.jsonl"
+        self.start_step = self.step
+        self.last_val = float("nan")
+        self.last_train_loss = float("nan")
+        self.use_amp = config.amp and self.device.type == "cuda"
+        self._running, self._running_count = 0.0, 0
+        self._images_seen, self._timed = 0, 0.0
+        self._stopped_early = False
+
+    # -- set-up ----------------------------------------------------------------------------------
+    def _load_data(self) -> None:
+        config = self.config
+        self.manifest = read_manifest(config.data_dir)
+        self.manifest_sha = file_sha256(Path(config.data_dir) / "manifest.json")
+        self.T = int(self.manifest["T"])
+        self.train_set = PairShards(config.data_dir, "train")
+        self.val_set: PairShards | None = None
+        if self.manifest["splits"].get("val", {}).get("count", 0) > 0:
+            self.val_set = PairShards(config.data_dir, "val")
+        else:
+            log.warning("dataset %s has no val split: no held-out loss will be reported", config.data_dir)
+        if len(self.train_set) < 2:
+            raise PairsDatasetError(f"the training split of {config.data_dir} has {len(self.train_set)} pairs; need at least 2")
+        self.batch_size = min(config.batch_size, len(self.train_set))
+        self.steps_per_epoch = len(self.train_set) // self.batch_size
+        self.total_steps = int(config.max_steps) if config.max_steps is not None else int(config.epochs) * self.steps_per_epoch
+        if self.total_steps < 1:
+            raise ValueError("the run has no steps: give epochs >= 1 or max_steps >= 1")
+
+    def _resume(self, latest: Path) -> None:
+        config, out_dir = self.config, self.out_dir
         saved = torch.load(latest, map_location="cpu", weights_only=True)
-        loaded, loaded_config = load_checkpoint(latest.with_suffix(".safetensors"), device=device)
+        loaded, loaded_config = load_checkpoint(latest.with_suffix(".safetensors"), device=self.device)
         if (loaded_config["backbone"], int(loaded_config["input_size"])) != (config.backbone, config.input_size):
             raise CheckpointError(
                 f"{out_dir} holds a {loaded_config['backbone']} run at {loaded_config['input_size']} px; "
                 f"use another out_dir for {config.backbone} at {config.input_size} px (or resume=False)"
             )
-        if saved.get("dataset_manifest_sha256") != manifest_sha:
+        if saved.get("dataset_manifest_sha256") != self.manifest_sha:
             log.warning("resuming %s on a dataset whose manifest differs from the one it started on", out_dir)
-        model.load_state_dict(loaded.state_dict())
-        optimizer.load_state_dict(saved["optimizer"])
-        scheduler.load_state_dict(saved["scheduler"])
-        aug_generator.set_state(saved["aug_rng"])
+        self.model.load_state_dict(loaded.state_dict())
+        self.optimizer.load_state_dict(saved["optimizer"])
+        self.scheduler.load_state_dict(saved["scheduler"])
+        self.aug_generator.set_state(saved["aug_rng"])
         torch.set_rng_state(saved["torch_rng"])
-        step, epoch, batch_in_epoch = int(saved["step"]), int(saved["epoch"]), int(saved["batch_in_epoch"])
-        best_val = float(saved.get("best_val", best_val))
+        self.step, self.epoch, self.batch_in_epoch = int(saved["step"]), int(saved["epoch"]), int(saved["batch_in_epoch"])
+        self.best_val = float(saved.get("best_val", self.best_val))
         # The best weights may have been written after the last checkpoint's state: take their loss.
-        best_val = min(best_val, _best_saved_val(out_dir))
-        if int(saved.get("total_steps", total_steps)) != total_steps:
+        self.best_val = min(self.best_val, _best_saved_val(out_dir))
+        if int(saved.get("total_steps", self.total_steps)) != self.total_steps:
             log.warning(
-                "the run's total steps changed (%s -> %s): the schedule changes with it", saved.get("total_steps"), total_steps
+                "the run's total steps changed (%s -> %s): the schedule changes with it", saved.get("total_steps"), self.total_steps
             )
-        resumed_from = step
-        log.info("resumed %s from step %d (epoch %d, batch %d)", out_dir, step, epoch, batch_in_epoch)
-    else:
-        for suffix in (".safetensors", ".json"):  # a fresh run: best weights of an earlier one are not ours
-            (out_dir / f"{BEST_NAME}{suffix}").unlink(missing_ok=True)
-    model.train()
-    if device.type == "cuda":
-        model.to(memory_format=torch.channels_last)
+        self.resumed_from = self.step
+        log.info("resumed %s from step %d (epoch %d, batch %d)", out_dir, self.step, self.epoch, self.batch_in_epoch)
 
-    norm_mean, norm_std = model.target_mean.cpu().numpy(), model.target_std.cpu().numpy()
-    baseline_val = mean_predictor_loss(val_set.targets, norm_mean, norm_std, config.loss) if val_set is not None else float("nan")
-    baseline_train = mean_predictor_loss(train_set.targets, norm_mean, norm_std, config.loss)
-    log_path = out_dir / "train_log.jsonl"
-    start_step = step
-    last_val = float("nan")
-    last_checkpoint: Path | None = latest
-    running, running_count = 0.0, 0
-    last_train_loss = float("nan")
-    images_seen, timed = 0, 0.0
-    use_amp = config.amp and device.type == "cuda"
-
-    def state_dict() -> dict[str, Any]:
+    # -- state -----------------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        """What a resume needs besides the weights: position, optimiser, schedule, RNG states."""
         return {
-            "step": step,
-            "epoch": epoch,
-            "batch_in_epoch": batch_in_epoch,
-            "total_steps": total_steps,
-            "optimizer": optimizer.state_dict(),
-            "scheduler": scheduler.state_dict(),
-            "aug_rng": aug_generator.get_state(),
+            "step": self.step,
+            "epoch": self.epoch,
+            "batch_in_epoch": self.batch_in_epoch,
+            "total_steps": self.total_steps,
+            "optimizer": self.optimizer.state_dict(),
+            "scheduler": self.scheduler.state_dict(),
+            "aug_rng": self.aug_generator.get_state(),
             "torch_rng": torch.get_rng_state(),
-            "best_val": best_val,
-            "dataset_manifest_sha256": manifest_sha,
-            "config": {k: v for k, v in asdict(config).items()},
+            "best_val": self.best_val,
+            "dataset_manifest_sha256": self.manifest_sha,
+            "config": {k: v for k, v in asdict(self.config).items()},
         }
 
-    def save_state() -> Path:
+    def save_state(self) -> Path:
+        """A training checkpoint of this step in ``out_dir/checkpoints``; returns its ``.pt`` path."""
         return _save_training_checkpoint(
-            out_dir, model, state_dict(), T=T, manifest_sha=manifest_sha, keep=config.keep_checkpoints
+            self.out_dir, self.model, self.state_dict(), T=self.T, manifest_sha=self.manifest_sha, keep=self.config.keep_checkpoints
         )
 
-    def evaluate() -> None:
-        nonlocal last_val, best_val
-        if val_set is None:
+    # -- evaluation ------------------------------------------------------------------------------
+    def evaluate(self) -> None:
+        """The held-out loss now; the weights go to ``best_val`` when it is the lowest so far."""
+        if self.val_set is None:
             return
-        last_val = evaluate_loss(model, val_set, loss=config.loss, batch_size=config.eval_batch_size, amp=use_amp)
-        if last_val < best_val:
+        config = self.config
+        self.last_val = evaluate_loss(self.model, self.val_set, loss=config.loss, batch_size=config.eval_batch_size, amp=self.use_amp)
+        if self.last_val < self.best_val:
             save_checkpoint(
-                model, out_dir / BEST_NAME, T=T, dataset_manifest_sha256=manifest_sha, train_steps=step, extra={"val_loss": last_val}
+                self.model,
+                self.out_dir / BEST_NAME,
+                T=self.T,
+                dataset_manifest_sha256=self.manifest_sha,
+                train_steps=self.step,
+                extra={"val_loss": self.last_val},
             )
-        best_val = min(best_val, last_val)
-        log.info("step %d: val loss %.4f (mean-predictor baseline %.4f)", step, last_val, baseline_val)
-        _append_log(log_path, {"step": step, "val_loss": last_val, "baseline_val_loss": baseline_val})
+        self.best_val = min(self.best_val, self.last_val)
+        log.info("step %d: val loss %.4f (mean-predictor baseline %.4f)", self.step, self.last_val, self.baseline_val)
+        _append_log(self.log_path, {"step": self.step, "val_loss": self.last_val, "baseline_val_loss": self.baseline_val})
 
-    bar = tqdm(
-        total=total_steps,
-        initial=step,
-        desc="where2imagine train",
-        unit="step",
-        disable=None if config.progress is None else not config.progress,
-    )
-    stopped_early = False
-    while step < total_steps and not stopped_early:
-        order = epoch_order(train_set, epoch, config.seed)
-        batches = order[: steps_per_epoch * batch_size].reshape(steps_per_epoch, batch_size)[batch_in_epoch:]
-        batches = batches[: total_steps - step]
-        loader = DataLoader(
-            train_set,
+    # -- training --------------------------------------------------------------------------------
+    def run(self) -> dict[str, Any]:
+        """Train to the last step (or to ``stop_after``), export when finished; returns the summary
+        (also written to ``out_dir/summary.json``)."""
+        from tqdm.auto import tqdm
+
+        progress = self.config.progress
+        with tqdm(
+            total=self.total_steps,
+            initial=self.step,
+            desc="where2imagine train",
+            unit="step",
+            disable=None if progress is None else not progress,
+        ) as bar:
+            while self.step < self.total_steps and not self._stopped_early:
+                self._run_epoch(bar)
+        if self._running_count:
+            self.last_train_loss = self._running / self._running_count
+
+        finished = self.step >= self.total_steps
+        if finished:
+            self.evaluate()
+            if self.last_checkpoint is None or self.last_checkpoint.name != f"{_step_name(self.step)}.pt":
+                self.last_checkpoint = self.save_state()
+        exported, exported_step, exported_val = self.export() if finished else (None, self.step, self.last_val)
+        summary = self._summary(finished, exported, exported_step, exported_val)
+        atomic_write_text(self.out_dir / "summary.json", json.dumps(summary, indent=2) + "\n")
+        if finished:
+            log.info(
+                "Where2Imagine trained: %d steps, val loss %.4f vs mean-predictor %.4f; model %s",
+                self.step,
+                self.last_val,
+                self.baseline_val,
+                exported,
+            )
+        else:
+            log.info("stopped at step %d of %d; run again to resume from %s", self.step, self.total_steps, self.last_checkpoint)
+        return summary
+
+    def _epoch_loader(self) -> Any:
+        """The rest of this epoch's batches (its seeded order, from ``batch_in_epoch``, up to the last step)."""
+        from torch.utils.data import DataLoader
+
+        order = epoch_order(self.train_set, self.epoch, self.config.seed)
+        batches = order[: self.steps_per_epoch * self.batch_size].reshape(self.steps_per_epoch, self.batch_size)[self.batch_in_epoch :]
+        batches = batches[: self.total_steps - self.step]
+        return DataLoader(
+            self.train_set,
             batch_sampler=batches.tolist(),
-            num_workers=config.num_workers,
-            pin_memory=device.type == "cuda",
+            num_workers=self.config.num_workers,
+            pin_memory=self.device.type == "cuda",
         )
+
+    def _run_epoch(self, bar: Any) -> None:
+        loader = self._epoch_loader()
         tick = time.perf_counter()
         for images, targets in loader:
-            x = model.to_float_images(images)
-            y = targets.to(device).float()
-            if config.augment or config.hflip:
-                x, y = augment_batch(
-                    x,
-                    y,
-                    aug_generator,
-                    color_jitter=config.color_jitter if config.augment else 0.0,
-                    blur_prob=config.blur_prob if config.augment else 0.0,
-                    hflip=config.hflip,
-                )
-            x = model.normalize_images(x)
-            if device.type == "cuda":
-                x = x.contiguous(memory_format=torch.channels_last)
-            with torch.autocast(device.type, dtype=torch.bfloat16, enabled=use_amp):
-                out = model(x)
-            loss = _per_sample_loss(out.float(), model.normalize_targets(y), config.loss).mean()
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            optimizer.step()
-            scheduler.step()
-            step += 1
-            batch_in_epoch += 1
-            value = float(loss.detach())
-            running += value
-            running_count += 1
+            value = self.train_step(images, targets)
+            self.step += 1
+            self.batch_in_epoch += 1
+            self._running += value
+            self._running_count += 1
             now = time.perf_counter()
-            images_seen += len(images)
-            timed += now - tick
+            self._images_seen += len(images)
+            self._timed += now - tick
             tick = now
             bar.update(1)
-            if step % max(1, config.log_every) == 0 or step == total_steps:
-                last_train_loss = running / max(1, running_count)
-                bar.set_postfix(loss=f"{last_train_loss:.4f}")
-                _append_log(
-                    log_path,
-                    {
-                        "step": step,
-                        "loss": last_train_loss,
-                        "lr": scheduler.get_last_lr()[0],
-                        "images_per_s": images_seen / max(timed, 1e-9),
-                    },
-                )
-                running, running_count = 0.0, 0
-            if step % max(1, config.eval_every) == 0 and step != total_steps:
-                evaluate()
-            done = step >= total_steps
-            stopped_early = config.stop_after is not None and step - start_step >= config.stop_after and not done
-            if step % max(1, config.checkpoint_every) == 0 or done or stopped_early:
-                if batch_in_epoch >= steps_per_epoch:
-                    epoch, batch_in_epoch = epoch + 1, 0
-                last_checkpoint = save_state()
-            if done or stopped_early:
+            if self._after_step(bar):
                 break
             tick = time.perf_counter()  # images/s counts loading and training, not evaluation or checkpoints
-        if batch_in_epoch >= steps_per_epoch:
-            epoch, batch_in_epoch = epoch + 1, 0
-    bar.close()
-    if running_count:
-        last_train_loss = running / running_count
+        self._next_epoch_if_done()
 
-    finished = step >= total_steps
-    if finished:
-        evaluate()
-        if last_checkpoint is None or last_checkpoint.name != f"{_step_name(step)}.pt":
-            last_checkpoint = save_state()
-    exported = None
-    exported_step, exported_val = step, last_val
-    if finished:
-        export_name = config.export_name or f"where2imagine_t{T}"
-        export_model = model
-        best_path = out_dir / f"{BEST_NAME}.safetensors"
-        if config.export_weights == "best" and best_path.is_file() and _best_saved_val(out_dir) < last_val:
-            export_model, best_config = load_checkpoint(best_path, device=device)
+    def train_step(self, images: torch.Tensor, targets: torch.Tensor) -> float:
+        """One optimisation step on a batch (uint8 images, poses in metres and radians); its loss."""
+        config, device, model = self.config, self.device, self.model
+        x = model.to_float_images(images)
+        y = targets.to(device).float()
+        if config.augment or config.hflip:
+            x, y = augment_batch(
+                x,
+                y,
+                self.aug_generator,
+                color_jitter=config.color_jitter if config.augment else 0.0,
+                blur_prob=config.blur_prob if config.augment else 0.0,
+                hflip=config.hflip,
+            )
+        x = model.normalize_images(x)
+        if device.type == "cuda":
+            x = x.contiguous(memory_format=torch.channels_last)
+        with torch.autocast(device.type, dtype=torch.bfloat16, enabled=self.use_amp):
+            out = model(x)
+        loss = _per_sample_loss(out.float(), model.normalize_targets(y), config.loss).mean()
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.optimizer.step()
+        self.scheduler.step()
+        return float(loss.detach())
+
+    def _after_step(self, bar: Any) -> bool:
+        """Log, evaluate and checkpoint as the config says after a step; True when the run stops here."""
+        config, step = self.config, self.step
+        if step % max(1, config.log_every) == 0 or step == self.total_steps:
+            self.last_train_loss = self._running / max(1, self._running_count)
+            bar.set_postfix(loss=f"{self.last_train_loss:.4f}")
+            _append_log(
+                self.log_path,
+                {
+                    "step": step,
+                    "loss": self.last_train_loss,
+                    "lr": self.scheduler.get_last_lr()[0],
+                    "images_per_s": self._images_seen / max(self._timed, 1e-9),
+                },
+            )
+            self._running, self._running_count = 0.0, 0
+        if step % max(1, config.eval_every) == 0 and step != self.total_steps:
+            self.evaluate()
+        done = step >= self.total_steps
+        self._stopped_early = config.stop_after is not None and step - self.start_step >= config.stop_after and not done
+        if step % max(1, config.checkpoint_every) == 0 or done or self._stopped_early:
+            # A checkpoint at an epoch's end resumes at the next epoch's start.
+            self._next_epoch_if_done()
+            self.last_checkpoint = self.save_state()
+        return done or self._stopped_early
+
+    def _next_epoch_if_done(self) -> None:
+        if self.batch_in_epoch >= self.steps_per_epoch:
+            self.epoch, self.batch_in_epoch = self.epoch + 1, 0
+
+    # -- export ----------------------------------------------------------------------------------
+    def export(self) -> tuple[Path, int, float]:
+        """Write ``out_dir/<export_name>`` for the proposer; returns its path, step and held-out loss."""
+        config = self.config
+        export_name = config.export_name or f"where2imagine_t{self.T}"
+        export_model = self.model
+        exported_step, exported_val = self.step, self.last_val
+        best_path = self.out_dir / f"{BEST_NAME}.safetensors"
+        if config.export_weights == "best" and best_path.is_file() and _best_saved_val(self.out_dir) < self.last_val:
+            export_model, best_config = load_checkpoint(best_path, device=self.device)
             exported_step, exported_val = int(best_config["train_steps"]), float(best_config["extra"]["val_loss"])
-            log.info("exporting the best held-out weights (step %d, val loss %.4f; last %.4f)", exported_step, exported_val, last_val)
+            log.info(
+                "exporting the best held-out weights (step %d, val loss %.4f; last %.4f)", exported_step, exported_val, self.last_val
+            )
         exported = save_checkpoint(
             export_model,
-            out_dir / export_name,
+            self.out_dir / export_name,
             fp16=config.export_fp16,
-            T=T,
-            dataset_manifest_sha256=manifest_sha,
+            T=self.T,
+            dataset_manifest_sha256=self.manifest_sha,
             train_steps=exported_step,
             extra={
-                "dataset_image_size": int(manifest["image_size"]),
+                "dataset_image_size": int(self.manifest["image_size"]),
                 "val_loss": exported_val,
-                "last_val_loss": last_val,
-                "total_train_steps": step,
-                "baseline_val_loss": baseline_val,
+                "last_val_loss": self.last_val,
+                "total_train_steps": self.step,
+                "baseline_val_loss": self.baseline_val,
                 "loss": config.loss,
                 "train_config": asdict(config),
             },
         )
-    summary = {
-        "finished": finished,
-        "steps": step,
-        "total_steps": total_steps,
-        "resumed_from_step": resumed_from,
-        "steps_this_run": step - start_step,
-        "train_pairs": len(train_set),
-        "val_pairs": len(val_set) if val_set is not None else 0,
-        "T": T,
-        "backbone": config.backbone,
-        "input_size": config.input_size,
-        "loss": config.loss,
-        "train_loss": last_train_loss,
-        "baseline_train_loss": baseline_train,
-        "val_loss": last_val,
-        "baseline_val_loss": baseline_val,
-        "best_val_loss": best_val if math.isfinite(best_val) else float("nan"),
-        "exported_weights": config.export_weights if exported else None,
-        "exported_step": exported_step if exported else None,
-        "exported_val_loss": exported_val if exported else None,
-        "checkpoint": str(last_checkpoint) if last_checkpoint else None,
-        "model": str(exported) if exported else None,
-        "model_sha256": sha256_of(exported) if exported else None,
-        "dataset_manifest_sha256": manifest_sha,
-        "device": str(device),
-        "images_per_s": images_seen / timed if timed > 0 else float("nan"),
-        "elapsed_s": time.perf_counter() - started,
-    }
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
-    if finished:
-        log.info(
-            "Where2Imagine trained: %d steps, val loss %.4f vs mean-predictor %.4f; model %s",
-            step,
-            last_val,
-            baseline_val,
-            exported,
-        )
-    else:
-        log.info("stopped at step %d of %d; run again to resume from %s", step, total_steps, last_checkpoint)
-    return summary
+        return exported, exported_step, exported_val
+
+    def _summary(self, finished: bool, exported: Path | None, exported_step: int, exported_val: float) -> dict[str, Any]:
+        config = self.config
+        return {
+            "finished": finished,
+            "steps": self.step,
+            "total_steps": self.total_steps,
+            "resumed_from_step": self.resumed_from,
+            "steps_this_run": self.step - self.start_step,
+            "train_pairs": len(self.train_set),
+            "val_pairs": len(self.val_set) if self.val_set is not None else 0,
+            "T": self.T,
+            "backbone": config.backbone,
+            "input_size": config.input_size,
+            "loss": config.loss,
+            "train_loss": self.last_train_loss,
+            "baseline_train_loss": self.baseline_train,
+            "val_loss": self.last_val,
+            "baseline_val_loss": self.baseline_val,
+            "best_val_loss": self.best_val if math.isfinite(self.best_val) else float("nan"),
+            "exported_weights": config.export_weights if exported else None,
+            "exported_step": exported_step if exported else None,
+            "exported_val_loss": exported_val if exported else None,
+            "checkpoint": str(self.last_checkpoint) if self.last_checkpoint else None,
+            "model": str(exported) if exported else None,
+            "model_sha256": file_sha256(exported) if exported else None,
+            "dataset_manifest_sha256": self.manifest_sha,
+            "device": str(self.device),
+            "images_per_s": self._images_seen / self._timed if self._timed > 0 else float("nan"),
+            "elapsed_s": time.perf_counter() - self._started,
+        }
 
 
-# -- command line ---------------------------------------------------------------------------------
-
-
-def _field_docs(cls: type) -> dict[str, str]:
-    """Attribute docstrings of a dataclass (the string literal right under each field)."""
-    try:
-        tree = ast.parse(inspect.getsource(cls))
-    except (OSError, TypeError, SyntaxError):
-        return {}
-    docs: dict[str, str] = {}
-    body = tree.body[0].body if tree.body and isinstance(tree.body[0], ast.ClassDef) else []
-    for node, following in zip(body, body[1:]):
-        if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
-            value = following.value if isinstance(following, ast.Expr) else None
-            if isinstance(value, ast.Constant) and isinstance(value.value, str):
-                docs[node.target.id] = " ".join(value.value.split())
-    return docs
-
-
-_CHOICES = {
-    "backbone": BACKBONES,
-    "optimizer": ("adamw", "adam"),
-    "lr_schedule": ("cosine", "constant"),
-    "loss": ("mse", "smooth_l1"),
-    "export_weights": ("last", "best"),
-}
-
-
-def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="imaginenav train where2imagine",
-        description="Train the Where2Imagine waypoint model on a pairs dataset (resumes from out_dir).",
-    )
-    docs = _field_docs(TrainConfig)
-    defaults = TrainConfig()
-    aliases = {"data_dir": ["--data"], "out_dir": ["--out"]}
-    for f in dataclasses.fields(TrainConfig):
-        default = getattr(defaults, f.name)
-        flags = ["--" + f.name.replace("_", "-"), *aliases.get(f.name, [])]
-        help_text = f"{docs.get(f.name, '')} (default: {default})"
-        annotation = str(f.type)
-        if annotation.startswith("bool"):
-            parser.add_argument(*flags, dest=f.name, action=argparse.BooleanOptionalAction, default=default, help=help_text)
-        elif annotation.startswith("int"):
-            parser.add_argument(*flags, dest=f.name, type=int, default=default, help=help_text)
-        elif annotation.startswith("float"):
-            parser.add_argument(*flags, dest=f.name, type=float, default=default, help=help_text)
-        else:
-            choices = _CHOICES.get(f.name)
-            parser.add_argument(*flags, dest=f.name, type=str, default=default, choices=choices, help=help_text)
-    return parser
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``imaginenav train where2imagine ...``: train, print the summary as one JSON line."""
-    args = _parser().parse_args(argv)
-    if not logging.getLogger().handlers:
-        logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    config = TrainConfig(**vars(args))
-    try:
-        summary = train(config)
-    except (DatasetError, CheckpointError, ValueError) as exc:
-        log.error("%s", exc)
-        return 2
-    print(json.dumps(summary))
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
+def train(config: TrainConfig) -> dict[str, Any]:
+    """Train (or resume) one run; returns a summary dict (also written to ``out_dir/summary.json``)."""
+    return Where2ImagineTrainer(config).run()

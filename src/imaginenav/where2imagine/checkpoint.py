@@ -12,16 +12,16 @@ they are cast back to float32 on load.
 from __future__ import annotations
 
 import datetime as _dt
-import hashlib
 import json
 import logging
 import os
-import subprocess
 from pathlib import Path
 from typing import Any
 
 import torch
 
+from imaginenav.core.files import atomic_write_bytes
+from imaginenav.core.provenance import git_revision
 from imaginenav.where2imagine.model import Where2ImagineNet
 
 __all__ = [
@@ -32,8 +32,6 @@ __all__ = [
     "save_checkpoint",
     "load_checkpoint",
     "read_checkpoint_config",
-    "sha256_of",
-    "git_revision",
 ]
 
 log = logging.getLogger(__name__)
@@ -57,34 +55,6 @@ def checkpoint_paths(path: str | os.PathLike) -> tuple[Path, Path]:
     else:
         stem = path
     return stem.with_name(stem.name + ".safetensors"), stem.with_name(stem.name + ".json")
-
-
-def sha256_of(path: str | os.PathLike, chunk_size: int = 1 << 20) -> str:
-    """Hex sha256 of a file's bytes (for run records)."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for chunk in iter(lambda: handle.read(chunk_size), b""):
-            digest.update(chunk)
-    return digest.hexdigest()
-
-
-def git_revision(start: str | os.PathLike | None = None) -> str | None:
-    """The git commit of the checkout holding ``start`` (default: this package), or None."""
-    where = Path(start) if start is not None else Path(__file__).resolve().parent
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=where, capture_output=True, text=True, timeout=5, check=False
-        )
-    except (OSError, subprocess.SubprocessError):
-        return None
-    revision = out.stdout.strip()
-    return revision if out.returncode == 0 and revision else None
-
-
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
 
 
 def save_checkpoint(
@@ -123,8 +93,8 @@ def save_checkpoint(
     if extra:
         config["extra"] = extra
     config_text = json.dumps(config, indent=2, sort_keys=True)
-    _atomic_write_bytes(weights_path, save(tensors, metadata={"format": "pt", "config": config_text}))
-    _atomic_write_bytes(config_path, (config_text + "\n").encode("utf-8"))
+    atomic_write_bytes(weights_path, save(tensors, metadata={"format": "pt", "config": config_text}))
+    atomic_write_bytes(config_path, (config_text + "\n").encode("utf-8"))
     log.info("wrote Where2Imagine checkpoint %s (%s)", weights_path, config["dtype"])
     return weights_path
 
