@@ -95,7 +95,7 @@ if [ -f "$MODEL.safetensors" ]; then
   step "training: done ($MODEL.safetensors)"
 else
   step "training: $MAX_STEPS steps of $BATCH_SIZE at $IMAGE_SIZE px"
-  timed "$IMAGINENAV" train where2imagine --data-dir "$PAIRS" --out-dir "$RUN" --input-size "$IMAGE_SIZE" \
+  timed "$IMAGINENAV" where2imagine train --data-dir "$PAIRS" --out-dir "$RUN" --input-size "$IMAGE_SIZE" \
     --max-steps "$MAX_STEPS" --batch-size "$BATCH_SIZE" --threads "$THREADS" --num-workers 0 --seed "$SEED" --no-progress \
     --hflip --export-weights best
 fi
