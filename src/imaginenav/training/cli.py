@@ -212,9 +212,9 @@ def _input_errors() -> tuple[type[BaseException], ...]:
     from imaginenav.training.evaluate import EvaluationError
     from imaginenav.where2imagine.checkpoint import CheckpointError
     from imaginenav.where2imagine.demonstrator import DemonstratorError
-    from imaginenav.world.episodes import DatasetError as WorldDatasetError
 
-    return (DatasetError, DemonstratorError, CheckpointError, EvaluationError, WorldDatasetError, ValueError, FileNotFoundError)
+    # core's DatasetError covers the episode files', the demonstrations' and the pairs dataset's.
+    return (DatasetError, DemonstratorError, CheckpointError, EvaluationError, ValueError, FileNotFoundError)
 
 
 def _run(name: str, args: argparse.Namespace) -> int:
