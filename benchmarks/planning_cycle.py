@@ -130,7 +130,7 @@ def run(args: argparse.Namespace, tmp: Path) -> dict:
         t1 = time.perf_counter()
         detector.detect(target, views)
         t2 = time.perf_counter()
-        poses = proposer.propose(views)
+        poses = [proposal.pose for proposal in proposer.propose(views)]
         t3 = time.perf_counter()
         imagined = synthesizer.imagine_batch(views, poses)
         t4 = time.perf_counter()

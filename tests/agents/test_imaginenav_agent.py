@@ -140,8 +140,7 @@ def test_agent_finds_the_bed_in_the_other_room_where2imagine(two_room_dataset, t
 
 def test_run_folder_survives_a_cycle_that_turned_around(tmp_path):
     """A cycle with no option worth driving to records choice None; its run folder must still be written."""
-    from imaginenav.agents.imaginenav import CycleRecord
-    from imaginenav.core.types import Intrinsics, View
+    from imaginenav.core.types import CycleRecord, Intrinsics, View
     from imaginenav.runs.episode_report import write_episode_folder
 
     view = View(
@@ -212,6 +211,7 @@ def test_a_waypoint_the_controller_cannot_step_toward_is_not_offered_again():
     from imaginenav.agents.imaginenav import ImagineNavAgent, ImagineNavAgentConfig
     from imaginenav.core.geometry import RelativePose
     from imaginenav.core.observations import CameraSpec, camera_key
+    from imaginenav.core.protocols import Proposal
     from imaginenav.core.types import Action, Decision, Intrinsics
 
     headings = tuple(_math.radians(h) for h in (0, 60, 120, 180, 240, 300))
@@ -221,7 +221,7 @@ def test_a_waypoint_the_controller_cannot_step_toward_is_not_offered_again():
         uses_imagination = False
 
         def propose(self, views):
-            return [RelativePose(0.0, 2.0, 0.0) for _ in views]
+            return [Proposal(RelativePose(0.0, 2.0, 0.0)) for _ in views]
 
     class FirstOption:
         def choose(self, target, options):
@@ -253,3 +253,99 @@ def test_a_waypoint_the_controller_cannot_step_toward_is_not_offered_again():
     chosen = [rec.decision["choice"] for rec in agent.history]
     assert action in (Action.TURN_LEFT, Action.TURN_RIGHT)  # all six failed: it turns around
     assert chosen[:6] == [0, 1, 2, 3, 4, 5] and chosen[6] is None
+
+
+def _rig_obs(size: int = 16, depth: float = 5.0) -> dict:
+    from imaginenav.core.observations import camera_key
+
+    obs = {"gps": np.zeros(2, np.float32), "compass": np.zeros(1, np.float32), "objectgoal": np.array([1])}
+    for k in range(6):
+        obs[camera_key("rgb", k)] = np.zeros((size, size, 3), np.uint8)
+        obs[camera_key("depth", k)] = np.full((size, size, 1), depth, np.float32)
+    return obs
+
+
+def test_agent_uses_the_declared_capabilities_of_its_components():
+    """Proposals say which were pulled back (the cycle record copies it), imagination goes through
+    ``imagine_batch`` (the Protocol's default for a synthesizer that only has ``imagine``), and the
+    controller's ``status`` is what the cycle records; the agent keeps ``history`` and ``events``."""
+    import math as _math
+
+    from imaginenav.agents.imaginenav import ImagineNavAgent, ImagineNavAgentConfig
+    from imaginenav.core.geometry import RelativePose
+    from imaginenav.core.observations import CameraSpec
+    from imaginenav.core.protocols import (
+        Proposal,
+        RecordsHistory,
+        ViewSynthesizer,
+        WaypointProposer,
+    )
+    from imaginenav.core.types import Decision, Intrinsics
+
+    headings = tuple(_math.radians(h) for h in (0, 60, 120, 180, 240, 300))
+    spec = CameraSpec(Intrinsics.from_hfov(16, 16, 79.0), rig_headings=headings)
+
+    class EveryOtherPulledBack(WaypointProposer):
+        def propose(self, views):
+            return [Proposal(RelativePose(0.0, 1.0 if k % 2 else 2.0, 0.0), pulled_back=bool(k % 2)) for k in range(len(views))]
+
+    class Tinting(ViewSynthesizer):
+        has_semantics = False
+
+        def __init__(self):
+            self.calls = 0
+
+        def imagine(self, view, pose):
+            self.calls += 1
+            return view.with_(rgb=np.full_like(view.rgb, int(10 * pose.dy)))
+
+    class Last:
+        def choose(self, target, options):
+            self.seen = [int(o.view.rgb[0, 0, 0]) for o in options]
+            return Decision(choice=len(options) - 1, reason="last")
+
+    class NoDetection:
+        def detect(self, target, views):
+            return []
+
+    class OneStepThenReached:
+        status = "idle"
+
+        def reset(self, goal, obs=None):
+            self.status, self.steps = "running", 0
+
+        def act(self, obs):
+            if self.steps:
+                self.status = "reached"
+                return None
+            self.steps += 1
+            return 1
+
+    synthesizer, planner = Tinting(), Last()
+    agent = ImagineNavAgent(
+        ImagineNavAgentConfig(), spec, proposer=EveryOtherPulledBack(), synthesizer=synthesizer, planner=planner,
+        detector=NoDetection(), controller=OneStepThenReached(), target_name="bed",
+    )
+    assert isinstance(agent, RecordsHistory) and isinstance(synthesizer, ViewSynthesizer)
+    agent.reset()
+    assert agent.act(_rig_obs()) == 1
+    agent.act(_rig_obs())  # the controller is done: the next cycle starts
+    first = agent.history[0]
+    assert synthesizer.calls >= 6 and planner.seen == [20, 10, 20, 10, 20, 10]
+    assert [p["pulled_back"] for p in first.proposals] == [False, True] * 3
+    assert first.controller == {"status": "reached", "steps": 1}
+    assert first.to_dict()["decision"]["choice"] == 5
+    agent.reset()
+    assert agent.history == [] and agent.events == []
+
+
+def test_agent_that_imagines_needs_a_synthesizer():
+    from imaginenav.agents.imaginenav import ImagineNavAgent, ImagineNavAgentConfig
+    from imaginenav.core.observations import CameraSpec
+    from imaginenav.core.types import Intrinsics
+
+    with pytest.raises(ValueError, match="no synthesizer"):
+        ImagineNavAgent(
+            ImagineNavAgentConfig(imagine=True), CameraSpec(Intrinsics.from_hfov(16, 16, 79.0)), proposer=None,
+            synthesizer=None, planner=None, detector=None, controller=None,
+        )

@@ -148,7 +148,7 @@ def test_reached_goal_returns_none_without_stepping(checkpoint):
     controller = VERPointNavController(checkpoint)
     controller.reset(RelativePose(0.1, 0.2, 0.0), _obs())
     assert controller.act(_obs()) is None
-    assert controller.last_status == "reached"
+    assert controller.status == "reached"
 
 
 def test_goal_is_tracked_by_odometry(checkpoint):
@@ -180,7 +180,7 @@ def test_policy_stop_ends_subgoal(tmp_path):
     torch.save({"state_dict": policy.state_dict()}, path)
     controller = VERPointNavController(path)
     controller.reset(RelativePose(0.0, 3.0), _obs())
-    assert controller.act(_obs()) is None and controller.last_status == "policy_stop"
+    assert controller.act(_obs()) is None and controller.status == "policy_stop"
     controller = VERPointNavController(path, config=VERControllerConfig(stop_on_policy_stop=False))
     controller.reset(RelativePose(1.0, 3.0), _obs())  # goal to the right (dx > 0)
     assert controller.act(_obs()) == Action.TURN_RIGHT
@@ -191,7 +191,7 @@ def test_step_budget_gives_up(checkpoint):
     controller.reset(RelativePose(0.0, 10.0), _obs())
     actions = [controller.act(_obs()) for _ in range(4)]
     assert all(a is not None for a in actions[:3])
-    assert actions[3] is None and controller.last_status == "budget"
+    assert actions[3] is None and controller.status == "budget"
 
 
 def test_missing_checkpoint_is_a_clear_error(tmp_path):

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from imaginenav.core.errors import PlannerInputError
 from imaginenav.core.geometry import RelativePose
 from imaginenav.core.protocols import Option, Planner
 from imaginenav.core.types import Intrinsics, View
 from imaginenav.planners.random_planner import RandomPlanner
 from imaginenav.planners.semantic import (
-    PlannerInputError,
     SemanticPlanner,
     SemanticsRequiredError,
     UnknownTargetError,
@@ -90,3 +90,11 @@ def test_random_planner_is_uniform_and_seeded() -> None:
     assert [again.choose("chair", options).choice for _ in range(600)] == choices
     with pytest.raises(PlannerInputError):
         planner.choose("chair", [])
+
+
+def test_planners_declare_whether_they_read_semantics() -> None:
+    """The semantic stand-in reads the category channel; the random planner inherits the Protocol's False."""
+    assert SemanticPlanner(category_table=TABLE).needs_semantics is True
+    assert RandomPlanner().needs_semantics is False and isinstance(RandomPlanner(), Planner)
+    # Both planners raise the one PlannerInputError, which is a ValueError.
+    assert issubclass(SemanticsRequiredError, PlannerInputError) and issubclass(PlannerInputError, ValueError)

@@ -11,10 +11,11 @@ import time
 import numpy as np
 import pytest
 
+from imaginenav.core.errors import PlannerInputError
 from imaginenav.core.geometry import RelativePose
 from imaginenav.core.protocols import Option, Planner
 from imaginenav.core.types import Intrinsics, View
-from imaginenav.planners.vlm import PlannerInputError, VLMPlanner, VLMPlannerConfig, free_space_ahead
+from imaginenav.planners.vlm import VLMPlanner, VLMPlannerConfig, free_space_ahead
 from imaginenav.vlm.client import VLMBudgetExceeded, VLMConfig
 from imaginenav.vlm.testing import Reply, decode_data_url, image_urls, message_texts
 
@@ -70,7 +71,7 @@ def test_request_carries_model_goal_options_one_stitched_image_and_answer_format
     server.reply('{"Reason": "a bedroom door is visible", "Choice": 3}', usage={
         "prompt_tokens": 3000, "completion_tokens": 40, "total_tokens": 3040})
     planner = make_planner()
-    assert isinstance(planner, Planner)
+    assert isinstance(planner, Planner) and planner.needs_semantics is False  # it reads pixels only
     decision = planner.choose("bed", options)
 
     assert (decision.choice, decision.fallback) == (2, False)

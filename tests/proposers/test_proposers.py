@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from imaginenav.core.geometry import camera_to_world
-from imaginenav.core.protocols import WaypointProposer
+from imaginenav.core.protocols import Proposal, WaypointProposer
 from imaginenav.core.types import Intrinsics, View
 from imaginenav.proposers.common import to_body_frame
 from imaginenav.proposers.uniform import NoImaginationProposer, UniformProposer
@@ -38,8 +38,10 @@ def _panorama(wall_at=(1,)):
 def test_uniform_proposer_two_metres_ahead_of_each_view_with_pull_back():
     proposer = UniformProposer(distance=2.0)
     assert isinstance(proposer, WaypointProposer) and proposer.uses_imagination
-    poses = proposer.propose(_panorama(wall_at=(1, 4)))
-    assert len(poses) == 6 and proposer.last_pulled_back == [False, True, False, False, True, False]
+    proposals = proposer.propose(_panorama(wall_at=(1, 4)))
+    assert all(isinstance(p, Proposal) for p in proposals)
+    assert [p.pulled_back for p in proposals] == [False, True, False, False, True, False]
+    poses = [p.pose for p in proposals]
     for k, pose in enumerate(poses):
         assert pose.dx == pytest.approx(0.0) and pose.theta == 0.0
         assert pose.dy == pytest.approx(0.9 if k in (1, 4) else 2.0, abs=0.02)
@@ -47,7 +49,9 @@ def test_uniform_proposer_two_metres_ahead_of_each_view_with_pull_back():
     bearings = [math.degrees(to_body_frame(v, p).bearing) % 360 for v, p in zip(_panorama(), poses)]
     assert bearings == pytest.approx([0, 60, 120, 180, 240, 300], abs=1e-6)
     assert not NoImaginationProposer().uses_imagination
-    assert UniformProposer(pull_back=False).propose(_panorama())[1].dy == 2.0
+    # Without the pull-back nothing moves, and no proposal says it was pulled back.
+    unpulled = UniformProposer(pull_back=False).propose(_panorama(wall_at=(1, 4)))
+    assert unpulled[1].pose.dy == 2.0 and not any(p.pulled_back for p in unpulled)
 
 
 @pytest.fixture()
@@ -65,9 +69,10 @@ def test_where2imagine_proposer_batches_views_and_pulls_back(constant_checkpoint
     calls = []
     forward = proposer.model.forward
     proposer.model.forward = lambda x: calls.append(x.shape) or forward(x)
-    poses = proposer.propose(views)
+    proposals = proposer.propose(views)
     assert calls == [(6, 3, 32, 32)]  # one forward pass over the six views
-    assert len(poses) == 6 and proposer.last_pulled_back == [False, False, False, True, False, False]
+    assert [p.pulled_back for p in proposals] == [False, False, False, True, False, False]
+    poses = [p.pose for p in proposals]
     for k, (raw, pose) in enumerate(zip(proposer.last_raw, poses)):
         assert raw.as_tuple() == pytest.approx((0.4, 1.8, 0.2), abs=1e-5)
         if k == 3:

@@ -23,7 +23,7 @@ from imaginenav.synthesizers.remote import RemoteViewSynthesizer, SynthesizerSer
 from imaginenav.synthesizers.server import serve_synthesizer
 
 
-class ShiftSynthesizer:
+class ShiftSynthesizer(ViewSynthesizer):
     """Deterministic stand-in: shifts the image right by 10 px per metre of dx, tints by theta."""
 
     has_semantics = True
@@ -36,7 +36,7 @@ class ShiftSynthesizer:
         return view.with_(rgb=rgb, semantic=sem, category=sem + 1, meta={"pose": pose.to_dict()})
 
 
-class SmallOutputSynthesizer:
+class SmallOutputSynthesizer(ViewSynthesizer):
     """Returns a 32x32 image of the source's top-left colour (as a 256x256 model would)."""
 
     has_semantics = False
@@ -47,7 +47,7 @@ class SmallOutputSynthesizer:
         return view.with_(rgb=rgb, depth=np.zeros((32, 32), np.float32), meta={"valid_box": [0, 0, 16, 32]})
 
 
-class SlowSynthesizer:
+class SlowSynthesizer(ViewSynthesizer):
     has_semantics = False
 
     def __init__(self, delay_s: float):
@@ -58,7 +58,7 @@ class SlowSynthesizer:
         return view
 
 
-class FailingSynthesizer:
+class FailingSynthesizer(ViewSynthesizer):
     has_semantics = False
 
     def imagine(self, view: View, pose: RelativePose) -> View:
@@ -224,6 +224,23 @@ def test_client_url_forms(shift_server):
         assert RemoteViewSynthesizer(url).model == "shift"
     with pytest.raises(ValueError, match="http://host:port"):
         RemoteViewSynthesizer("ftp://example", check_health=False)
+
+
+class ImagineOnly:
+    """Has ``imagine`` but declares neither ``has_semantics`` nor ``imagine_batch``: not a ViewSynthesizer."""
+
+    def imagine(self, view: View, pose: RelativePose) -> View:  # pragma: no cover - never served
+        return view
+
+
+def test_server_refuses_what_is_not_a_view_synthesizer_and_batches_through_the_default():
+    with pytest.raises(TypeError, match="not a ViewSynthesizer.*imagine_batch"):
+        serve_synthesizer(ImagineOnly())
+    # A subclass of the Protocol that writes only `imagine` gets the default `imagine_batch`.
+    assert ShiftSynthesizer.imagine_batch is ViewSynthesizer.imagine_batch
+    with serve_synthesizer(FailingSynthesizer()) as server:
+        client = RemoteViewSynthesizer(server.url)
+        assert client.has_semantics is False
 
 
 def test_server_cli_serves_a_class():

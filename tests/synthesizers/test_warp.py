@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from imaginenav.core.geometry import RelativePose, apply_relative_pose, camera_to_world
+from imaginenav.core.protocols import EnvBound, ViewSynthesizer
 from imaginenav.core.types import Intrinsics, View
 from imaginenav.synthesizers.warp import WarpConfig, WarpInputError, WarpSynthesizer, target_camera_pose
 
@@ -211,8 +212,11 @@ def test_batch_and_missing_channels_and_bad_input() -> None:
 class _RayCastEnv:
     """A stand-in env: renders the analytic room at an episode-frame pose, as NavEnv.render_episode_pose."""
 
-    def __init__(self) -> None:
+    def __init__(self, camera_height: float = CAMERA_HEIGHT) -> None:
+        from imaginenav.core.observations import CameraSpec
+
         self.calls: list[tuple] = []
+        self.camera_spec = CameraSpec(intrinsics=INTRINSICS, camera_height=camera_height)
 
     def render_episode_pose(self, position, yaw, heading_offsets=(0.0,), pitch=0.0):
         self.calls.append((np.asarray(position, dtype=float), yaw, tuple(heading_offsets), pitch))
@@ -226,13 +230,26 @@ def test_oracle_renders_true_view_and_agrees_with_warp() -> None:
     pitch = math.radians(-10.0)
     source_pose = camera_to_world(SOURCE_POSITION, SOURCE_YAW, pitch, CAMERA_HEIGHT)
     source = make_view(source_pose, heading_offset=math.radians(120.0))
-    oracle = OracleSynthesizer(camera_height=CAMERA_HEIGHT)
+    oracle = OracleSynthesizer()
+    assert isinstance(oracle, EnvBound) and isinstance(oracle, ViewSynthesizer) and oracle.has_semantics
     with pytest.raises(OracleNotBoundError, match="bind"):
         oracle.imagine(source, pose)
     with pytest.raises(TypeError, match="render_episode_pose"):
         oracle.bind(object())
     env = _RayCastEnv()
-    truth = oracle.bind(env).imagine(source, pose)
+    oracle.bind(env)
+    # The camera height comes from the bound renderer's camera spec unless it is given.
+    assert oracle.camera_height == CAMERA_HEIGHT
+    assert OracleSynthesizer(_RayCastEnv(camera_height=1.25)).camera_height == 1.25
+    assert OracleSynthesizer(_RayCastEnv(camera_height=1.25), camera_height=0.5).camera_height == 0.5
+    truth = oracle.imagine(source, pose)
+    # The default imagine_batch (the Protocol's) imagines each pair in turn, and checks the lengths.
+    (again,) = oracle.imagine_batch([source], [pose])
+    assert np.array_equal(again.rgb, truth.rgb)
+    with pytest.raises(ValueError, match="1 views but 0 poses"):
+        oracle.imagine_batch([source], [])
+    env.calls.clear()
+    truth = oracle.imagine(source, pose)
 
     position, yaw = apply_relative_pose(SOURCE_POSITION, SOURCE_YAW, pose)
     called_position, called_yaw, offsets, called_pitch = env.calls[0]

@@ -18,22 +18,29 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable, Generator, Mapping, Sequence
 
 import numpy as np
 
 from imaginenav.core.geometry import RelativePose, compose, relative_pose_to_goal, wrap_angle
 from imaginenav.core.observations import CameraSpec, agent_pose, views_from_observations
-from imaginenav.core.protocols import Detection, Option
-from imaginenav.core.types import Action, Decision, View
+from imaginenav.core.protocols import (
+    Detection,
+    Option,
+    Planner,
+    PointGoalController,
+    TargetDetector,
+    ViewSynthesizer,
+    WaypointProposer,
+)
+from imaginenav.core.types import Action, CycleRecord, Decision, View
 
 logger = logging.getLogger(__name__)
 
 __all__ = [
     "ImagineNavAgentConfig",
     "ImagineNavAgent",
-    "CycleRecord",
     "body_pose_of",
     "target_surface_points",
     "approach_target",
@@ -77,52 +84,33 @@ class ImagineNavAgentConfig:
     """The env's turn step, for the turning panorama and facing the target."""
 
 
-@dataclass
-class CycleRecord:
-    """Everything one planning cycle saw and decided."""
-
-    index: int
-    step: int
-    pose: dict[str, float]
-    """The agent's pose in the episode frame at the cycle's start (dx right, dy forward, theta)."""
-    proposals: list[dict[str, Any]] = field(default_factory=list)
-    decision: dict[str, Any] = field(default_factory=dict)
-    controller: dict[str, Any] = field(default_factory=dict)
-    views: list[View] = field(default_factory=list, repr=False)
-    imagined: list[View] = field(default_factory=list, repr=False)
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "index": self.index,
-            "step": self.step,
-            "pose": self.pose,
-            "proposals": self.proposals,
-            "decision": self.decision,
-            "controller": self.controller,
-        }
-
-
 def body_pose_of(view: View, pose: RelativePose) -> RelativePose:
     """A pose given in a rig camera's frame, expressed in the body frame (rotate by its heading)."""
     return compose(RelativePose(0.0, 0.0, view.heading_offset), pose)
 
 
 class ImagineNavAgent:
-    """habitat ``Agent``: ``reset()``, then ``act(observations) -> action id`` each step."""
+    """habitat ``Agent``: ``reset()``, then ``act(observations) -> action id`` each step.
+
+    It is ``core.protocols.RecordsHistory``: ``history`` (a ``CycleRecord`` per planning cycle) and
+    ``events`` (target seen, approach, stop), cleared by ``reset()``."""
 
     def __init__(
         self,
         config: ImagineNavAgentConfig,
         camera_spec: CameraSpec,
         *,
-        proposer,
-        synthesizer,
-        planner,
-        detector,
-        controller,
+        proposer: WaypointProposer,
+        synthesizer: ViewSynthesizer | None,
+        planner: Planner,
+        detector: TargetDetector,
+        controller: PointGoalController,
         target_name: str | None = None,
         category_names: Mapping[int, str] | None = None,
     ) -> None:
+        """``synthesizer`` may be None only when ``config.imagine`` is False (nothing is imagined)."""
+        if config.imagine and synthesizer is None:
+            raise ValueError("ImagineNavAgent imagines views (config.imagine) but was given no synthesizer")
         self.config = config
         self.camera_spec = camera_spec
         self.proposer = proposer
@@ -229,10 +217,7 @@ class ImagineNavAgent:
                     record.controller = {"status": "target_seen", "steps": self._steps - steps_before}
                     yield from self._approach(obs, target, detections, views_now)
                     return
-            record.controller = {
-                "status": getattr(self.controller, "status", "done"),
-                "steps": self._steps - steps_before,
-            }
+            record.controller = {"status": self.controller.status, "steps": self._steps - steps_before}
             if self._steps == steps_before:
                 # The controller could not take a single step toward it (no path on its map): do not
                 # offer that waypoint again, or the next cycle, seeing the same views, would choose it again.
@@ -259,21 +244,24 @@ class ImagineNavAgent:
         return fresh or reachable
 
     def _options(self, views: Sequence[View]) -> tuple[list[Option], list[dict[str, Any]]]:
-        poses = self.proposer.propose(views)
-        pulled = list(getattr(self.proposer, "last_pulled_back", None) or [False] * len(views))
+        proposed = self.proposer.propose(views)
+        poses = [p.pose for p in proposed]
         if self.config.imagine:
-            if hasattr(self.synthesizer, "imagine_batch"):
-                imagined = list(self.synthesizer.imagine_batch(list(views), list(poses)))
-            else:
-                imagined = [self.synthesizer.imagine(v, p) for v, p in zip(views, poses)]
+            assert self.synthesizer is not None  # the constructor refuses imagining without one
+            imagined = list(self.synthesizer.imagine_batch(list(views), poses))
         else:
             imagined = list(views)
         options, proposals = [], []
-        for i, (view, pose, image) in enumerate(zip(views, poses, imagined)):
-            body = body_pose_of(view, pose)
+        for i, (view, proposal, image) in enumerate(zip(views, proposed, imagined)):
+            body = body_pose_of(view, proposal.pose)
             options.append(Option(view=image, pose=body, label=f"{i + 1}"))
             proposals.append(
-                {"view": i, "camera_frame": pose.to_dict(), "body_frame": body.to_dict(), "pulled_back": bool(pulled[i])}
+                {
+                    "view": i,
+                    "camera_frame": proposal.pose.to_dict(),
+                    "body_frame": body.to_dict(),
+                    "pulled_back": bool(proposal.pulled_back),
+                }
             )
         return options, proposals
 
@@ -347,8 +335,8 @@ def approach_target(
     *,
     config: ImagineNavAgentConfig,
     camera_spec: CameraSpec,
-    detector,
-    controller,
+    detector: TargetDetector,
+    controller: PointGoalController,
     log: Callable[..., None],
 ) -> Generator[int, Mapping[str, Any], None]:
     """Approach a detected target and STOP: a generator of actions, sent each new observation.

@@ -41,6 +41,7 @@ from torch import nn
 
 from imaginenav.core.geometry import RelativePose, compose, polar_from_relative, relative_pose_to_goal
 from imaginenav.core.observations import agent_pose
+from imaginenav.core.protocols import PointGoalController
 from imaginenav.core.types import Action
 
 logger = logging.getLogger(__name__)
@@ -502,7 +503,7 @@ def _odometry(obs: Mapping[str, Any]) -> RelativePose:
     return agent_pose(obs)
 
 
-class VERPointNavController:
+class VERPointNavController(PointGoalController):
     """PointGoalController driving a habitat-baselines VER PointNav policy on depth.
 
     ``reset(goal, obs)`` takes the sub-goal in the agent's frame and fixes it in the episode frame
@@ -520,7 +521,7 @@ class VERPointNavController:
         self.num_actions = self.policy.action_distribution.linear.out_features
         self._goal_in_episode: RelativePose | None = None
         self._goal_in_agent: RelativePose | None = None
-        self.last_status = "idle"
+        self.status = "idle"
         """Why the last sub-goal ended: 'reached', 'policy_stop', 'budget', or 'running'/'idle'."""
         self._reset_recurrent()
 
@@ -533,7 +534,7 @@ class VERPointNavController:
         self._goal_in_agent = goal
         self._goal_in_episode = compose(_odometry(obs), goal) if obs is not None else None
         self._reset_recurrent()
-        self.last_status = "running"
+        self.status = "running"
 
     def goal_in_agent_frame(self, obs: Mapping[str, Any]) -> RelativePose:
         """The sub-goal in the agent's current frame, by odometry."""
@@ -547,10 +548,10 @@ class VERPointNavController:
         rel = self.goal_in_agent_frame(obs)
         rho, theta = polar_from_relative(rel)
         if rho < self.config.reach_radius:
-            self.last_status = "reached"
+            self.status = "reached"
             return None
         if self._steps >= self.config.max_steps:
-            self.last_status = "budget"
+            self.status = "budget"
             logger.info("VER controller gave up after %d steps, %.2f m from the sub-goal", self._steps, rho)
             return None
         if self.config.depth_key not in obs:
@@ -567,7 +568,7 @@ class VERPointNavController:
         self._steps += 1
         if action == Action.STOP:
             if self.config.stop_on_policy_stop:
-                self.last_status = "policy_stop"
+                self.status = "policy_stop"
                 return None
             # The policy thinks it has arrived but odometry disagrees: turn towards the goal instead.
             action = int(Action.TURN_LEFT if theta > 0 else Action.TURN_RIGHT)

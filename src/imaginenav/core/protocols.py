@@ -1,4 +1,21 @@
-"""One small Protocol per pluggable part. Implementations live elsewhere."""
+"""One small Protocol per pluggable part, with the capabilities it declares. Implementations live elsewhere.
+
+Components take one another by these types (the ImagineNav agent's constructor names one per
+part), and what a caller may rely on is a member here, never something probed with ``hasattr``:
+
+* a :class:`WaypointProposer` returns :class:`Proposal` s (each says whether it was pulled back to
+  free space) and declares ``uses_imagination``;
+* a :class:`ViewSynthesizer` declares ``has_semantics`` and has ``imagine_batch``;
+* a :class:`Planner` declares ``needs_semantics``; a :class:`PointGoalController` has ``status``;
+* a component that needs the simulator is :class:`EnvBound` (``bind(env)``); an agent that keeps
+  what it did is :class:`RecordsHistory` (``history``, ``events``).
+
+An implementation may subclass its Protocol explicitly to inherit the defaults written here
+(``imagine_batch`` imagines one view after another, ``uses_imagination`` is True,
+``needs_semantics`` False); a class that does not must define every member itself.
+
+May import: ``core`` only (geometry, observations, types).
+"""
 
 from __future__ import annotations
 
@@ -6,12 +23,16 @@ from dataclasses import dataclass
 from typing import Any, Mapping, Protocol, Sequence, runtime_checkable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from imaginenav.core.geometry import RelativePose
-from imaginenav.core.types import Decision, View
+from imaginenav.core.observations import CameraSpec
+from imaginenav.core.types import CycleRecord, Decision, View
 
 __all__ = [
     "PoseRenderer",
+    "EpisodePoseRenderer",
+    "Proposal",
     "WaypointProposer",
     "ViewSynthesizer",
     "Option",
@@ -19,7 +40,9 @@ __all__ = [
     "Detection",
     "TargetDetector",
     "PointGoalController",
+    "EnvBound",
     "Agent",
+    "RecordsHistory",
 ]
 
 
@@ -35,10 +58,40 @@ class PoseRenderer(Protocol):
 
 
 @runtime_checkable
-class WaypointProposer(Protocol):
-    """Proposes one relative pose per view, in the frame of that view's camera."""
+class EpisodePoseRenderer(Protocol):
+    """Renders cameras at a pose in the current *episode frame* (every ``envs.base.NavEnv`` does)."""
 
-    def propose(self, views: Sequence[View]) -> list[RelativePose]: ...
+    camera_spec: CameraSpec
+    """The cameras rendered (their height above the floor position given)."""
+
+    def render_episode_pose(
+        self, position: ArrayLike, yaw: float, heading_offsets: Sequence[float] = (0.0,), pitch: float = 0.0
+    ) -> list[View]:
+        """One view per heading offset (radians CCW), posed in the episode frame."""
+        ...
+
+
+@dataclass(frozen=True)
+class Proposal:
+    """One waypoint a proposer proposes for one view."""
+
+    pose: RelativePose
+    """In the frame of the view's camera (``dy`` along its level viewing direction, ``dx`` to its right)."""
+    pulled_back: bool = False
+    """True when the proposer moved the waypoint back toward the camera, out of an obstacle."""
+
+
+@runtime_checkable
+class WaypointProposer(Protocol):
+    """Proposes one waypoint per view, in the frame of that view's camera."""
+
+    uses_imagination: bool = True
+    """False: the planner is to see the current views, not views imagined at the proposals (the
+    paper's "w/o imagination" ablation); the agent's builder reads it."""
+
+    def propose(self, views: Sequence[View]) -> list[Proposal]:
+        """One proposal per view, in the views' order."""
+        ...
 
 
 @runtime_checkable
@@ -49,6 +102,13 @@ class ViewSynthesizer(Protocol):
     """Whether imagined views carry a semantic channel (the semantic stand-in planner needs it)."""
 
     def imagine(self, view: View, pose: RelativePose) -> View: ...
+
+    def imagine_batch(self, views: Sequence[View], poses: Sequence[RelativePose]) -> list[View]:
+        """One imagined view per (view, pose) pair; by default :meth:`imagine` on each in turn
+        (a model that batches overrides it)."""
+        if len(views) != len(poses):
+            raise ValueError(f"imagine_batch got {len(views)} views but {len(poses)} poses")
+        return [self.imagine(view, pose) for view, pose in zip(views, poses)]
 
 
 @dataclass
@@ -64,6 +124,10 @@ class Option:
 @runtime_checkable
 class Planner(Protocol):
     """Picks the most promising option for finding ``target``."""
+
+    needs_semantics: bool = False
+    """True when it reads the option views' ``category`` channel (so the views' synthesizer must
+    have ``has_semantics``)."""
 
     def choose(self, target: str, options: Sequence[Option]) -> Decision: ...
 
@@ -91,10 +155,24 @@ class TargetDetector(Protocol):
 class PointGoalController(Protocol):
     """Drives to a sub-goal given in the agent's frame at reset, tracked by odometry after."""
 
+    status: str
+    """Where the current sub-goal stands: 'running' while driving, then why it ended (the geometric
+    controller: 'reached' or 'gave_up'; VER: 'reached', 'policy_stop' or 'budget')."""
+
     def reset(self, goal: RelativePose, obs: Mapping[str, Any] | None = None) -> None: ...
 
     def act(self, obs: Mapping[str, Any]) -> int | None:
         """The next action id, or None when the sub-goal is reached or given up."""
+        ...
+
+
+@runtime_checkable
+class EnvBound(Protocol):
+    """A component that needs the env itself (the oracle synthesizer renders through it); whoever
+    builds it calls ``bind(env)`` once the env exists, before the first episode."""
+
+    def bind(self, env: Any) -> None:
+        """Attach ``env`` (an ``envs.base.NavEnv``); raises ``TypeError`` for an env it cannot use."""
         ...
 
 
@@ -105,3 +183,13 @@ class Agent(Protocol):
     def reset(self) -> None: ...
 
     def act(self, observations: Mapping[str, Any]) -> int | dict[str, int]: ...
+
+
+@runtime_checkable
+class RecordsHistory(Protocol):
+    """An agent that keeps what its episode did (run folders and eval read it); ``reset()`` clears it."""
+
+    history: list[CycleRecord]
+    """One record per planning cycle, in order."""
+    events: list[dict[str, Any]]
+    """Everything else worth recording (target seen, approach, stop), each with its ``step`` and ``event``."""

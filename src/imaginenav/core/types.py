@@ -1,4 +1,4 @@
-"""Plain data passed between components: camera intrinsics, views, actions, decisions."""
+"""Plain data passed between components: camera intrinsics, views, actions, decisions, cycle records."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Action", "Intrinsics", "View", "Decision", "ACTION_NAMES"]
+__all__ = ["Action", "Intrinsics", "View", "Decision", "CycleRecord", "ACTION_NAMES"]
 
 
 class Action(enum.IntEnum):
@@ -117,3 +117,28 @@ class Decision:
     """True when the choice is a recorded fallback rather than the planner's own answer."""
     usage: dict[str, Any] = field(default_factory=dict)
     """Token usage and call counts, where a model was called."""
+
+
+@dataclass
+class CycleRecord:
+    """Everything one planning cycle saw and decided (what run folders and eval read of an agent)."""
+
+    index: int
+    step: int
+    pose: dict[str, float]
+    """The agent's pose in the episode frame at the cycle's start (dx right, dy forward, theta)."""
+    proposals: list[dict[str, Any]] = field(default_factory=list)
+    decision: dict[str, Any] = field(default_factory=dict)
+    controller: dict[str, Any] = field(default_factory=dict)
+    views: list[View] = field(default_factory=list, repr=False)
+    imagined: list[View] = field(default_factory=list, repr=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "index": self.index,
+            "step": self.step,
+            "pose": self.pose,
+            "proposals": self.proposals,
+            "decision": self.decision,
+            "controller": self.controller,
+        }

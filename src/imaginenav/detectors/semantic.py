@@ -18,7 +18,7 @@ from typing import Mapping, Sequence
 import numpy as np
 from scipy import ndimage
 
-from imaginenav.core.protocols import Detection
+from imaginenav.core.protocols import Detection, TargetDetector
 from imaginenav.core.types import View
 from imaginenav.planners.semantic import SemanticsRequiredError, resolve_category_id
 
@@ -27,7 +27,7 @@ __all__ = ["SemanticDetector"]
 _EIGHT_CONNECTED = np.ones((3, 3), dtype=bool)
 
 
-class SemanticDetector:
+class SemanticDetector(TargetDetector):
     """Finds the target category in each view's ``category`` channel, one detection per view at most."""
 
     name = "semantic"

@@ -17,7 +17,7 @@ import logging
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 
-from imaginenav.core.protocols import Detection
+from imaginenav.core.protocols import Detection, TargetDetector
 from imaginenav.core.types import View
 from imaginenav.planners.vlm import goal_display_name, render_template
 from imaginenav.vlm.client import ExchangeLog, VLMClient, VLMConfig, VLMRequestError, load_prompt
@@ -69,7 +69,7 @@ class DetectionRecord:
     """True when no usable answer came (bad replies or a failed request)."""
 
 
-class VLMDetector:
+class VLMDetector(TargetDetector):
     """``TargetDetector`` over an OpenAI-compatible VLM; see the module docstring."""
 
     def __init__(self, config: VLMDetectorConfig | None = None, client: VLMClient | None = None) -> None:

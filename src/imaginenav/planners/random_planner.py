@@ -6,14 +6,14 @@ from typing import Sequence
 
 import numpy as np
 
-from imaginenav.core.protocols import Option
+from imaginenav.core.errors import PlannerInputError
+from imaginenav.core.protocols import Option, Planner
 from imaginenav.core.types import Decision
-from imaginenav.planners.semantic import PlannerInputError
 
 __all__ = ["RandomPlanner"]
 
 
-class RandomPlanner:
+class RandomPlanner(Planner):
     """Chooses uniformly at random; seeded, so a run is reproducible."""
 
     name = "random"

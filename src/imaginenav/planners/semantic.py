@@ -21,22 +21,18 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from imaginenav.core.protocols import Option
+from imaginenav.core.errors import PlannerInputError
+from imaginenav.core.protocols import Option, Planner
 from imaginenav.core.types import Decision, View
 
 __all__ = [
     "SemanticPlannerConfig",
     "SemanticPlanner",
-    "PlannerInputError",
     "SemanticsRequiredError",
     "UnknownTargetError",
     "normalize_category",
     "resolve_category_id",
 ]
-
-
-class PlannerInputError(ValueError):
-    """Options given to a planner are unusable (none at all, malformed views)."""
 
 
 class SemanticsRequiredError(PlannerInputError):
@@ -77,12 +73,12 @@ class SemanticPlannerConfig:
     the default straddles the horizon at camera height, where walls and furniture stop the eye."""
 
 
-class SemanticPlanner:
+class SemanticPlanner(Planner):
     """Offline stand-in for the VLM planner: target pixels first, then free space ahead."""
 
     name = "semantic"
     needs_semantics = True
-    """It reads the options' category channel: the factory refuses a synthesizer without one."""
+    """It reads the options' category channel: the agent's builder refuses a synthesizer without one."""
 
     def __init__(
         self, config: SemanticPlannerConfig | None = None, category_table: Mapping[str, int] | None = None

@@ -23,7 +23,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from imaginenav.core.protocols import Option
+from imaginenav.core.errors import PlannerInputError
+from imaginenav.core.protocols import Option, Planner
 from imaginenav.core.types import Decision, View
 from imaginenav.vlm.client import ExchangeLog, VLMClient, VLMConfig, VLMRequestError, load_prompt
 from imaginenav.vlm.parsing import ReplyParseError, parse_choice_reply
@@ -32,7 +33,6 @@ from imaginenav.vlm.stitch import format_pose_label, pose_numbers, stitch_option
 __all__ = [
     "VLMPlannerConfig",
     "VLMPlanner",
-    "PlannerInputError",
     "PromptTemplateError",
     "free_space_ahead",
     "render_template",
@@ -40,10 +40,6 @@ __all__ = [
 ]
 
 logger = logging.getLogger(__name__)
-
-
-class PlannerInputError(ValueError):
-    """Options a planner cannot choose among (none given, say)."""
 
 
 class PromptTemplateError(ValueError):
@@ -118,7 +114,7 @@ def free_space_ahead(
     return float(np.median(np.minimum(valid, max_range)))
 
 
-class VLMPlanner:
+class VLMPlanner(Planner):
     """``Planner`` over an OpenAI-compatible VLM; see the module docstring."""
 
     def __init__(self, config: VLMPlannerConfig | None = None, client: VLMClient | None = None) -> None:

@@ -9,6 +9,7 @@
   the "w/o imagination" row, flagged so the agent shows the current views instead of imagined ones.
 
 Every proposer pulls a waypoint that lies in or beyond an obstacle back to the free space the
-view's depth shows (:func:`~imaginenav.proposers.common.pull_back_to_free`), and records which
-ones it moved in ``last_pulled_back`` (both from :class:`~imaginenav.proposers.common.PullBackProposer`).
+view's depth shows (:func:`~imaginenav.proposers.common.pull_back_to_free`); each
+``core.protocols.Proposal`` it returns says whether it was moved (both from
+:class:`~imaginenav.proposers.common.PullBackProposer`).
 """

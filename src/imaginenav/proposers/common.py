@@ -13,7 +13,8 @@ the ray at their distance along it; max-range pixels carry no geometry and count
 the sensor's range), min-range pixels count as an obstacle at the minimum range. A waypoint farther
 than the first blocker less ``margin`` is moved back along its ray to that distance (its heading
 change is kept). Waypoints outside the camera's horizontal field of view cannot be checked and are
-left as they are. :class:`PullBackProposer` holds a proposer's pull-back settings and applies them.
+left as they are. :class:`PullBackProposer` holds a proposer's pull-back settings and applies them,
+giving ``core.protocols.Proposal`` s that say which poses it moved.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from imaginenav.core.geometry import RelativePose, compose
+from imaginenav.core.protocols import Proposal, WaypointProposer
 from imaginenav.core.types import View
 
 __all__ = ["free_distance", "pull_back_to_free", "to_body_frame", "to_camera_frame", "PullBackProposer"]
@@ -150,9 +152,9 @@ def pull_back_to_free(
     return pulled, True
 
 
-class PullBackProposer:
-    """Base of the proposers: their pull-back settings, :meth:`pull_back` with them, and which poses of
-    the last proposal it moved (``last_pulled_back``)."""
+class PullBackProposer(WaypointProposer):
+    """Base of the proposers: their pull-back settings, and :meth:`pull_back` with them; a subclass's
+    ``propose`` hands its raw poses to :meth:`_pull_back_all` for the proposals."""
 
     def __init__(
         self, *, pull_back: bool = True, margin: float = 0.3, agent_radius: float = 0.18, camera_height: float | None = None
@@ -161,7 +163,6 @@ class PullBackProposer:
         self.margin = float(margin)
         self.agent_radius = float(agent_radius)
         self.camera_height = camera_height
-        self.last_pulled_back: list[bool] = []
 
     def pull_back(self, view: View, pose: RelativePose) -> tuple[RelativePose, bool]:
         """The proposer's pull-back (a no-op when disabled)."""
@@ -171,12 +172,10 @@ class PullBackProposer:
             view, pose, margin=self.margin, agent_radius=self.agent_radius, camera_height=self.camera_height
         )
 
-    def _pull_back_all(self, views: Sequence[View], poses: Iterable[RelativePose]) -> list[RelativePose]:
-        """Each view's pose pulled back; which ones moved goes to ``last_pulled_back``."""
-        pulled_poses, pulled = [], []
+    def _pull_back_all(self, views: Sequence[View], poses: Iterable[RelativePose]) -> list[Proposal]:
+        """Each view's pose pulled back, as proposals that say whether it moved."""
+        proposals = []
         for view, pose in zip(views, poses):
             pose, moved = self.pull_back(view, pose)
-            pulled_poses.append(pose)
-            pulled.append(moved)
-        self.last_pulled_back = pulled
-        return pulled_poses
+            proposals.append(Proposal(pose, moved))
+        return proposals

@@ -11,6 +11,7 @@ from __future__ import annotations
 from typing import Sequence
 
 from imaginenav.core.geometry import RelativePose
+from imaginenav.core.protocols import Proposal
 from imaginenav.core.types import View
 from imaginenav.proposers.common import PullBackProposer
 
@@ -36,7 +37,7 @@ class UniformProposer(PullBackProposer):
         self.distance = float(distance)
         super().__init__(pull_back=pull_back, margin=margin, agent_radius=agent_radius, camera_height=camera_height)
 
-    def propose(self, views: Sequence[View]) -> list[RelativePose]:
+    def propose(self, views: Sequence[View]) -> list[Proposal]:
         return self._pull_back_all(views, (RelativePose(0.0, self.distance, 0.0) for _ in views))
 
 

@@ -3,7 +3,7 @@
 Each view's RGB is resized as the training shards were (PIL to the dataset's image size, then
 the model's own resize to its input size), the six views go through the network in one batch, the predicted
 ``(dx, dy, theta)`` (in that view's camera frame) is pulled back to the free space the view's depth
-shows, and one ``RelativePose`` per view comes back.
+shows, and one ``Proposal`` per view comes back.
 
 Train a checkpoint with ``imaginenav train where2imagine`` (see ``imaginenav.where2imagine.train``);
 the package looks for a shipped one at ``imaginenav/checkpoints/where2imagine_t11.safetensors``.
@@ -19,6 +19,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from imaginenav.core.geometry import RelativePose
+from imaginenav.core.protocols import Proposal
 from imaginenav.core.types import View
 from imaginenav.proposers.common import PullBackProposer
 from imaginenav.where2imagine.checkpoint import MissingCheckpointError
@@ -106,8 +107,8 @@ class Where2ImagineProposer(PullBackProposer):
         poses = self.model.predict(batch).cpu().numpy().astype(float)
         return [RelativePose(float(dx), float(dy), float(theta)) for dx, dy, theta in poses]
 
-    def propose(self, views: Sequence[View]) -> list[RelativePose]:
+    def propose(self, views: Sequence[View]) -> list[Proposal]:
         raw = self.predict(views)
-        poses = self._pull_back_all(views, raw)
+        proposals = self._pull_back_all(views, raw)
         self.last_raw = raw
-        return poses
+        return proposals

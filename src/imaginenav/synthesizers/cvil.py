@@ -56,6 +56,7 @@ import numpy as np
 from PIL import Image
 
 from imaginenav.core.geometry import RelativePose, apply_relative_pose, camera_to_world
+from imaginenav.core.protocols import ViewSynthesizer
 from imaginenav.core.types import Intrinsics, View
 
 logger = logging.getLogger(__name__)
@@ -199,7 +200,7 @@ class CVILConfig:
     """Keep the sampling-spec folder after a run (for debugging)."""
 
 
-class CVILDiffusionSynthesizer:
+class CVILDiffusionSynthesizer(ViewSynthesizer):
     """ViewSynthesizer that drives a YorkU CVIL diffusion model's checkout (run it on the GPU host).
 
     Usually served with ``python -m imaginenav.synthesizers.server --synthesizer

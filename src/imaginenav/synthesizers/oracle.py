@@ -2,38 +2,31 @@
 
 The paper's upper bound ("w/o NVS": the observation at the pose Where2Imagine predicts). The
 synthesizer never imports a simulator: it calls ``render_episode_pose(position, yaw,
-heading_offsets=(0,), pitch)`` on whatever object it is given (a ``NavEnv`` implements it, see
-``imaginenav.envs.base``). It is usually built before the env, so ``bind(env)`` attaches it later.
+heading_offsets=(0,), pitch)`` on whatever ``core.protocols.EpisodePoseRenderer`` it is given (every
+``envs.base.NavEnv`` is one). It is usually built before the env, so it is ``EnvBound``:
+``bind(env)`` attaches it later.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
+from imaginenav.core.body import CAMERA_HEIGHT
 from imaginenav.core.geometry import RelativePose
+from imaginenav.core.protocols import EnvBound, EpisodePoseRenderer, ViewSynthesizer
 from imaginenav.core.types import View
 from imaginenav.synthesizers.warp import camera_yaw_pitch, target_camera_pose
 
-__all__ = ["OracleSynthesizer", "EpisodePoseRenderer", "OracleNotBoundError"]
+__all__ = ["OracleSynthesizer", "OracleNotBoundError"]
 
 
 class OracleNotBoundError(RuntimeError):
     """The oracle synthesizer was asked to imagine before a renderer was bound to it."""
 
 
-@runtime_checkable
-class EpisodePoseRenderer(Protocol):
-    """Anything that renders cameras at a pose in the current episode frame (``NavEnv`` does)."""
-
-    def render_episode_pose(
-        self, position: Sequence[float], yaw: float, heading_offsets: Sequence[float] = (0.0,), pitch: float = 0.0
-    ) -> list[View]: ...
-
-
-class OracleSynthesizer:
+class OracleSynthesizer(ViewSynthesizer, EnvBound):
     """Renders the true view at ``pose`` relative to a source view's camera (episode frame)."""
 
     has_semantics = True
@@ -41,28 +34,28 @@ class OracleSynthesizer:
 
     def __init__(self, renderer: EpisodePoseRenderer | None = None, camera_height: float | None = None) -> None:
         """``camera_height``: metres above the agent's floor position; by default the renderer's
-        ``camera_spec.camera_height`` (a ``NavEnv`` has one), else 0.88 (habitat's ObjectNav)."""
+        ``camera_spec.camera_height`` (habitat's ObjectNav 0.88 until one is bound)."""
         self._renderer: EpisodePoseRenderer | None = None
         self._camera_height = camera_height
         if renderer is not None:
             self.bind(renderer)
 
-    def bind(self, renderer: Any) -> "OracleSynthesizer":
-        """Attach the renderer (usually the env); returns self."""
-        if not callable(getattr(renderer, "render_episode_pose", None)):
+    def bind(self, env: EpisodePoseRenderer) -> None:
+        """Attach the renderer (usually the env)."""
+        if not isinstance(env, EpisodePoseRenderer):
             raise TypeError(
-                f"OracleSynthesizer needs an object with render_episode_pose(position, yaw, heading_offsets, pitch); "
-                f"got {type(renderer).__name__}"
+                f"OracleSynthesizer needs an EpisodePoseRenderer (camera_spec and render_episode_pose(position, yaw, "
+                f"heading_offsets, pitch)); got {type(env).__name__}"
             )
-        self._renderer = renderer
-        return self
+        self._renderer = env
 
     @property
     def camera_height(self) -> float:
         if self._camera_height is not None:
             return self._camera_height
-        spec = getattr(self._renderer, "camera_spec", None)
-        return float(getattr(spec, "camera_height", 0.88))
+        if self._renderer is None:
+            return CAMERA_HEIGHT
+        return float(self._renderer.camera_spec.camera_height)
 
     def target_pose(self, view: View, pose: RelativePose) -> tuple[np.ndarray, float, float]:
         """Agent floor position (episode frame), camera heading and pitch of the imagined camera."""
@@ -91,8 +84,3 @@ class OracleSynthesizer:
         )
         # The imagined camera's heading relative to the body at the time of the source view.
         return out.with_(heading_offset=float(view.heading_offset + pose.theta), meta=meta)
-
-    def imagine_batch(self, views: Sequence[View], poses: Sequence[RelativePose]) -> list[View]:
-        if len(views) != len(poses):
-            raise ValueError(f"imagine_batch got {len(views)} views but {len(poses)} poses")
-        return [self.imagine(view, pose) for view, pose in zip(views, poses)]

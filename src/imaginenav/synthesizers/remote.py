@@ -48,6 +48,7 @@ import numpy as np
 from PIL import Image
 
 from imaginenav.core.geometry import RelativePose
+from imaginenav.core.protocols import ViewSynthesizer
 from imaginenav.core.types import View
 from imaginenav.synthesizers.cvil import camera_pitch, resize_rgb, target_camera_to_world
 
@@ -116,7 +117,7 @@ def _resize_labels(labels: np.ndarray, width: int, height: int) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------
 # The client.
 # ---------------------------------------------------------------------------------------------
-class RemoteViewSynthesizer:
+class RemoteViewSynthesizer(ViewSynthesizer):
     """ViewSynthesizer that sends (view, pose) pairs to a server speaking the protocol above."""
 
     def __init__(

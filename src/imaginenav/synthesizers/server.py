@@ -111,11 +111,7 @@ def decode_request(item: Any, index: int = 0) -> tuple[View, RelativePose]:
 
 
 def _imagine_all(synth: ViewSynthesizer, views: list[View], poses: list[RelativePose]) -> list[View]:
-    batch = getattr(synth, "imagine_batch", None)
-    if callable(batch):
-        out = list(batch(views, poses))
-    else:
-        out = [synth.imagine(v, p) for v, p in zip(views, poses)]
+    out = list(synth.imagine_batch(views, poses))
     if len(out) != len(views):
         raise RuntimeError(f"synthesizer returned {len(out)} views for {len(views)} requests")
     return out
@@ -123,7 +119,7 @@ def _imagine_all(synth: ViewSynthesizer, views: list[View], poses: list[Relative
 
 def _encode_reply(synth: ViewSynthesizer, views: list[View]) -> dict:
     reply: dict[str, Any] = {"images": [encode_png(v.rgb) for v in views], "semantic": None}
-    if getattr(synth, "has_semantics", False):
+    if synth.has_semantics:
         reply["semantic"] = [
             {
                 "semantic": encode_npy(v.semantic, np.int32) if v.semantic is not None else None,
@@ -166,8 +162,9 @@ class _Handler(BaseHTTPRequestHandler):
             HTTPStatus.OK,
             {
                 "ok": True,
+                # A display name only (no capability): a synthesizer without one is named by its class.
                 "model": str(getattr(synth, "name", type(synth).__name__)),
-                "has_semantics": bool(getattr(synth, "has_semantics", False)),
+                "has_semantics": bool(synth.has_semantics),
             },
         )
 
@@ -253,7 +250,15 @@ class SynthesizerServer:
 
 
 def serve_synthesizer(synth: ViewSynthesizer, host: str = "127.0.0.1", port: int = 0) -> SynthesizerServer:
-    """Serve ``synth`` on ``host:port`` (0: a free port) from a background thread."""
+    """Serve ``synth`` on ``host:port`` (0: a free port) from a background thread.
+
+    ``TypeError`` when ``synth`` is not a ``ViewSynthesizer`` (``has_semantics``, ``imagine``,
+    ``imagine_batch``: subclass the Protocol for the default ``imagine_batch``)."""
+    if not isinstance(synth, ViewSynthesizer):
+        raise TypeError(
+            f"{type(synth).__name__} is not a ViewSynthesizer: it needs has_semantics, imagine(view, pose) and "
+            f"imagine_batch(views, poses) (subclass imaginenav.core.protocols.ViewSynthesizer for the default imagine_batch)"
+        )
     httpd = _HTTPServer((host, port), synth)
     thread = threading.Thread(target=httpd.serve_forever, name="synthesizer-server", daemon=True)
     thread.start()
@@ -291,7 +296,11 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:  # noqa: BLE001 - one line for the operator
         print(f"error: cannot create {args.synthesizer}: {exc}", file=sys.stderr)
         return 2
-    server = serve_synthesizer(synth, args.host, args.port)
+    try:
+        server = serve_synthesizer(synth, args.host, args.port)
+    except TypeError as exc:
+        print(f"error: cannot serve {args.synthesizer}: {exc}", file=sys.stderr)
+        return 2
     print(f"serving {args.synthesizer} at {server.url}{PROTOCOL_PREFIX} (Ctrl-C to stop)", flush=True)
     try:
         server._thread.join()

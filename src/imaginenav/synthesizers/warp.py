@@ -39,6 +39,7 @@ import numpy as np
 from scipy import ndimage
 
 from imaginenav.core.geometry import RelativePose, camera_to_world
+from imaginenav.core.protocols import ViewSynthesizer
 from imaginenav.core.types import Intrinsics, View
 
 __all__ = ["WarpConfig", "WarpSynthesizer", "WarpInputError", "target_camera_pose", "camera_yaw_pitch"]
@@ -96,7 +97,7 @@ def target_camera_pose(source_camera_to_world: np.ndarray, pose: RelativePose) -
     return body @ move @ np.linalg.inv(body) @ source
 
 
-class WarpSynthesizer:
+class WarpSynthesizer(ViewSynthesizer):
     """Imagines a view by warping the source RGB-D (and its ids) into the target camera."""
 
     has_semantics = True
