@@ -7,7 +7,8 @@ import pytest
 
 from imaginenav.agents.baselines import ShortestPathOracleAgent
 from imaginenav.core.types import Action
-from imaginenav.envs.builtin import Benchmark, BuiltinEnvConfig, BuiltinNavEnv
+from imaginenav.envs.base import NavEnv, SceneIntrospection, TopDownMap
+from imaginenav.envs.builtin import Benchmark, BodyState, BuiltinEnvConfig, BuiltinNavEnv
 from imaginenav.envs.conformance import check_gym_env, check_nav_env
 from imaginenav.envs.gym_env import ObjectNavGymEnv
 from imaginenav.world.config import SensorConfig, SimConfig
@@ -24,6 +25,25 @@ def make_env(root, rig=False, **kw):
 def test_builtin_env_conforms(builtin_dataset, rig):
     env = make_env(builtin_dataset, rig=rig)
     check_nav_env(env)
+    env.close()
+
+
+def test_builtin_scene_introspection_in_world_and_episode_frames(builtin_dataset):
+    env = make_env(builtin_dataset)
+    assert isinstance(env, SceneIntrospection) and env.trajectory.shape == (0, 3)  # nothing before the first reset
+    assert env.max_steps == 500 and env.has_semantics is True
+    env.reset()
+    assert isinstance(env, NavEnv) and isinstance(env.agent_state, BodyState)
+    for action in (Action.TURN_LEFT, Action.MOVE_FORWARD, Action.MOVE_FORWARD):
+        env.step(int(action))
+    world = np.asarray([env.episode_to_world_pose(p, 0.0)[0] for p in env.trajectory])
+    # The trajectory is in the episode frame; taken to the world it is where the body went.
+    np.testing.assert_allclose(world[-1], env.agent_state.position, atol=1e-9)
+    np.testing.assert_allclose(world[0], env.current_episode.start_position, atol=1e-9)
+    top = env.top_down_map()
+    assert isinstance(top, TopDownMap) and top.plan is env.scene.scene and top.navigable is env.scene.grid.navigable
+    points = env.goal_view_points(env.current_episode.object_category)
+    assert points.shape[1] == 3 and len(points) > 0
     env.close()
 
 

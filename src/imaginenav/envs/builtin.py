@@ -16,11 +16,14 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from imaginenav.core.geometry import camera_to_world, gps_compass, heading_vectors, wrap_angle, yaw_from_quat
+from imaginenav.core.loop import drive_episode
 from imaginenav.core.observations import CameraSpec, camera_key
+from imaginenav.core.protocols import Agent
 from imaginenav.core.types import Action, Intrinsics, View
-from imaginenav.envs.base import EpisodeSpec
+from imaginenav.envs.base import EpisodeSpec, NavEnv, TopDownMap
 from imaginenav.world import metrics as nav_metrics
 from imaginenav.world.config import SimConfig
 from imaginenav.world.episodes import ObjectNavDataset, ObjectNavEpisode, read_dataset
@@ -28,7 +31,7 @@ from imaginenav.world.world import BuiltinScene, SceneCache
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["BuiltinEnvConfig", "BuiltinNavEnv", "Benchmark", "AgentState"]
+__all__ = ["BuiltinEnvConfig", "BuiltinNavEnv", "Benchmark", "BodyState"]
 
 
 @dataclass
@@ -48,14 +51,17 @@ class BuiltinEnvConfig:
 
 
 @dataclass
-class AgentState:
+class BodyState:
+    """The simulated body's pose in the world frame (what ``move_forward`` and the turns change)."""
+
     position: np.ndarray
     yaw: float
     pitch: float = 0.0
 
 
 class BuiltinNavEnv:
-    """habitat-style ObjectNav env over the built-in world."""
+    """habitat-style ObjectNav env over the built-in world: an ``envs.base.NavEnv`` and a
+    ``SceneIntrospection`` (its house's plan, the trajectory, world poses, goal view points)."""
 
     def __init__(self, config: BuiltinEnvConfig, dataset: ObjectNavDataset | None = None, scenes: SceneCache | None = None):
         self.config = config
@@ -82,8 +88,17 @@ class BuiltinNavEnv:
         self._next_index = 0
         self._episode: ObjectNavEpisode | None = None
         self._scene: BuiltinScene | None = None
-        self._state: AgentState | None = None
+        self._state: BodyState | None = None
+        self._positions: list[np.ndarray] = []
         self._over = True
+
+    @property
+    def max_steps(self) -> int:
+        return int(self.sim_config.max_steps)
+
+    @property
+    def has_semantics(self) -> bool:
+        return bool(self.config.semantic)
 
     # ------------------------------------------------------------------ episode control
     def reset(self, episode_id: str | None = None, goal: str | None = None) -> dict[str, np.ndarray]:
@@ -111,7 +126,7 @@ class BuiltinNavEnv:
         self._episode = episode
         self._scene = self.scenes.get(episode.scene_id)
         yaw = yaw_from_quat(episode.start_rotation)
-        self._state = AgentState(np.asarray(episode.start_position, float), yaw, 0.0)
+        self._state = BodyState(np.asarray(episode.start_position, float), yaw, 0.0)
         self._start_position = self._state.position.copy()
         self._start_yaw = yaw
         self._goal_field = self._scene.goal_distance_field(self.dataset, episode.object_category)
@@ -230,7 +245,7 @@ class BuiltinNavEnv:
         return self._scene.renderer.render(poses, heading_offsets=list(heading_offsets))
 
     def render_episode_pose(
-        self, position: Sequence[float], yaw: float, heading_offsets: Sequence[float] = (0.0,), pitch: float = 0.0
+        self, position: ArrayLike, yaw: float, heading_offsets: Sequence[float] = (0.0,), pitch: float = 0.0
     ) -> list[View]:
         """Render cameras at a pose given in the episode frame; the views are posed in that frame."""
         world_from_episode = self._episode_to_world()
@@ -250,18 +265,35 @@ class BuiltinNavEnv:
 
     @property
     def trajectory(self) -> np.ndarray:
-        """World positions visited in the current episode, (N, 3)."""
-        return np.asarray(self._positions)
+        """(N, 3) positions visited in the current episode (start first), in its episode frame."""
+        if self._state is None:
+            return np.zeros((0, 3))
+        episode_from_world = np.linalg.inv(self._episode_to_world())
+        world = np.asarray(self._positions, dtype=float).reshape(-1, 3)
+        return world @ episode_from_world[:3, :3].T + episode_from_world[:3, 3]
+
+    def top_down_map(self) -> TopDownMap:
+        """The house's plan with its navigable grid."""
+        scene = self.scene
+        grid = scene.grid
+        return TopDownMap(
+            navigable=grid.navigable, origin=(float(grid.origin[0]), float(grid.origin[1])), cell=grid.cell, plan=scene.scene
+        )
+
+    def goal_view_points(self, category: str) -> np.ndarray:
+        """(N, 3) world view points of every ``category`` object of the current house."""
+        return self.scene.goal_view_points(self.dataset, category)
 
     @property
-    def agent_state(self) -> AgentState:
+    def agent_state(self) -> BodyState:
         if self._state is None:
             raise RuntimeError("no episode yet; call reset()")
         return self._state
 
-    def episode_to_world_pose(self, position_e: Sequence[float], yaw_e: float) -> tuple[np.ndarray, float]:
-        p = self._episode_to_world() @ np.array([*np.asarray(position_e, float)[:3], 1.0])
-        return p[:3], wrap_angle(self._start_yaw + yaw_e)
+    def episode_to_world_pose(self, position: ArrayLike, yaw: float) -> tuple[np.ndarray, float]:
+        """An episode-frame (position, heading) in the world frame."""
+        p = self._episode_to_world() @ np.array([*np.asarray(position, float)[:3], 1.0])
+        return p[:3], wrap_angle(self._start_yaw + yaw)
 
     def _require_episode(self) -> ObjectNavEpisode:
         if self._episode is None:
@@ -275,21 +307,14 @@ class BuiltinNavEnv:
 class Benchmark:
     """habitat-lab's ``Benchmark`` loop: runs an ``Agent`` over episodes and averages the metrics."""
 
-    def __init__(self, env) -> None:
+    def __init__(self, env: NavEnv) -> None:
         self.env = env
 
-    def evaluate(self, agent, num_episodes: int | None = None) -> dict[str, float]:
+    def evaluate(self, agent: Agent, num_episodes: int | None = None) -> dict[str, float]:
         per_episode = self.run(agent, num_episodes)
         keys = [k for k, v in per_episode[0].items() if isinstance(v, (int, float, bool))] if per_episode else []
         return {k: float(np.mean([float(m[k]) for m in per_episode])) for k in keys}
 
-    def run(self, agent, num_episodes: int | None = None) -> list[dict[str, Any]]:
+    def run(self, agent: Agent, num_episodes: int | None = None) -> list[dict[str, Any]]:
         total = len(self.env.episodes) if num_episodes is None else num_episodes
-        results = []
-        for _ in range(total):
-            obs = self.env.reset()
-            agent.reset()
-            while not self.env.episode_over:
-                obs = self.env.step(agent.act(obs))
-            results.append(self.env.get_metrics())
-        return results
+        return [drive_episode(self.env, agent, self.env.reset()) for _ in range(total)]

@@ -10,6 +10,7 @@ from gymnasium import spaces
 
 from imaginenav.core.observations import camera_key
 from imaginenav.core.types import Action
+from imaginenav.envs.base import NavEnv
 
 __all__ = ["ObjectNavGymEnv", "observation_space_for"]
 
@@ -17,12 +18,12 @@ SUCCESS_REWARD = 2.5
 """habitat-lab's ObjectNav success reward."""
 
 
-def observation_space_for(env) -> spaces.Dict:
-    """The Dict space of ``env``'s observations (from its camera spec and semantic setting)."""
+def observation_space_for(env: NavEnv) -> spaces.Dict:
+    """The Dict space of ``env``'s observations (from its camera spec and ``has_semantics``)."""
     spec = env.camera_spec
     h, w = spec.intrinsics.height, spec.intrinsics.width
     entries: dict[str, spaces.Space] = {}
-    semantic = getattr(getattr(env, "config", None), "semantic", False)
+    semantic = env.has_semantics
     for k in range(len(spec.rig_headings)):
         entries[camera_key("rgb", k)] = spaces.Box(0, 255, (h, w, 3), np.uint8)
         entries[camera_key("depth", k)] = spaces.Box(spec.min_depth, spec.max_depth, (h, w, 1), np.float32)
@@ -46,7 +47,7 @@ class ObjectNavGymEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"]}
 
-    def __init__(self, nav_env, render_mode: str | None = None) -> None:
+    def __init__(self, nav_env: NavEnv, render_mode: str | None = None) -> None:
         self.nav_env = nav_env
         self.render_mode = render_mode
         self.observation_space = observation_space_for(nav_env)

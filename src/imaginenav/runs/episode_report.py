@@ -5,7 +5,8 @@ Layout::
     <run>/metrics.json          habitat's metrics and the episode's identity
     <run>/run.json              resolved config, seeds, git revision, checkpoint hashes
     <run>/events.jsonl          every cycle's record (proposals, decision, controller outcome)
-    <run>/topdown.png           trajectory over the house, waypoints and choices marked
+    <run>/topdown.png           trajectory over the house, waypoints and choices marked (only for an
+                                env that is an ``envs.base.SceneIntrospection``)
     <run>/cycles/cycle_NNN.png  the six imagined views, the chosen one highlighted, its reason
     <run>/cycles/views_NNN.png  the six current views the cycle started from
     <run>/index.html            all of it in order
@@ -22,7 +23,10 @@ from typing import Any, Sequence
 import numpy as np
 from PIL import Image
 
+from imaginenav.core.files import to_jsonable
 from imaginenav.core.geometry import RelativePose, apply_relative_pose
+from imaginenav.core.types import CycleRecord
+from imaginenav.envs.base import NavEnv, SceneIntrospection
 
 logger = logging.getLogger(__name__)
 
@@ -37,25 +41,28 @@ def write_episode_folder(
     out_dir: Path,
     *,
     metrics: dict[str, Any],
-    history: Sequence[Any],
+    history: Sequence[CycleRecord],
     events: Sequence[dict[str, Any]],
-    env=None,
+    env: NavEnv | None = None,
     run_record: dict[str, Any] | None = None,
     target: str = "",
 ) -> Path:
-    """Write the run folder of a finished episode; returns the folder."""
+    """Write the run folder of a finished episode (``env`` still on it); returns the folder.
+
+    The top-down picture needs an ``env`` that is a ``SceneIntrospection``; without one the folder
+    has everything else."""
     from imaginenav.vlm.stitch import stitch_options
 
     out_dir = Path(out_dir)
     (out_dir / "cycles").mkdir(parents=True, exist_ok=True)
-    (out_dir / "metrics.json").write_text(json.dumps(_jsonable(metrics), indent=2, sort_keys=True))
+    (out_dir / "metrics.json").write_text(json.dumps(to_jsonable(metrics), indent=2, sort_keys=True))
     if run_record is not None:
-        (out_dir / "run.json").write_text(json.dumps(_jsonable(run_record), indent=2, sort_keys=True))
+        (out_dir / "run.json").write_text(json.dumps(to_jsonable(run_record), indent=2, sort_keys=True))
     with open(out_dir / "events.jsonl", "w") as f:
         for rec in history:
-            f.write(json.dumps(_jsonable({"type": "cycle", **rec.to_dict()})) + "\n")
+            f.write(json.dumps(to_jsonable({"type": "cycle", **rec.to_dict()})) + "\n")
         for ev in events:
-            f.write(json.dumps(_jsonable({"type": "event", **ev})) + "\n")
+            f.write(json.dumps(to_jsonable({"type": "event", **ev})) + "\n")
 
     cycle_rows = []
     for rec in history:
@@ -73,20 +80,21 @@ def write_episode_folder(
         cycle_rows.append((rec, name, views_name))
 
     topdown = None
-    if env is not None:
-        topdown = _write_topdown(out_dir / "topdown.png", env, history, target, metrics)
+    if isinstance(env, SceneIntrospection):
+        title = f"{env.current_episode.episode_id}: find {target}"
+        topdown = _write_topdown(out_dir / "topdown.png", env, title, history, target, metrics)
 
     _write_html(out_dir / "index.html", metrics, cycle_rows, topdown, target)
     return out_dir
 
 
-def _write_topdown(path: Path, env, history, target: str, metrics) -> Path | None:
-    try:
-        from imaginenav.world.topdown import draw_topdown
-    except ImportError:  # pragma: no cover - topdown is part of the package
-        return None
-    scene = env.scene
-    traj = env.trajectory
+def _write_topdown(
+    path: Path, env: SceneIntrospection, title: str, history: Sequence[CycleRecord], target: str, metrics: dict[str, Any]
+) -> Path:
+    from imaginenav.world.topdown import draw_topdown
+
+    top = env.top_down_map()
+    traj = np.array([env.episode_to_world_pose(p, 0.0)[0] for p in env.trajectory]).reshape(-1, 3)
     waypoints = []
     for rec in history:
         choice = rec.decision.get("choice")
@@ -100,22 +108,22 @@ def _write_topdown(path: Path, env, history, target: str, metrics) -> Path | Non
         waypoints.append((float(world[0]), float(world[2]), True))
     view_points = None
     try:
-        view_points = {target: scene.goal_view_points(env.dataset, target)}
+        view_points = {target: env.goal_view_points(target)}
     except Exception:  # a picture should never fail a run
         logger.debug("no view points for the picture", exc_info=True)
     outcome = "success" if metrics.get("success") else "failure"
     return draw_topdown(
-        scene.scene,
+        top.plan,
         path,
-        navigable=getattr(scene.grid, "navigable", None),
-        grid_origin=getattr(scene.grid, "origin", None),
-        grid_cell=getattr(scene.grid, "cell", None),
+        navigable=top.navigable,
+        grid_origin=top.origin,
+        grid_cell=top.cell,
         view_points=view_points,
         trajectory=traj[:, [0, 2]] if len(traj) else None,
         waypoints=waypoints,
         start=traj[0, [0, 2]] if len(traj) else None,
         goal_category=target,
-        title=f"{env.current_episode.episode_id}: find {target} ({outcome}, SPL {metrics.get('spl', 0):.2f})",
+        title=f"{title} ({outcome}, SPL {metrics.get('spl', 0):.2f})",
     )
 
 
@@ -159,19 +167,3 @@ def _write_html(path: Path, metrics, cycle_rows, topdown, target: str) -> None:
 
 def _fmt(v: Any) -> str:
     return f"{v:.3f}" if isinstance(v, float) else str(v)
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, (np.floating,)):
-        return float(obj)
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, (np.bool_,)):
-        return bool(obj)
-    return obj

@@ -22,7 +22,7 @@ from typing import Sequence
 
 import numpy as np
 
-from imaginenav.world.scene import Door, Room, Scene
+from imaginenav.world.scene import Door, Room, Scene, SceneMesh
 
 __all__ = ["draw_topdown", "ROOM_COLORS", "wall_segments"]
 
@@ -84,7 +84,7 @@ def _category_colors(categories: dict[str, int]):
 
 
 def draw_topdown(
-    scene: Scene,
+    scene: Scene | None,
     path,
     *,
     navigable: np.ndarray | None = None,
@@ -98,7 +98,9 @@ def draw_topdown(
     title: str | None = None,
     dpi: int = 100,
 ) -> Path:
-    """Draw ``scene`` from above into the PNG at ``path`` (parents created); returns the path."""
+    """Draw ``scene`` from above into the PNG at ``path`` (parents created); returns the path.
+
+    ``scene`` None: no house plan, the ``navigable`` grid alone (an env's top-down map without one)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.collections import LineCollection, PatchCollection
     from matplotlib.figure import Figure
@@ -107,6 +109,10 @@ def draw_topdown(
     path = Path(path)
     if navigable is not None and (grid_origin is None or grid_cell is None):
         raise ValueError("draw_topdown: navigable needs grid_origin (x, z of the grid corner) and grid_cell (metres)")
+    if scene is None:
+        if navigable is None:
+            raise ValueError("draw_topdown: without a scene there must be a navigable grid to draw")
+        scene = Scene(scene_id="", mesh=SceneMesh.empty(), objects=[], rooms=[], doors=[], categories={})
     if scene.rooms:
         xmin = min(r.xmin for r in scene.rooms)
         xmax = max(r.xmax for r in scene.rooms)
@@ -115,6 +121,10 @@ def draw_topdown(
     elif scene.mesh.num_triangles:
         lo, hi = scene.mesh.bounds()
         xmin, zmin, xmax, zmax = float(lo[0]), float(lo[2]), float(hi[0]), float(hi[2])
+    elif navigable is not None:
+        rows, cols = np.shape(navigable)
+        xmin, zmin = float(grid_origin[0]), float(grid_origin[1])
+        xmax, zmax = xmin + cols * float(grid_cell), zmin + rows * float(grid_cell)
     else:
         xmin, zmin, xmax, zmax = -1.0, -1.0, 1.0, 1.0
     span_x, span_z = max(xmax - xmin, 1.0), max(zmax - zmin, 1.0)

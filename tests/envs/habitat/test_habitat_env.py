@@ -19,9 +19,10 @@ from typing import Dict, List
 import numpy as np
 import pytest
 
-from imaginenav.core.geometry import gps_compass, quat_from_yaw, yaw_from_quat
+from imaginenav.core.geometry import gps_compass, heading_vectors, quat_from_yaw, yaw_from_quat
 from imaginenav.core.observations import views_from_observations
-from imaginenav.envs.base import NavEnv
+from imaginenav.envs.base import GoalChangeError, NavEnv, SceneIntrospection, TopDownMap
+from imaginenav.envs.conformance import check_nav_env
 from imaginenav.envs.habitat.config import HabitatEnvConfig
 from imaginenav.envs.habitat.env import HABITAT_INSTALL_HINT, HabitatNavEnv, HabitatNotInstalledError
 
@@ -79,14 +80,21 @@ class FakeAgent:
 
 
 class FakeSim:
-    def __init__(self, start):
-        state = AgentState(start, FakeQuat(1, 0, 0, 0))
-        state.sensor_states = {
-            u: SixDOFPose(np.asarray(start) + [0, 0.88, 0], FakeQuat(1, 0, 0, 0)) for u in ("rgb", "depth")
-        }
-        self.agent = FakeAgent(state)
+    def __init__(self, start, yaw):
+        self.agent = FakeAgent(None)
+        self.place(start, yaw)
         self.previous_step_collided = False
         self.pathfinder = types.SimpleNamespace(get_bounds=lambda: (np.array([-1.0, 0, -2]), np.array([3.0, 1, 4])))
+
+    def place(self, position, yaw):
+        """Stand the agent (and its cameras, 0.88 m up) at a world position and heading."""
+        x, y, z, w = quat_from_yaw(yaw)
+        rotation = FakeQuat(w, x, y, z)
+        state = AgentState(position, rotation)
+        state.sensor_states = {
+            u: SixDOFPose(np.asarray(position, dtype=float) + [0, 0.88, 0], rotation) for u in ("rgb", "depth")
+        }
+        self.agent.state = state
 
     def get_agent(self, i):
         assert i == 0
@@ -107,10 +115,21 @@ class FakeSim:
         raise RuntimeError("no annotations in this stand-in")
 
 
+def _goal(position):
+    """habitat's ObjectGoal with one ObjectViewLocation."""
+    view_point = types.SimpleNamespace(agent_state=types.SimpleNamespace(position=list(position), rotation=None))
+    return types.SimpleNamespace(view_points=[view_point])
+
+
 class FakeEnv:
+    """habitat.Env on a flat floor: turns and 0.25 m forward steps (the second step collides and
+    stays), gps/compass as habitat's sensors, rgb rendered by the sim (so it encodes the heading)."""
+
+    TABLE = {"chair": 0, "bed": 1, "tv_monitor": 4}
+
     def __init__(self, config=None):
         self.config = config
-        self._dataset = types.SimpleNamespace(category_to_task_category_id={"chair": 0, "bed": 1, "tv_monitor": 4})
+        self._dataset = types.SimpleNamespace(category_to_task_category_id=dict(self.TABLE))
         self.current_episode = types.SimpleNamespace(
             episode_id=7,
             scene_id="hm3d/val/x.basis.glb",
@@ -118,27 +137,37 @@ class FakeEnv:
             start_position=[1.0, 0.2, 3.0],
             start_rotation=quat_from_yaw(math.pi / 2),
             info={"geodesic_distance": 4.2},
+            goals=[_goal([0.0, 0.2, 1.0]), _goal([0.5, 0.2, 1.0])],
         )
         other = types.SimpleNamespace(**vars(self.current_episode))
-        other.episode_id, other.object_category = 8, "chair"
+        other.episode_id, other.object_category, other.goals = 8, "chair", [_goal([2.0, 0.2, 0.0])]
         self.episodes = [self.current_episode, other]
-        self.sim = FakeSim(self.current_episode.start_position)
+        self.sim = FakeSim(self.current_episode.start_position, math.pi / 2)
         self.episode_over = False
         self.actions = []
         self.closed = False
+        self._place_at_start()
+
+    def _place_at_start(self):
+        self.position = np.asarray(self.current_episode.start_position, dtype=float)
+        self.yaw = yaw_from_quat(self.current_episode.start_rotation)
+        self.sim.place(self.position, self.yaw)
 
     def _obs(self):
+        ep = self.current_episode
+        gps, compass = gps_compass(ep.start_position, yaw_from_quat(ep.start_rotation), self.position, self.yaw)
         return {
-            "rgb": np.zeros((48, 64, 3), np.uint8),
-            "depth": np.full((48, 64, 1), 0.5, np.float32),  # normalised (the config says so below)
-            "objectgoal": np.array([1]),
-            "gps": np.zeros(2, np.float32),
-            "compass": np.zeros(1, np.float32),
+            "rgb": self.sim.get_sensor_observations()["rgb"][:, :, :3],
+            "depth": np.full((48, 64, 1), 0.5, np.float32),  # normalised (the configs say so below)
+            "objectgoal": np.array([self.TABLE[ep.object_category]]),
+            "gps": np.asarray(gps, np.float32),
+            "compass": np.array([compass], np.float32),
         }
 
     def reset(self):
         self.actions.clear()
         self.episode_over = False
+        self._place_at_start()
         return self._obs()
 
     def step(self, action):
@@ -146,6 +175,12 @@ class FakeEnv:
         self.sim.previous_step_collided = len(self.actions) == 2
         if action == "stop":
             self.episode_over = True
+        elif action in ("turn_left", "turn_right"):
+            self.yaw += math.radians(30) * (1 if action == "turn_left" else -1)
+        elif action == "move_forward" and not self.sim.previous_step_collided:
+            forward, _ = heading_vectors(self.yaw)
+            self.position = self.position + 0.25 * forward
+        self.sim.place(self.position, self.yaw)
         return self._obs()
 
     def get_metrics(self):
@@ -191,9 +226,18 @@ def fake_habitat(monkeypatch):
     for name in ("HabitatSimRGBSensorConfig", "HabitatSimDepthSensorConfig", "HabitatSimSemanticSensorConfig"):
         setattr(dsc, name, dataclass(type(name, (_SensorBase,), {})))
     maps = types.ModuleType("habitat.utils.visualizations.maps")
-    maps.get_topdown_map_from_sim = lambda sim, map_resolution=1024, draw_border=True, meters_per_pixel=None: np.ones(
-        (8, 9), np.uint8
-    )
+    maps.MAP_INVALID_POINT, maps.MAP_VALID_POINT, maps.MAP_BORDER_INDICATOR = 0, 1, 2
+
+    def get_topdown_map_from_sim(sim, map_resolution=1024, draw_border=True, meters_per_pixel=None):
+        # As habitat's: rows along z and columns along x from the navmesh's lower bound; a border of 2s.
+        lower, upper = sim.pathfinder.get_bounds()
+        rows = int((upper[2] - lower[2]) / meters_per_pixel)
+        cols = int((upper[0] - lower[0]) / meters_per_pixel)
+        grid = np.ones((rows, cols), np.uint8)
+        grid[0, :] = grid[-1, :] = grid[:, 0] = grid[:, -1] = maps.MAP_BORDER_INDICATOR
+        return grid
+
+    maps.get_topdown_map_from_sim = get_topdown_map_from_sim
     habitat_sim = types.ModuleType("habitat_sim")
     habitat_sim.AgentState = AgentState
     habitat_sim.SixDOFPose = SixDOFPose
@@ -255,7 +299,44 @@ def test_env_wiring_against_habitats_api(fake_habitat):
     with pytest.raises(KeyError, match="episode '99' is not in"):
         env.reset(episode_id="99")
     top = env.top_down_map(0.1)
-    assert top["map"].shape == (8, 9) and top["lower_bound"] == [-1.0, 0.0, -2.0]
+    assert isinstance(top, TopDownMap) and top.plan is None
+    assert top.navigable.shape == (60, 40) and top.origin == (-1.0, -2.0) and top.cell == 0.1
+    assert top.navigable[1:-1, 1:-1].all() and not top.navigable[0].any()  # the border is not navigable
+    env.close()
+
+
+def test_stand_in_habitat_env_passes_the_conformance_check(fake_habitat):
+    env = HabitatNavEnv(HabitatEnvConfig(width=64, height=48, normalize_depth=True))
+    assert env.max_steps == 500 and env.has_semantics is False
+    check_nav_env(env)
+    env.close()
+
+
+def test_habitat_scene_introspection_and_goal_override(fake_habitat):
+    env = HabitatNavEnv(HabitatEnvConfig(width=64, height=48, normalize_depth=True, max_episode_steps=300))
+    assert env.max_steps == 300
+    env.reset(episode_id="7")
+    assert isinstance(env, SceneIntrospection)
+    for action in (2, 1, 1, 1):  # a left turn, then three forward steps (the stand-in's first one collides)
+        env.step(action)
+    traj = env.trajectory
+    # Episode frame: the start at the origin; after a left turn, forward is (-sin 30°, 0, -cos 30°).
+    forward = np.array([-math.sin(math.radians(30)), 0.0, -math.cos(math.radians(30))])
+    np.testing.assert_allclose(traj, [np.zeros(3), np.zeros(3), np.zeros(3), 0.25 * forward, 0.5 * forward], atol=1e-6)
+    # The episode frame's origin and heading are the start's in the world.
+    world, yaw = env.episode_to_world_pose([0.0, 0.0, -1.0], 0.0)  # 1 m ahead of the start, which faces world -x
+    np.testing.assert_allclose(world, [0.0, 0.2, 3.0], atol=1e-9)
+    assert yaw == pytest.approx(math.pi / 2)
+    np.testing.assert_allclose(env.goal_view_points("bed"), [[0.0, 0.2, 1.0], [0.5, 0.2, 1.0]])
+    with pytest.raises(KeyError, match="'bed' only"):
+        env.goal_view_points("chair")
+    # habitat's task reads the goal from the dataset: only the episode's own goal is accepted.
+    env.reset(episode_id="8", goal="chair")
+    assert env.current_episode.object_category == "chair" and len(env.trajectory) == 1
+    with pytest.raises(GoalChangeError, match="cannot give an episode another goal"):
+        env.reset(episode_id="8", goal="bed")
+    with pytest.raises(GoalChangeError, match="no episode_id"):
+        env.reset(goal="bed")
     env.close()
 
 

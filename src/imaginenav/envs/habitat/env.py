@@ -20,12 +20,13 @@ from dataclasses import make_dataclass, field
 from typing import Any, Mapping, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from imaginenav.core.geometry import camera_to_world
 from imaginenav.core.observations import CameraSpec
 from imaginenav.core.registry import MissingDependencyError
 from imaginenav.core.types import Intrinsics, View
-from imaginenav.envs.base import EpisodeSpec
+from imaginenav.envs.base import EpisodeSpec, GoalChangeError, TopDownMap
 from imaginenav.envs.habitat.config import HabitatEnvConfig, benchmark_config_path, build_overrides, extra_sensor_specs
 from imaginenav.envs.habitat.mapping import (
     depth_to_metres,
@@ -37,6 +38,7 @@ from imaginenav.envs.habitat.mapping import (
     our_category_table,
     quat_to_xyzw,
     to_habitat_action,
+    world_to_episode,
 )
 
 logger = logging.getLogger(__name__)
@@ -86,7 +88,8 @@ def structured_sensor(spec: Mapping[str, Any], sensor_classes: Mapping[str, type
 
 
 class HabitatNavEnv:
-    """habitat-lab ObjectNav episodes (HM3D v2 or HSSD) as a ``NavEnv``."""
+    """habitat-lab ObjectNav episodes (HM3D v2 or HSSD) as a ``NavEnv``, and a ``SceneIntrospection``
+    (habitat's top-down map of the navmesh, the trajectory, world poses, the goals' view points)."""
 
     def __init__(self, config: HabitatEnvConfig | None = None):
         self.config = config or HabitatEnvConfig()
@@ -117,6 +120,16 @@ class HabitatNavEnv:
         self._category_lut: np.ndarray | None = None
         self._num_steps = 0
         self._collisions = 0
+        self._positions: list[np.ndarray] = []
+        """World positions of the agent this episode (after reset and after every step)."""
+
+    @property
+    def max_steps(self) -> int:
+        return int(self.config.max_episode_steps)
+
+    @property
+    def has_semantics(self) -> bool:
+        return bool(self.config.semantic)
 
     # -- NavEnv ---------------------------------------------------------------------------------
     def _map(self, obs: Mapping[str, Any]) -> dict[str, np.ndarray]:
@@ -152,17 +165,30 @@ class HabitatNavEnv:
         """The loaded split's episodes, in habitat's order."""
         return [self._episode_spec(ep) for ep in self._env.episodes]
 
-    def reset(self, episode_id: str | None = None) -> dict[str, np.ndarray]:
-        """Start habitat's next episode, or the one with ``episode_id``."""
+    def reset(self, episode_id: str | None = None, goal: str | None = None) -> dict[str, np.ndarray]:
+        """Start habitat's next episode, or the one with ``episode_id``.
+
+        habitat's task takes the goal from the dataset, so ``goal`` may only name the episode's own
+        category (given with ``episode_id``); any other raises ``GoalChangeError``."""
+        chosen = None
         if episode_id is not None:
             matches = [ep for ep in self._env.episodes if str(ep.episode_id) == str(episode_id)]
             if not matches:
                 raise KeyError(f"episode {episode_id!r} is not in the loaded habitat split {self.config.split!r}")
+            chosen = matches[0]
+        if goal is not None and (chosen is None or goal != self._episode_spec(chosen).object_category):
+            where = f"episode {episode_id!r} has its own" if chosen is not None else "no episode_id was given"
+            raise GoalChangeError(
+                f"the habitat env cannot give an episode another goal (habitat's task reads it from the dataset): "
+                f"asked for {goal!r}, but {where}"
+            )
+        if chosen is not None:
             # habitat's Env.reset() starts the episode set through `current_episode` instead of the next one.
-            self._env.current_episode = matches[0]
+            self._env.current_episode = chosen
         obs = self._env.reset()
         self._num_steps = 0
         self._collisions = 0
+        self._positions = [self._agent_world_position()]
         self._build_category_lut()
         return self._map(obs)
 
@@ -174,7 +200,11 @@ class HabitatNavEnv:
         self._num_steps += 1
         if name == "move_forward" and bool(getattr(self._env.sim, "previous_step_collided", False)):
             self._collisions += 1
+        self._positions.append(self._agent_world_position())
         return self._map(obs)
+
+    def _agent_world_position(self) -> np.ndarray:
+        return np.asarray(self._env.sim.get_agent(0).get_state().position, dtype=float).reshape(3)
 
     @property
     def episode_over(self) -> bool:
@@ -202,7 +232,7 @@ class HabitatNavEnv:
         return metrics
 
     def render_episode_pose(
-        self, position: Sequence[float], yaw: float, heading_offsets: Sequence[float] = (0.0,), pitch: float = 0.0
+        self, position: ArrayLike, yaw: float, heading_offsets: Sequence[float] = (0.0,), pitch: float = 0.0
     ) -> list[View]:
         """Render the main camera at an episode-frame pose for each heading offset; the agent is restored."""
         import habitat_sim
@@ -229,7 +259,7 @@ class HabitatNavEnv:
         return views
 
     def _view_from_raw(
-        self, raw: Mapping[str, Any], position: Sequence[float], yaw: float, pitch: float, offset: float
+        self, raw: Mapping[str, Any], position: ArrayLike, yaw: float, pitch: float, offset: float
     ) -> View:
         cfg = self.config
         # Raw habitat-sim depth is metres, unclipped; rgb is RGBA.
@@ -258,19 +288,44 @@ class HabitatNavEnv:
         """``PoseRenderer`` face: the same as ``render_episode_pose`` (agents work in the episode frame)."""
         return self.render_episode_pose(position, yaw, heading_offsets, pitch)
 
-    def top_down_map(self, meters_per_pixel: float = 0.05) -> dict[str, Any]:
-        """habitat's ``maps.get_topdown_map_from_sim`` at the agent's floor, with the map's world bounds."""
+    # -- SceneIntrospection ---------------------------------------------------------------------
+    def top_down_map(self, meters_per_pixel: float = 0.05) -> TopDownMap:
+        """habitat's own top-down map (``maps.get_topdown_map_from_sim``, what its ``TopDownMap``
+        measure draws) at the agent's floor: rows along z and columns along x from the navmesh's lower bound."""
         from habitat.utils.visualizations import maps
 
         sim = self._env.sim
-        grid = maps.get_topdown_map_from_sim(sim, draw_border=True, meters_per_pixel=meters_per_pixel)
-        lower, upper = sim.pathfinder.get_bounds()
-        return {
-            "map": np.asarray(grid),
-            "meters_per_pixel": float(meters_per_pixel),
-            "lower_bound": [float(v) for v in lower],
-            "upper_bound": [float(v) for v in upper],
-        }
+        grid = np.asarray(maps.get_topdown_map_from_sim(sim, draw_border=True, meters_per_pixel=meters_per_pixel))
+        lower, _ = sim.pathfinder.get_bounds()
+        return TopDownMap(
+            navigable=grid == maps.MAP_VALID_POINT,
+            origin=(float(lower[0]), float(lower[2])),
+            cell=float(meters_per_pixel),
+        )
+
+    @property
+    def trajectory(self) -> np.ndarray:
+        """(N, 3) positions of the current episode so far (start first), in its episode frame."""
+        if not self._positions:
+            return np.zeros((0, 3))
+        ep = self._env.current_episode
+        return np.array([world_to_episode(ep.start_position, ep.start_rotation, p, 0.0)[0] for p in self._positions])
+
+    def episode_to_world_pose(self, position: ArrayLike, yaw: float) -> tuple[np.ndarray, float]:
+        """An episode-frame (position, heading) in habitat's world frame."""
+        ep = self._env.current_episode
+        world, world_yaw, _ = episode_to_world(ep.start_position, ep.start_rotation, position, yaw)
+        return world, world_yaw
+
+    def goal_view_points(self, category: str) -> np.ndarray:
+        """(N, 3) world view points of the current episode's goals; only its own category is known
+        (habitat's episode carries the goals of its goal category)."""
+        own = self.current_episode.object_category
+        if category != own:
+            raise KeyError(f"the habitat episode knows the view points of its goal {own!r} only, not of {category!r}")
+        goals = self._env.current_episode.goals  # habitat's ObjectGoalNavEpisode: ObjectGoals with view points
+        points = [vp.agent_state.position for goal in goals for vp in (goal.view_points or [])]
+        return np.asarray(points, dtype=float).reshape(-1, 3)
 
     def close(self) -> None:
         env, self._env = getattr(self, "_env", None), None

@@ -11,6 +11,7 @@ from __future__ import annotations
 from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from imaginenav.core.geometry import gps_compass, heading_vectors, quat_from_yaw, wrap_angle, yaw_from_quat
 from imaginenav.core.observations import camera_key
@@ -187,7 +188,7 @@ def agent_state_to_world(position: Sequence[float], rotation: Any) -> tuple[np.n
 
 
 def world_to_episode(
-    start_position: Sequence[float], start_rotation: Any, position: Sequence[float], yaw: float
+    start_position: Sequence[float], start_rotation: Any, position: ArrayLike, yaw: float
 ) -> tuple[np.ndarray, float]:
     """World (position, heading) -> episode frame (position ``(right, up, -forward)``, heading)."""
     start = np.asarray(start_position, dtype=float)
@@ -198,7 +199,7 @@ def world_to_episode(
 
 
 def episode_to_world(
-    start_position: Sequence[float], start_rotation: Any, position: Sequence[float], yaw: float
+    start_position: Sequence[float], start_rotation: Any, position: ArrayLike, yaw: float
 ) -> tuple[np.ndarray, float, list[float]]:
     """Episode frame (position, heading) -> world (position, heading, quaternion ``[x, y, z, w]``)."""
     start = np.asarray(start_position, dtype=float)
