@@ -281,8 +281,9 @@ def compare_proposers(
                 open_views = [depth_score(view.depth, view.depth_range) >= open_view_depth for view in views]
                 record = _PoseRecord(scene_id=scene_id, scene=scene.scene, position=position, yaw=yaw)
                 for name, proposer in proposers.items():
-                    relative = proposer.propose(views)
-                    pulled = list(getattr(proposer, "last_pulled_back", [False] * len(relative)))
+                    proposals = proposer.propose(views)
+                    relative = [p.pose for p in proposals]
+                    pulled = [p.pulled_back for p in proposals]
                     tally = tallies[name]
                     tally.poses += 1
                     union = np.zeros(len(cells), dtype=bool)
