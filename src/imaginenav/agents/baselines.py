@@ -6,6 +6,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from imaginenav.core.build import BuildContext
 from imaginenav.core.types import Action
 
 __all__ = ["ShortestPathOracleAgent", "RandomAgent"]
@@ -61,3 +62,9 @@ class RandomAgent:
         if self._steps >= self.max_steps:
             return int(Action.STOP)
         return int(self._rng.choice([Action.MOVE_FORWARD, Action.MOVE_FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT]))
+
+
+# -- building from options (compose registry entry) --
+def build_random_agent(options: Mapping[str, Any], ctx: BuildContext) -> RandomAgent:
+    """The ``random`` agent, seeded with the run's seed, stopping at the env's step limit."""
+    return RandomAgent(seed=ctx.seed, max_steps=ctx.env.max_steps, **options)

@@ -61,6 +61,7 @@ from imaginenav.controllers.geometric import (
     step_is_clear,
     trace_path,
 )
+from imaginenav.core.build import BuildContext, config_of
 from imaginenav.core.geometry import RelativePose
 from imaginenav.core.observations import CameraSpec, agent_pose, views_from_observations
 from imaginenav.core.types import Action
@@ -725,3 +726,13 @@ def _rig_sees_all_around(spec: CameraSpec) -> bool:
     headings = sorted(h % (2 * math.pi) for h in spec.rig_headings)
     gaps = [b - a for a, b in zip(headings, headings[1:])] + [headings[0] + 2 * math.pi - headings[-1]]
     return max(gaps) <= hfov + 1e-6
+
+
+# -- building from options (compose registry entry) --
+def build_fbe_agent(options: Mapping[str, Any], ctx: BuildContext) -> FrontierExplorationAgent:
+    """The ``fbe`` agent: ``options`` are :class:`FBEAgentConfig` fields; the run's detector, if it
+    names one, recognises the target (else the agent explores only)."""
+    names = {v: k for k, v in ctx.category_table.items()}
+    return FrontierExplorationAgent(
+        config_of(FBEAgentConfig, options), ctx.camera_spec, detector=ctx.parts.get("detector"), category_names=names
+    )

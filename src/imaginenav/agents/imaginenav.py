@@ -23,6 +23,7 @@ from typing import Any, Callable, Generator, Mapping, Sequence
 
 import numpy as np
 
+from imaginenav.core.build import BuildContext, config_of
 from imaginenav.core.geometry import RelativePose, compose, relative_pose_to_goal, wrap_angle
 from imaginenav.core.observations import CameraSpec, agent_pose, views_from_observations
 from imaginenav.core.protocols import Detection, Option
@@ -42,7 +43,7 @@ __all__ = [
 
 @dataclass
 class ImagineNavAgentConfig:
-    """Behaviour of the agent loop (the components are chosen in ``imaginenav.factory``)."""
+    """Behaviour of the agent loop (the components are chosen in ``imaginenav.compose``)."""
 
     panorama: str = "rig"
     """'rig': six cameras at 60° observed at once; 'turn': one camera, turning in place 30° at a
@@ -51,8 +52,8 @@ class ImagineNavAgentConfig:
     """Views per panorama (60° apart for six)."""
     imagine: bool = True
     """False: the 'w/o Imagination' ablation: the planner sees the current views and drives to the
-    chosen view's proposal (with the ``none`` proposer: 2 m along it, as the paper). The factory
-    sets it from the proposer's ``uses_imagination``."""
+    chosen view's proposal (with the ``none`` proposer: 2 m along it, as the paper). Composition
+    (``imaginenav.compose``) sets it from the proposer's ``uses_imagination``."""
     approach_distance: float = 0.8
     """Stop this far (m, horizontally) from the target's observed surface."""
     stop_tolerance: float = 0.25
@@ -429,3 +430,27 @@ def _decision_dict(decision: Decision) -> dict[str, Any]:
         "fallback": bool(decision.fallback),
         "usage": decision.usage,
     }
+
+
+# -- building from options (compose registry entry) --
+IMAGINENAV_PARTS = ("proposer", "synthesizer", "planner", "detector", "controller")
+"""The components the ImagineNav agent is built from (the synthesizer is None without imagination)."""
+
+
+def build_imaginenav_agent(options: Mapping[str, Any], ctx: BuildContext) -> ImagineNavAgent:
+    """The ``imaginenav`` agent: ``options`` are :class:`ImagineNavAgentConfig` fields, its
+    components ``ctx.parts``."""
+    missing = [kind for kind in IMAGINENAV_PARTS if kind not in ctx.parts]
+    if missing:
+        raise ValueError(f"the imaginenav agent needs a {' and a '.join(missing)}; the run config names none")
+    return ImagineNavAgent(
+        config_of(ImagineNavAgentConfig, options),
+        ctx.camera_spec,
+        proposer=ctx.parts["proposer"],
+        synthesizer=ctx.parts["synthesizer"],
+        planner=ctx.parts["planner"],
+        detector=ctx.parts["detector"],
+        controller=ctx.parts["controller"],
+        target_name=ctx.target_name,
+        category_names={v: k for k, v in ctx.category_table.items()},
+    )

@@ -41,6 +41,7 @@ from scipy import ndimage
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from imaginenav.core.build import BuildContext, config_of
 from imaginenav.core.geometry import RelativePose, camera_to_world, compose, relative_pose_to_goal
 from imaginenav.core.observations import CameraSpec, agent_pose, camera_key, episode_position
 from imaginenav.core.types import Action, Intrinsics
@@ -534,3 +535,9 @@ class GeometricController:
         self.give_up_reason = reason
         logger.debug("geometric controller gave up after %d steps: %s", self.steps, reason)
         return None
+
+
+# -- building from options (compose registry entry) --
+def build_geometric_controller(options: Mapping[str, Any], ctx: BuildContext) -> GeometricController:
+    """The ``geometric`` controller: ``options`` are :class:`GeometricControllerConfig` fields."""
+    return GeometricController(config_of(GeometricControllerConfig, options), camera_spec=ctx.camera_spec)

@@ -39,6 +39,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from imaginenav.core.build import BuildContext, config_of
 from imaginenav.core.geometry import RelativePose, compose, polar_from_relative, relative_pose_to_goal
 from imaginenav.core.observations import agent_pose
 from imaginenav.core.types import Action
@@ -576,3 +577,17 @@ class VERPointNavController:
         # The policy is fed back the action actually executed, as in habitat-baselines' rollouts.
         self._prev_action = torch.tensor([[action]], dtype=torch.long, device=self.device)
         return int(Action(action))
+
+
+# -- building from options (compose registry entry) --
+def build_ver_controller(options: Mapping[str, Any], ctx: BuildContext) -> VERPointNavController:
+    """The ``ver`` controller: ``checkpoint`` (required) and ``device``, the rest
+    :class:`VERControllerConfig` fields (depth range by default the env's)."""
+    options = dict(options)
+    if "checkpoint" not in options:
+        raise ValueError("the ver controller needs --controller-opt checkpoint=PATH (a habitat-baselines PointNav checkpoint)")
+    checkpoint = options.pop("checkpoint")
+    device = options.pop("device", "cpu")
+    options.setdefault("min_depth", ctx.camera_spec.min_depth)
+    options.setdefault("max_depth", ctx.camera_spec.max_depth)
+    return VERPointNavController(checkpoint, device=device, config=config_of(VERControllerConfig, options))

@@ -13,11 +13,12 @@ count.
 
 from __future__ import annotations
 
-from typing import Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 from scipy import ndimage
 
+from imaginenav.core.build import BuildContext
 from imaginenav.core.protocols import Detection
 from imaginenav.core.types import View
 from imaginenav.planners.semantic import SemanticsRequiredError, resolve_category_id
@@ -86,3 +87,9 @@ class SemanticDetector:
             nearest = int(np.argmin((rows - cv) ** 2 + (cols - cu) ** 2))
             u, v = int(cols[nearest]), int(rows[nearest])
         return Detection(view_index=index, pixel=(u, v), mask=blob, score=float(sizes[largest]))
+
+
+# -- building from options (compose registry entry) --
+def build_semantic_detector(options: Mapping[str, Any], ctx: BuildContext) -> SemanticDetector:
+    """The ``semantic`` detector: ``options`` are its keyword arguments; the category table is the env's."""
+    return SemanticDetector(category_table=ctx.category_table, **options)

@@ -15,11 +15,12 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
+from imaginenav.core.build import BuildContext
 from imaginenav.core.protocols import Detection
 from imaginenav.core.types import View
-from imaginenav.planners.vlm import goal_display_name, render_template
+from imaginenav.planners.vlm import goal_display_name, render_template, vlm_component_config
 from imaginenav.vlm.client import ExchangeLog, VLMClient, VLMConfig, VLMRequestError, load_prompt
 from imaginenav.vlm.parsing import ParsedDetection, ReplyParseError, parse_detection_reply
 from imaginenav.vlm.stitch import stitch_options
@@ -169,3 +170,9 @@ class VLMDetector:
         u = int(min(view.width - 1, max(0, (u_tile + 0.5) * view.width / tile_w)))
         v = int(min(view.height - 1, max(0, (v_tile + 0.5) * view.height / tile_h)))
         return Detection(view_index=parsed.view, pixel=(u, v))
+
+
+# -- building from options (compose registry entry) --
+def build_vlm_detector(options: Mapping[str, Any], ctx: BuildContext) -> VLMDetector:
+    """The ``vlm`` detector: ``options`` are :class:`VLMDetectorConfig` and :class:`VLMConfig` fields."""
+    return VLMDetector(vlm_component_config(VLMDetectorConfig, options))

@@ -268,6 +268,11 @@ class BuiltinNavEnv:
             raise RuntimeError("no episode yet; call reset()")
         return self._episode
 
+    @property
+    def max_steps(self) -> int:
+        """The episode step limit."""
+        return int(self.sim_config.max_steps)
+
     def close(self) -> None:
         self.scenes.close()
 
@@ -293,3 +298,9 @@ class Benchmark:
                 obs = self.env.step(agent.act(obs))
             results.append(self.env.get_metrics())
         return results
+
+
+# -- building from options (compose registry entry) --
+def build_builtin_env(options: Mapping[str, Any], *, dataset_root: str, split: str, sim: SimConfig) -> BuiltinNavEnv:
+    """The ``builtin`` env: ``options`` are further :class:`BuiltinEnvConfig` fields (``episode_ids``)."""
+    return BuiltinNavEnv(BuiltinEnvConfig(dataset_root=dataset_root, split=split, sim=sim, **options))

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from imaginenav.core.build import BuildContext
 from imaginenav.core.protocols import Option
 from imaginenav.core.types import Decision
 from imaginenav.planners.semantic import PlannerInputError
@@ -35,3 +36,9 @@ class RandomPlanner:
             reason=f"Option {choice + 1} of {len(options)}, drawn uniformly at random (random baseline).",
             raw={"seed": self.seed},
         )
+
+
+# -- building from options (compose registry entry) --
+def build_random_planner(options: Mapping[str, Any], ctx: BuildContext) -> RandomPlanner:
+    """The ``random`` planner, seeded with ``options["seed"]`` or the run's seed."""
+    return RandomPlanner(seed=options.get("seed", ctx.seed))

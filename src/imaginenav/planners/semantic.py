@@ -17,10 +17,11 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
-from typing import Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from imaginenav.core.build import BuildContext, config_of
 from imaginenav.core.protocols import Option
 from imaginenav.core.types import Decision, View
 
@@ -143,3 +144,9 @@ class SemanticPlanner:
         # Not-finite or non-positive depth carries no geometry: count it as far, like max range.
         band = np.where(np.isfinite(band) & (band > 0), np.minimum(band, max_depth), max_depth)
         return float(np.median(band, axis=0).mean())
+
+
+# -- building from options (compose registry entry) --
+def build_semantic_planner(options: Mapping[str, Any], ctx: BuildContext) -> SemanticPlanner:
+    """The ``semantic`` planner: ``options`` are :class:`SemanticPlannerConfig` fields."""
+    return SemanticPlanner(config_of(SemanticPlannerConfig, options), category_table=ctx.category_table)

@@ -15,14 +15,16 @@ mean the run cannot measure what it is meant to.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import string
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from imaginenav.core.build import BuildContext, config_of
 from imaginenav.core.protocols import Option
 from imaginenav.core.types import Decision, View
 from imaginenav.vlm.client import ExchangeLog, VLMClient, VLMConfig, VLMRequestError, load_prompt
@@ -222,3 +224,18 @@ class VLMPlanner:
             fallback=True,
             usage=exchange.usage,
         )
+
+
+# -- building from options (compose registry entry) --
+def vlm_component_config(config_cls: type[Any], options: Mapping[str, Any]) -> Any:
+    """``config_cls(vlm=VLMConfig(...), ...)`` from flat options: the component's own fields, the
+    rest for the client (``model``, ``base_url``, ...)."""
+    own_fields = {f.name for f in dataclasses.fields(config_cls)} - {"vlm"}
+    own = {k: v for k, v in options.items() if k in own_fields}
+    client = {k: v for k, v in options.items() if k not in own_fields}
+    return config_cls(vlm=config_of(VLMConfig, client), **own)
+
+
+def build_vlm_planner(options: Mapping[str, Any], ctx: BuildContext) -> VLMPlanner:
+    """The ``vlm`` planner: ``options`` are :class:`VLMPlannerConfig` and :class:`VLMConfig` fields."""
+    return VLMPlanner(vlm_component_config(VLMPlannerConfig, options))

@@ -8,8 +8,9 @@ the planner instead of imagined ones; that choice is the agent's, the proposer o
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Any, Mapping, Sequence
 
+from imaginenav.core.build import BuildContext
 from imaginenav.core.geometry import RelativePose
 from imaginenav.core.types import View
 from imaginenav.proposers.common import PullBackProposer
@@ -44,3 +45,14 @@ class NoImaginationProposer(UniformProposer):
     """The uniform poses, flagged: the agent shows the current views, not imagined ones."""
 
     uses_imagination: bool = False
+
+
+# -- building from options (compose registry entry) --
+def build_uniform_proposer(options: Mapping[str, Any], ctx: BuildContext) -> UniformProposer:
+    """The ``uniform`` proposer: ``options`` are its keyword arguments; the camera height is the env's."""
+    return UniformProposer(camera_height=ctx.camera_spec.camera_height, **options)
+
+
+def build_no_imagination_proposer(options: Mapping[str, Any], ctx: BuildContext) -> NoImaginationProposer:
+    """The ``none`` proposer (w/o Imagination): as ``uniform``, flagged as not imagining."""
+    return NoImaginationProposer(camera_height=ctx.camera_spec.camera_height, **options)

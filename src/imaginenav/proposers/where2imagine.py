@@ -14,10 +14,11 @@ from __future__ import annotations
 import logging
 import os
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from imaginenav.core.build import BuildContext
 from imaginenav.core.geometry import RelativePose
 from imaginenav.core.types import View
 from imaginenav.proposers.common import PullBackProposer
@@ -111,3 +112,9 @@ class Where2ImagineProposer(PullBackProposer):
         poses = self._pull_back_all(views, raw)
         self.last_raw = raw
         return poses
+
+
+# -- building from options (compose registry entry) --
+def build_where2imagine_proposer(options: Mapping[str, Any], ctx: BuildContext) -> Where2ImagineProposer:
+    """The ``where2imagine`` proposer: ``options`` are its keyword arguments; the camera height is the env's."""
+    return Where2ImagineProposer(camera_height=ctx.camera_spec.camera_height, **options)

@@ -9,10 +9,11 @@ heading_offsets=(0,), pitch)`` on whatever object it is given (a ``NavEnv`` impl
 from __future__ import annotations
 
 import math
-from typing import Any, Protocol, Sequence, runtime_checkable
+from typing import Any, Mapping, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
+from imaginenav.core.build import BuildContext
 from imaginenav.core.geometry import RelativePose
 from imaginenav.core.types import View
 from imaginenav.synthesizers.warp import camera_yaw_pitch, target_camera_pose
@@ -96,3 +97,12 @@ class OracleSynthesizer:
         if len(views) != len(poses):
             raise ValueError(f"imagine_batch got {len(views)} views but {len(poses)} poses")
         return [self.imagine(view, pose) for view, pose in zip(views, poses)]
+
+
+# -- building from options (compose registry entry) --
+def build_oracle_synthesizer(options: Mapping[str, Any], ctx: BuildContext) -> OracleSynthesizer:
+    """The ``oracle`` synthesizer, bound to the env it renders the true views of."""
+    synth = OracleSynthesizer(camera_height=ctx.camera_spec.camera_height, **options)
+    if ctx.env is not None:
+        synth.bind(ctx.env)
+    return synth

@@ -41,12 +41,13 @@ import json
 import logging
 import socket
 import time
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 from urllib.parse import urlsplit
 
 import numpy as np
 from PIL import Image
 
+from imaginenav.core.build import BuildContext
 from imaginenav.core.geometry import RelativePose
 from imaginenav.core.types import View
 from imaginenav.synthesizers.cvil import camera_pitch, resize_rgb, target_camera_to_world
@@ -285,3 +286,9 @@ class RemoteViewSynthesizer:
                 )
             )
         return out
+
+
+# -- building from options (compose registry entry) --
+def build_remote_synthesizer(options: Mapping[str, Any], ctx: BuildContext) -> RemoteViewSynthesizer:
+    """The ``remote`` synthesizer: ``options`` are its keyword arguments (``url``, ...)."""
+    return RemoteViewSynthesizer(**options)

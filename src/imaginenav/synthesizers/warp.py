@@ -33,11 +33,12 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 from scipy import ndimage
 
+from imaginenav.core.build import BuildContext, config_of
 from imaginenav.core.geometry import RelativePose, camera_to_world
 from imaginenav.core.types import Intrinsics, View
 
@@ -316,3 +317,9 @@ class WarpSynthesizer:
             filled = channel[nearest]
             gathered[name] = filled if name == "depth" else np.where(far_hole, channel, filled)
         return float(np.count_nonzero(far_hole)) / hit.size
+
+
+# -- building from options (compose registry entry) --
+def build_warp_synthesizer(options: Mapping[str, Any], ctx: BuildContext) -> WarpSynthesizer:
+    """The ``warp`` synthesizer: ``options`` are :class:`WarpConfig` fields."""
+    return WarpSynthesizer(config_of(WarpConfig, options))

@@ -21,6 +21,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from imaginenav.core.build import config_of
 from imaginenav.core.geometry import camera_to_world
 from imaginenav.core.observations import CameraSpec
 from imaginenav.core.registry import MissingDependencyError
@@ -152,6 +153,11 @@ class HabitatNavEnv:
         """The loaded split's episodes, in habitat's order."""
         return [self._episode_spec(ep) for ep in self._env.episodes]
 
+    @property
+    def max_steps(self) -> int:
+        """The episode step limit (habitat's ``environment.max_episode_steps``)."""
+        return int(self.config.max_episode_steps)
+
     def reset(self, episode_id: str | None = None) -> dict[str, np.ndarray]:
         """Start habitat's next episode, or the one with ``episode_id``."""
         if episode_id is not None:
@@ -282,3 +288,10 @@ class HabitatNavEnv:
 
     def __exit__(self, *exc: Any) -> None:
         self.close()
+
+
+# -- building from options (compose registry entry) --
+def build_habitat_env(options: Mapping[str, Any], *, dataset_root: str, split: str, sim: Any) -> HabitatNavEnv:
+    """The ``habitat`` env: ``options`` are :class:`HabitatEnvConfig` fields, which hold habitat's own
+    dataset, split and sensors (``dataset_root``, ``split`` and ``sim`` are the built-in world's)."""
+    return HabitatNavEnv(config_of(HabitatEnvConfig, options))
