@@ -34,7 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from imaginenav.eval.runner import EpisodeJob, build_jobs, run_jobs
+from imaginenav.eval.jobs import EpisodeJob, build_jobs
+from imaginenav.eval.runner import run_jobs
 
 logger = logging.getLogger("eval_scaling")
 
@@ -88,7 +89,7 @@ def make_jobs(n: int, *, real: bool, work: int, run_seed: int, dataset_root: Pat
         episode_ids = [str(e.episode_id) for e in read_dataset(str(dataset_root), split).episodes][:n]
         if len(episode_ids) < n:
             raise SystemExit(f"split {split!r} of {dataset_root} has {len(episode_ids)} episodes, {n} asked for")
-        config: dict = {"method": resolve_methods([method])[method], "dataset_root": str(dataset_root)}
+        config: dict = {"method": resolve_methods([method])[method].to_dict(), "dataset_root": str(dataset_root)}
         if max_steps:
             config["max_steps"] = int(max_steps)
         return build_jobs({method: config}, episode_ids, split=split, run_seed=run_seed)

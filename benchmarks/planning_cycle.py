@@ -7,7 +7,7 @@ Usage::
     .venv/bin/python benchmarks/planning_cycle.py --checkpoint path/to/where2imagine_t11.safetensors
 
 One planning cycle of the ImagineNav agent, on the built-in world's default six-camera rig (six
-256x256 views at 60 degrees), with the factory's default components: the ``where2imagine`` proposer,
+256x256 views at 60 degrees), with the default components: the ``where2imagine`` proposer,
 the ``warp`` synthesizer, the ``semantic`` planner and the ``geometric`` controller. Stages, each
 the median over ``--cycles`` cycles (after ``--warmup`` untimed ones):
 
@@ -80,7 +80,8 @@ def run(args: argparse.Namespace, tmp: Path) -> dict:
     from imaginenav.core.observations import views_from_observations
     from imaginenav.core.protocols import Option
     from imaginenav.core.types import Action
-    from imaginenav.factory import ComponentSpec, RunConfig, build_agent, build_env, seed_everything
+    from imaginenav.compose.build import build_agent, build_env, seed_everything
+    from imaginenav.compose.config import ComponentSpec, RunConfig
     from imaginenav.proposers.where2imagine import Where2ImagineProposer, default_checkpoint_path
     from imaginenav.where2imagine.model import DEFAULT_INPUT_SIZE
 

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from imaginenav.cli import main
-from imaginenav.factory import PLANNERS
+from imaginenav.compose.registry import PLANNERS
 
 
 BUILT_PLANNERS: list["CountingSemanticPlanner"] = []

@@ -9,7 +9,14 @@ Examples::
     imaginenav run --dataset data/builtin --split val --episode 0 --planner semantic --synthesizer oracle
     imaginenav run --goal fridge --planner vlm --vlm-base-url http://127.0.0.1:8000/v1 --vlm-model llava
     imaginenav eval --dataset data/builtin --split val --episodes 50 --methods imaginenav,fbe,random
+    imaginenav eval --config eval.yaml                # any command's flags from a YAML/JSON file
     imaginenav train where2imagine --data data/w2i --out outputs/w2i
+
+Every command's flags are generated from its config dataclasses by :mod:`imaginenav.core.flags`
+(``run``: :class:`~imaginenav.compose.options.RunOptions` and
+:class:`~imaginenav.compose.options.EpisodeChoice`; ``eval``: ``RunOptions`` and
+:class:`~imaginenav.eval.cli.EvalOptions`; ``demo``: :class:`~imaginenav.compose.options.DemoOptions`;
+``world``: the dataclasses below), and each accepts ``--config FILE``.
 """
 
 from __future__ import annotations
@@ -17,11 +24,14 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+from dataclasses import dataclass
 from pathlib import Path
+
+from imaginenav.core.flags import add_config_argument, add_dataclass_arguments, dataclass_from_args
 
 logger = logging.getLogger("imaginenav")
 
-__all__ = ["main"]
+__all__ = ["main", "build_parser", "WorldMakeOptions", "WorldShowOptions", "WorldGalleryOptions"]
 
 
 def _setup_logging(verbose: int) -> None:
@@ -36,72 +46,118 @@ class CLIError(Exception):
 
 
 # ---------------------------------------------------------------------------------------- world
-def _cmd_world_make(args) -> int:
+@dataclass
+class WorldMakeOptions:
+    """``imaginenav world make``: houses and ObjectNav episodes in habitat's format."""
+
+    split: str = "val"
+    """Dataset split."""
+    houses: int = 10
+    """Number of houses."""
+    episodes_per_house: int = 10
+    """Episodes per house."""
+    seed: int = 0
+    """Dataset seed; splits use disjoint houses."""
+    out: str | None = None
+    """Dataset folder (required)."""
+
+
+@dataclass
+class WorldShowOptions:
+    """``imaginenav world show``: a top-down map and first-person views of one house."""
+
+    seed: int = 0
+    """House seed."""
+    scene: str | None = None
+    """An exported house (.glb or .json) instead of a seed."""
+    out: str | None = None
+    """Output folder (required)."""
+
+
+@dataclass
+class WorldGalleryOptions:
+    """``imaginenav world gallery``: a gallery of a few houses."""
+
+    out: str = "docs/gallery"
+    """Output folder."""
+    seeds: str = "1,2,3,4"
+    """Comma-separated house seeds."""
+
+
+def _required_out(out: str | None, command: str) -> Path:
+    if not out:
+        raise CLIError(f"{command} needs --out FOLDER")
+    return Path(out)
+
+
+def _cmd_world_make(args: argparse.Namespace) -> int:
     from imaginenav.world.dataset import make_dataset
 
-    summary = make_dataset(
-        Path(args.out), split=args.split, num_houses=args.houses, episodes_per_house=args.episodes_per_house, seed=args.seed
-    )
-    print(f"wrote {summary['episodes']} episodes in {summary['houses']} houses to {args.out}/{args.split}")
+    opts = dataclass_from_args(WorldMakeOptions, args)
+    out = _required_out(opts.out, "world make")
+    summary = make_dataset(out, split=opts.split, num_houses=opts.houses, episodes_per_house=opts.episodes_per_house, seed=opts.seed)
+    print(f"wrote {summary['episodes']} episodes in {summary['houses']} houses to {opts.out}/{opts.split}")
     return 0
 
 
-def _cmd_world_show(args) -> int:
+def _cmd_world_show(args: argparse.Namespace) -> int:
     from imaginenav.world.gallery import show_house
 
-    paths = show_house(seed=args.seed, out_dir=Path(args.out), scene_path=args.scene)
+    opts = dataclass_from_args(WorldShowOptions, args)
+    paths = show_house(seed=opts.seed, out_dir=_required_out(opts.out, "world show"), scene_path=opts.scene)
     for p in paths:
         print(p)
     return 0
 
 
-def _cmd_world_gallery(args) -> int:
+def _cmd_world_gallery(args: argparse.Namespace) -> int:
     from imaginenav.world.gallery import write_gallery
 
-    path = write_gallery(Path(args.out), seeds=[int(s) for s in args.seeds.split(",")])
+    opts = dataclass_from_args(WorldGalleryOptions, args)
+    path = write_gallery(Path(opts.out), seeds=[int(s) for s in opts.seeds.split(",")])
     print(path)
     return 0
 
 
-# ---------------------------------------------------------------------------------------- run
-def _add_component_args(p: argparse.ArgumentParser) -> None:
-    from imaginenav.factory import add_component_arguments
+# ---------------------------------------------------------------------------------------- run, demo, eval
+def _cmd_run(args: argparse.Namespace) -> int:
+    from imaginenav.compose.build import check_names
+    from imaginenav.compose.episode import run_episode_to_folder
+    from imaginenav.compose.options import EpisodeChoice, run_options_from_args
 
-    add_component_arguments(p)
-
-
-def _cmd_run(args) -> int:
-    from imaginenav.factory import config_from_args, run_episode_to_folder
-
-    config = config_from_args(args)
-    result = run_episode_to_folder(config, episode_id=args.episode, goal=args.goal, out_dir=Path(args.out) if args.out else None)
-    m = result["metrics"]
+    config = run_options_from_args(args).run_config()
+    check_names(config)  # fail now, naming the choices, before any env is built
+    choice = dataclass_from_args(EpisodeChoice, args)
+    result = run_episode_to_folder(config, episode_id=choice.episode, goal=choice.goal, out_dir=Path(choice.out) if choice.out else None)
+    m = result.metrics
     print(
         f"episode {m['episode_id']} ({m['object_category']}): success={bool(m['success'])} spl={m['spl']:.3f} "
-        f"steps={m['num_steps']} -> {result['folder']}/index.html"
+        f"steps={m['num_steps']} -> {result.folder}/index.html"
     )
     return 0
 
 
-def _cmd_demo(args) -> int:
-    from imaginenav.factory import run_demo
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from imaginenav.compose.episode import run_demo
+    from imaginenav.compose.options import DemoOptions
 
-    result = run_demo(out_dir=Path(args.out), dataset_root=Path(args.dataset), shortest_path=args.shortest_path)
-    m = result["metrics"]
+    opts = dataclass_from_args(DemoOptions, args)
+    result = run_demo(out_dir=Path(opts.out), dataset_root=Path(opts.dataset), shortest_path=opts.shortest_path)
+    m = result.metrics
     print(
         f"demo: find {m['object_category']} in {m['scene_id']}: success={bool(m['success'])} spl={m['spl']:.3f} "
-        f"steps={m['num_steps']}\n  report: {result['folder']}/index.html"
+        f"steps={m['num_steps']}\n  report: {result.folder}/index.html"
     )
     return 0
 
 
-def _cmd_eval(args) -> int:
-    from imaginenav.eval.cli import run_eval_command
+def _cmd_eval(args: argparse.Namespace) -> int:
+    from imaginenav.eval.cli import eval_options_from_args, run_eval_command
 
-    return run_eval_command(args)
+    return run_eval_command(*eval_options_from_args(args))
 
 
-def _cmd_train(args) -> int:
+def _cmd_train(args: argparse.Namespace) -> int:
     if args.what != "where2imagine":
         raise CLIError(f"unknown training target {args.what!r}; choose where2imagine")
     from imaginenav.where2imagine.train import main as train_main
@@ -109,13 +165,20 @@ def _cmd_train(args) -> int:
     return int(train_main(args.rest) or 0)
 
 
-def _cmd_w2i(args) -> int:
+def _cmd_w2i(args: argparse.Namespace) -> int:
     from imaginenav.where2imagine.cli import main as w2i_main
 
     return int(w2i_main(args.rest) or 0)
 
 
+def _command(sub: argparse._SubParsersAction, name: str, help_text: str, *, epilog: str | None = None) -> argparse.ArgumentParser:
+    return sub.add_parser(name, help=help_text, description=help_text, epilog=epilog, formatter_class=argparse.RawDescriptionHelpFormatter)
+
+
 def build_parser() -> argparse.ArgumentParser:
+    from imaginenav.compose.options import DemoOptions, EpisodeChoice, add_run_arguments, components_epilog
+    from imaginenav.eval.cli import add_eval_arguments
+
     parser = argparse.ArgumentParser(prog="imaginenav", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("-v", "--verbose", action="count", default=1, help="more logging (-vv for debug)")
     parser.add_argument("-q", "--quiet", action="store_true", help="warnings only")
@@ -123,40 +186,29 @@ def build_parser() -> argparse.ArgumentParser:
 
     world = sub.add_parser("world", help="the built-in world: datasets, houses, pictures")
     wsub = world.add_subparsers(dest="world_command", required=True)
-    make = wsub.add_parser("make", help="generate houses and ObjectNav episodes (habitat's format)")
-    make.add_argument("--split", default="val")
-    make.add_argument("--houses", type=int, default=10)
-    make.add_argument("--episodes-per-house", type=int, default=10)
-    make.add_argument("--seed", type=int, default=0, help="dataset seed; splits use disjoint houses")
-    make.add_argument("--out", required=True)
-    make.set_defaults(func=_cmd_world_make)
-    show = wsub.add_parser("show", help="top-down map and first-person views of one house")
-    show.add_argument("--seed", type=int, default=0)
-    show.add_argument("--scene", default=None, help="an exported house (.glb or .json) instead of a seed")
-    show.add_argument("--out", required=True)
-    show.set_defaults(func=_cmd_world_show)
-    gal = wsub.add_parser("gallery", help="a gallery of a few houses (docs/gallery)")
-    gal.add_argument("--out", default="docs/gallery")
-    gal.add_argument("--seeds", default="1,2,3,4")
-    gal.set_defaults(func=_cmd_world_gallery)
+    for name, help_text, options, func in (
+        ("make", "generate houses and ObjectNav episodes (habitat's format)", WorldMakeOptions, _cmd_world_make),
+        ("show", "top-down map and first-person views of one house", WorldShowOptions, _cmd_world_show),
+        ("gallery", "a gallery of a few houses (docs/gallery)", WorldGalleryOptions, _cmd_world_gallery),
+    ):
+        p = _command(wsub, name, help_text)
+        add_config_argument(p)
+        add_dataclass_arguments(p, options)
+        p.set_defaults(func=func)
 
-    run = sub.add_parser("run", help="one episode with the ImagineNav agent, leaving a run folder")
-    run.add_argument("--episode", default=None, help="episode id (default: one at random from the split)")
-    run.add_argument("--goal", default=None, help="any object category the house has (open vocabulary)")
-    run.add_argument("--out", default=None, help="run folder (default runs/<name>)")
-    run.add_argument("--max-steps", type=int, default=None, help="episode step limit (default 500, habitat's)")
-    _add_component_args(run)
+    run = _command(sub, "run", "one episode with the ImagineNav agent, leaving a run folder", epilog=components_epilog())
+    add_config_argument(run)
+    add_dataclass_arguments(run, EpisodeChoice)
+    add_run_arguments(run)
     run.set_defaults(func=_cmd_run)
 
-    demo = sub.add_parser("demo", help="make a small built-in dataset if needed and run one episode")
-    demo.add_argument("--out", default="runs/demo")
-    demo.add_argument("--dataset", default="data/demo")
-    demo.add_argument("--shortest-path", action="store_true", help="drive the shortest-path oracle instead")
+    demo = _command(sub, "demo", "make a small built-in dataset if needed and run one episode")
+    add_config_argument(demo)
+    add_dataclass_arguments(demo, DemoOptions)
     demo.set_defaults(func=_cmd_demo)
 
-    ev = sub.add_parser("eval", help="evaluate methods on a split: parallel, resumable, with a report")
-    from imaginenav.eval.cli import add_eval_arguments
-
+    ev = _command(sub, "eval", "evaluate methods on a split: parallel, resumable, with a report", epilog=components_epilog())
+    add_config_argument(ev)
     add_eval_arguments(ev)
     ev.set_defaults(func=_cmd_eval)
 

@@ -44,9 +44,9 @@ def test_two_room_house_is_what_the_test_needs(two_room_dataset):
 
 
 def _run_config(root: Path, proposer: str):
-    from imaginenav.factory import ComponentSpec, RunConfig, _default_sim
+    from imaginenav.compose.config import ComponentSpec, RunConfig, default_sim
 
-    sim = _default_sim()
+    sim = default_sim()
     sim.sensor.width = sim.sensor.height = RESOLUTION
     return RunConfig(
         dataset_root=str(root),
@@ -108,14 +108,14 @@ def _check_run_folder(folder: Path, episode_id: str, proposer: str) -> None:
 
 
 def _run_and_check(two_room_dataset, proposer: str, tmp_path: Path) -> None:
-    from imaginenav.factory import run_episode_to_folder
+    from imaginenav.compose.episode import run_episode_to_folder
 
     episode_id = str(two_room_dataset["episode"].episode_id)
     config = _run_config(two_room_dataset["root"], proposer)
     folder = tmp_path / "run"
     result = run_episode_to_folder(config, episode_id=episode_id, out_dir=folder)
-    assert result["folder"] == folder
-    assert result["metrics"]["success"] == 1.0
+    assert result.folder == folder
+    assert result.metrics["success"] == 1.0
     _check_run_folder(folder, episode_id, proposer)
 
 

@@ -49,7 +49,7 @@ def not_a_dict_episode(job):
 
 
 def make_jobs(n: int, *, run_seed: int = 7, methods=("random", "imaginenav")):
-    from imaginenav.eval.runner import build_jobs
+    from imaginenav.eval.jobs import build_jobs
 
     cfgs = {m: {"p_success": 0.3 + 0.4 * i} for i, m in enumerate(methods)}
     return build_jobs(cfgs, [f"ep-{i}" for i in range(n)], split="val", run_seed=run_seed)

@@ -5,8 +5,8 @@ import json
 
 import pytest
 
-from imaginenav.eval.cli import add_eval_arguments, evaluate
-from imaginenav.eval.runner import NONDETERMINISTIC_KEYS, load_results
+from imaginenav.eval.cli import add_eval_arguments, eval_options_from_args, evaluate
+from imaginenav.eval.results import NONDETERMINISTIC_KEYS, load_results
 
 pytestmark = pytest.mark.gl
 
@@ -14,10 +14,10 @@ pytestmark = pytest.mark.gl
 def _args(dataset, out, *extra):
     parser = argparse.ArgumentParser()
     add_eval_arguments(parser)
-    return parser.parse_args(
+    return eval_options_from_args(parser.parse_args(
         ["--dataset", str(dataset), "--methods", "uniform-warp,random", "--episodes", "2", "--resolution", "64", "64",
          "--max-steps", "30", "--out", str(out), "--no-progress", *extra]
-    )
+    ))
 
 
 def _rows(path):
@@ -28,8 +28,8 @@ def _rows(path):
 
 
 def test_two_runs_with_the_same_seed_give_identical_episodes(builtin_dataset, tmp_path):
-    first = evaluate(_args(builtin_dataset, tmp_path / "a"))
-    second = evaluate(_args(builtin_dataset, tmp_path / "b"))
+    first = evaluate(*_args(builtin_dataset, tmp_path / "a"))
+    second = evaluate(*_args(builtin_dataset, tmp_path / "b"))
     assert first["episodes"] == second["episodes"] == 4 and first["errors"] == 0
     rows_a, rows_b = _rows(tmp_path / "a" / "results.jsonl"), _rows(tmp_path / "b" / "results.jsonl")
     assert rows_a == rows_b
@@ -42,14 +42,14 @@ def test_two_runs_with_the_same_seed_give_identical_episodes(builtin_dataset, tm
 
 
 def test_running_again_skips_what_is_done(builtin_dataset, tmp_path):
-    evaluate(_args(builtin_dataset, tmp_path))
+    evaluate(*_args(builtin_dataset, tmp_path))
     before = (tmp_path / "results.jsonl").read_text()
-    again = evaluate(_args(builtin_dataset, tmp_path))
+    again = evaluate(*_args(builtin_dataset, tmp_path))
     assert again["episodes"] == 4
     assert (tmp_path / "results.jsonl").read_text() == before  # nothing re-run, nothing appended
 
 
 def test_dry_run_estimates_vlm_cost_without_calling(builtin_dataset, tmp_path):
-    result = evaluate(_args(builtin_dataset, tmp_path, "--vlm-model", "gpt-4o-mini", "--dry-run"))
+    result = evaluate(*_args(builtin_dataset, tmp_path, "--vlm-model", "gpt-4o-mini", "--dry-run"))
     assert result["dry_run"] and result["calls"] > 0 and result["estimated_cost_usd"] > 0
     assert not (tmp_path / "results.jsonl").exists()

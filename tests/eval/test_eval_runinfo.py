@@ -1,4 +1,4 @@
-"""run.json: git revision, hashes, config and seeds, older records kept."""
+"""run.json: git revision, hashes (from ``imaginenav.core``), config and seeds, older records kept."""
 
 from __future__ import annotations
 
@@ -11,7 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from imaginenav.eval.runinfo import RunRecordError, file_sha256, git_revision, write_run_record
+from imaginenav.core.files import file_sha256
+from imaginenav.core.provenance import git_revision
+from imaginenav.eval.runinfo import RunRecordError, write_run_record
 
 REPO = Path(__file__).resolve().parents[2]
 

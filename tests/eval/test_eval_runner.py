@@ -15,20 +15,17 @@ import pytest
 import dummy_episode
 from dummy_episode import make_jobs
 from imaginenav.eval.aggregate import aggregate
-from imaginenav.eval.runner import (
+from imaginenav.eval.executors import EpisodeFnError
+from imaginenav.eval.jobs import EpisodeJob, derive_episode_seed
+from imaginenav.eval.results import (
     NONDETERMINISTIC_KEYS,
-    DuplicateJobError,
-    EpisodeFnError,
-    EpisodeJob,
     ResultsFileError,
     ResultsFileLockedError,
-    ResumeMismatchError,
-    _exclusive_lock,
-    derive_episode_seed,
+    exclusive_lock,
     load_results,
     read_results,
-    run_jobs,
 )
+from imaginenav.eval.runner import DuplicateJobError, ResumeMismatchError, run_jobs
 
 HERE = Path(__file__).resolve().parent
 FN = "dummy_episode:deterministic_episode"
@@ -44,7 +41,7 @@ def _file_keys(path):
 
 def test_episode_seed_is_stable_across_processes_and_distinct():
     here = [derive_episode_seed(3, m, f"ep-{i}") for m in ("a", "b") for i in range(50)]
-    code = ("from imaginenav.eval.runner import derive_episode_seed as d;"
+    code = ("from imaginenav.eval.jobs import derive_episode_seed as d;"
             "print([d(3, m, f'ep-{i}') for m in ('a', 'b') for i in range(50)])")
     env = dict(os.environ, PYTHONHASHSEED="123")  # hash() would change with this; sha256 must not
     other = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
@@ -222,7 +219,7 @@ def test_bad_inputs_give_clear_errors(tmp_path):
 
 def test_second_writer_on_the_same_file_is_refused(tmp_path):
     results = tmp_path / "r.jsonl"
-    with _exclusive_lock(results):
+    with exclusive_lock(results):
         with pytest.raises(ResultsFileLockedError):
             run_jobs(make_jobs(1), FN, results, progress=False)
 

@@ -1,27 +1,38 @@
 """Evaluation at scale: parallel, resumable episode runs, aggregation with intervals, reports.
 
-- :mod:`imaginenav.eval.runner`: :class:`~imaginenav.eval.runner.EpisodeJob`,
-  :func:`~imaginenav.eval.runner.derive_episode_seed`, :func:`~imaginenav.eval.runner.run_jobs`
-  (in-process, spawn process pool or Ray; one JSONL line per finished episode; a killed run resumes
+- :mod:`imaginenav.eval.jobs`: :class:`~imaginenav.eval.jobs.EpisodeJob`,
+  :func:`~imaginenav.eval.jobs.derive_episode_seed`, :func:`~imaginenav.eval.jobs.build_jobs`,
+  the config fingerprint a resumed run checks.
+- :mod:`imaginenav.eval.results`: the JSONL results file (one line per finished episode, a torn
+  last line repaired, one writer at a time).
+- :mod:`imaginenav.eval.executors`: where episodes run (in process, spawn process pool or Ray).
+- :mod:`imaginenav.eval.runner`: :func:`~imaginenav.eval.runner.run_jobs` (a killed run resumes
   where it stopped; failed episodes are recorded with ``status="error"`` and retried next time).
+- :mod:`imaginenav.eval.methods`: the paper's methods as typed configs, and a job's config.
+- :mod:`imaginenav.eval.episode`: the episode function workers import.
 - :mod:`imaginenav.eval.aggregate`: SR / SPL / SoftSPL / DTG / steps per method or per category,
   each with a percentile-bootstrap 95% interval; markdown and CSV tables.
 - :mod:`imaginenav.eval.report`: one self-contained HTML page with tables, plots and trajectories.
 - :mod:`imaginenav.eval.runinfo`: ``run.json`` (config, seeds, git revision, checkpoint hashes).
+- :mod:`imaginenav.eval.cli`: ``imaginenav eval``.
 
 Example::
 
-    from imaginenav.eval.runner import build_jobs, run_jobs, load_results
+    from imaginenav.eval.jobs import build_jobs
+    from imaginenav.eval.methods import JobConfig, resolve_methods
+    from imaginenav.eval.runner import run_jobs
+    from imaginenav.eval.results import load_results
     from imaginenav.eval.aggregate import aggregate, to_markdown
     from imaginenav.eval.report import write_report
-    from imaginenav.eval.runinfo import write_run_record
 
-    jobs = build_jobs({"imaginenav": cfg}, episode_ids, split="val", run_seed=0)
-    write_run_record("runs/val", cfg, {"run_seed": 0}, {"where2imagine": "w2i.safetensors"})
+    methods = resolve_methods(["imaginenav", "fbe"])
+    configs = {name: JobConfig(method=m, dataset_root="data/builtin").to_dict() for name, m in methods.items()}
+    jobs = build_jobs(configs, episode_ids, split="val", run_seed=0)
     run_jobs(jobs, "imaginenav.eval.episode:run_episode", "runs/val/results.jsonl", workers=2)
     results = load_results("runs/val/results.jsonl")
     print(to_markdown(aggregate(results)))
     write_report("runs/val", results, title="ImagineNav, val")
 
-Nothing here imports the agent, a simulator or a GL context: the episode function does, in each worker.
+Imports: ``core``, and ``compose`` (which builds the runs); the runner, results and executors import
+neither an agent, a simulator nor a GL context: the episode function does, in each worker.
 """

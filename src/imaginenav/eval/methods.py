@@ -1,8 +1,12 @@
-"""The paper's methods by name: table 1's baselines and table 2's ablations.
+"""The paper's methods by name (table 1's baselines, table 2's ablations) and the config of a job.
 
-Each method is plain data (a JSON-able dict): ``agent`` (``imaginenav`` | ``fbe`` | ``random``)
-and, for ImagineNav variants, the component names. ``*-vlm`` variants use the ``vlm`` planner and
-are only offered when a VLM endpoint is configured.
+A method is a :class:`MethodConfig`: an agent (``imaginenav`` | ``fbe`` | ``random`` | a user's
+``module:Class``) and the components it is built from; :class:`JobConfig` is what every job of an
+evaluation carries (the method, the dataset, the sensors). Both are typed, and both turn into the
+plain JSON of ``EpisodeJob.config`` and back: that JSON is what a results row's ``config_sha256``
+fingerprints, so its keys are written exactly as earlier runs wrote them (fields not set are left
+out), and a run resumes on results files written before. ``*-vlm`` variants use the ``vlm``
+planner and are only offered when a VLM endpoint is configured.
 
 Table 2 of the paper (Imagination / Where2Imagine / NVS):
 
@@ -19,42 +23,172 @@ method                 imagination  where2imagine  views
 
 from __future__ import annotations
 
+import copy
+import dataclasses
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["BASE_METHODS", "TABLE2_METHODS", "TABLE1_METHODS", "resolve_methods"]
+from imaginenav.agents.imaginenav import ImagineNavAgentConfig
+from imaginenav.compose.config import ComponentSpec, RunConfig, sim_for
+from imaginenav.compose.registry import COMPONENT_KINDS, component_kind
 
-_IMAGINENAV = {"agent": "imaginenav", "planner": "semantic", "detector": "semantic", "controller": "geometric"}
+__all__ = ["MethodConfig", "JobConfig", "BASE_METHODS", "TABLE2_METHODS", "TABLE1_METHODS", "resolve_methods"]
 
-BASE_METHODS: dict[str, dict[str, Any]] = {
-    "random": {"agent": "random"},
-    "fbe": {"agent": "fbe", "detector": "semantic"},
-    "no-imagination": {**_IMAGINENAV, "proposer": "none", "synthesizer": "warp"},
-    "uniform-oracle": {**_IMAGINENAV, "proposer": "uniform", "synthesizer": "oracle"},
-    "imaginenav-oracle": {**_IMAGINENAV, "proposer": "where2imagine", "synthesizer": "oracle"},
-    "uniform-warp": {**_IMAGINENAV, "proposer": "uniform", "synthesizer": "warp"},
-    "imaginenav": {**_IMAGINENAV, "proposer": "where2imagine", "synthesizer": "warp"},
+
+def _from_mapping(cls: type, data: Mapping[str, Any], what: str) -> dict[str, Any]:
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise ValueError(f"unknown key(s) {unknown} in {what}; known: {sorted(names)}")
+    return dict(data)
+
+
+@dataclass
+class MethodConfig:
+    """One method of an evaluation: an agent and the components it is built from, by name.
+
+    A component left None is not part of the method (the agent gets none of that kind); options
+    left None were not given (and are not in the JSON form)."""
+
+    agent: str = "imaginenav"
+    """imaginenav | fbe | random, or a user's package.module:Class."""
+    proposer: str | None = None
+    proposer_options: dict[str, Any] | None = None
+    synthesizer: str | None = None
+    synthesizer_options: dict[str, Any] | None = None
+    planner: str | None = None
+    planner_options: dict[str, Any] | None = None
+    detector: str | None = None
+    detector_options: dict[str, Any] | None = None
+    controller: str | None = None
+    controller_options: dict[str, Any] | None = None
+    agent_options: dict[str, Any] | None = None
+    """Options of the agent (fbe: FBEAgentConfig fields; module:Class: its keyword arguments)."""
+
+    def component(self, kind: str) -> ComponentSpec | None:
+        """The spec of component kind ``kind``, None where the method has none."""
+        name = getattr(self, component_kind(kind).name)
+        if name is None:
+            return None
+        return ComponentSpec(name, dict(getattr(self, f"{kind}_options") or {}))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON form: the fields that are set."""
+        return {k: copy.deepcopy(v) for k, v in dataclasses.asdict(self).items() if v is not None}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> MethodConfig:
+        return cls(**copy.deepcopy(_from_mapping(cls, data, "a method config")))
+
+
+def _imaginenav_variant(proposer: str, synthesizer: str) -> MethodConfig:
+    """The ImagineNav agent with the default components but this proposer and synthesizer."""
+    names: dict[str, Any] = {kind.name: kind.default for kind in COMPONENT_KINDS}
+    names.update(proposer=proposer, synthesizer=synthesizer)
+    return MethodConfig(agent="imaginenav", **names)
+
+
+BASE_METHODS: dict[str, MethodConfig] = {
+    "random": MethodConfig(agent="random"),
+    "fbe": MethodConfig(agent="fbe", detector="semantic"),
+    "no-imagination": _imaginenav_variant("none", "warp"),
+    "uniform-oracle": _imaginenav_variant("uniform", "oracle"),
+    "imaginenav-oracle": _imaginenav_variant("where2imagine", "oracle"),
+    "uniform-warp": _imaginenav_variant("uniform", "warp"),
+    "imaginenav": _imaginenav_variant("where2imagine", "warp"),
 }
 TABLE1_METHODS = ("random", "fbe", "imaginenav", "imaginenav-oracle")
 TABLE2_METHODS = ("no-imagination", "uniform-oracle", "imaginenav-oracle", "uniform-warp", "imaginenav")
 
 
-def resolve_methods(names: list[str], *, vlm: dict[str, Any] | None = None, overrides: dict[str, Any] | None = None) -> dict[str, dict[str, Any]]:
-    """Method name -> its config. ``name-vlm`` is ``name`` with the VLM planner (needs ``vlm``)."""
-    out: dict[str, dict[str, Any]] = {}
+def resolve_methods(
+    names: Sequence[str], *, vlm: Mapping[str, Any] | None = None, overrides: Mapping[str, Any] | None = None
+) -> dict[str, MethodConfig]:
+    """Method name -> its config. ``name-vlm`` is ``name`` with the VLM planner (needs ``vlm``);
+    ``overrides`` replaces fields of every method."""
+    out: dict[str, MethodConfig] = {}
     for name in names:
-        base_name, _, suffix = name.partition("-vlm") if name.endswith("-vlm") else (name, "", "")
+        base_name = name[: -len("-vlm")] if name.endswith("-vlm") else name
         if base_name not in BASE_METHODS:
             raise KeyError(
                 f"unknown method {name!r}; choose from: {', '.join(BASE_METHODS)} (and <name>-vlm for ImagineNav variants)"
             )
-        method = dict(BASE_METHODS[base_name])
+        method = copy.deepcopy(BASE_METHODS[base_name])
         if name.endswith("-vlm"):
-            if method.get("agent") != "imaginenav":
+            if method.agent != "imaginenav":
                 raise KeyError(f"method {name!r}: only ImagineNav variants have a VLM planner")
             if not vlm:
                 raise ValueError(f"method {name!r} needs a VLM endpoint (--vlm-base-url / --vlm-model)")
-            method["planner"] = "vlm"
-            method["planner_options"] = dict(vlm)
-        method.update(overrides or {})
-        out[name] = method
+            method = dataclasses.replace(method, planner="vlm", planner_options=dict(vlm))
+        out[name] = dataclasses.replace(method, **dict(overrides or {}))
     return out
+
+
+@dataclass
+class JobConfig:
+    """What every job of an evaluation carries: the method, the dataset and env, the sensors."""
+
+    method: MethodConfig
+    """The method the job runs."""
+    dataset_root: str
+    """Built-in dataset folder."""
+    env: str = "builtin"
+    """Env adapter by name."""
+    env_options: dict[str, Any] = field(default_factory=dict)
+    """Options of the env adapter."""
+    resolution: tuple[int, int] | None = None
+    """Image width and height (None: the default)."""
+    panorama: str = "rig"
+    """'rig' or 'turn'."""
+    max_steps: int | None = None
+    """Episode step limit (None: the default)."""
+    run_folders: str | None = None
+    """Folder of a run folder per episode (None: none written; then also no images recorded)."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON form (``EpisodeJob.config``): these keys, ``run_folders`` only when set."""
+        out: dict[str, Any] = {
+            "dataset_root": self.dataset_root,
+            "env": self.env,
+            "env_options": copy.deepcopy(self.env_options),
+            "resolution": list(self.resolution) if self.resolution is not None else None,
+            "panorama": self.panorama,
+            "max_steps": self.max_steps,
+        }
+        if self.run_folders is not None:
+            out["run_folders"] = self.run_folders
+        out["method"] = self.method.to_dict()
+        return out
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> JobConfig:
+        """From the JSON form; keys other than ``method`` and ``dataset_root`` may be missing."""
+        data = _from_mapping(cls, data, "a job config")
+        resolution = data.get("resolution")
+        return cls(
+            method=MethodConfig.from_dict(data["method"]),
+            dataset_root=str(data["dataset_root"]),
+            env=data.get("env") or "builtin",
+            env_options=copy.deepcopy(dict(data.get("env_options") or {})),
+            resolution=(int(resolution[0]), int(resolution[1])) if resolution else None,
+            panorama=data.get("panorama") or "rig",
+            max_steps=data.get("max_steps"),
+            run_folders=data.get("run_folders"),
+        )
+
+    def run_config(self, *, split: str, seed: int) -> RunConfig:
+        """The run config of one episode of this job (its split and seed are the job's)."""
+        specs: dict[str, Any] = {kind.name: self.method.component(kind.name) for kind in COMPONENT_KINDS}
+        return RunConfig(
+            env=self.env,
+            env_options=copy.deepcopy(self.env_options),
+            dataset_root=self.dataset_root,
+            split=split,
+            sim=sim_for(resolution=self.resolution, panorama=self.panorama, max_steps=self.max_steps),
+            agent=ImagineNavAgentConfig(panorama=self.panorama, record_images=bool(self.run_folders)),
+            agent_name=self.method.agent,
+            agent_options=dict(self.method.agent_options or {}),
+            seed=seed,
+            **specs,
+        )

@@ -210,7 +210,7 @@ def write_report(out_dir: str | os.PathLike, results: Sequence[dict], *, title: 
 
     Args:
         out_dir: folder of the page; episode links are relative to it.
-        results: one row per episode (e.g. :func:`imaginenav.eval.runner.load_results`).
+        results: one row per episode (e.g. :func:`imaginenav.eval.results.load_results`).
         title: the page's heading.
         episode_links: ``(method, episode_id)`` -> relative path of that episode's run folder (its
             trajectory PNG found by :data:`TRAJECTORY_PNG_NAMES`) or of the trajectory PNG itself.

@@ -2,20 +2,19 @@
 
 from __future__ import annotations
 
-import dataclasses
 import datetime
-import enum
-import hashlib
 import json
 import logging
 import os
 import platform
-import subprocess
 import sys
 from collections.abc import Mapping
 from importlib import metadata
 from pathlib import Path
 from typing import Any
+
+from imaginenav.core.files import atomic_write_json, file_sha256, to_jsonable
+from imaginenav.core.provenance import git_revision
 
 logger = logging.getLogger(__name__)
 
@@ -25,61 +24,6 @@ _LIBRARIES = ("numpy", "scipy", "torch", "torchvision", "moderngl", "gymnasium",
 
 class RunRecordError(Exception):
     """A run record cannot be written (e.g. a named checkpoint does not exist)."""
-
-
-def git_revision(path: str | os.PathLike | None = None) -> str | None:
-    """``HEAD``'s commit of the checkout holding ``path`` (default: this package), with ``-dirty``
-    appended when tracked files differ from it; ``None`` outside a checkout or without git."""
-    cwd = Path(path) if path is not None else Path(__file__).resolve().parent
-    if cwd.is_file():
-        cwd = cwd.parent
-    try:
-        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=cwd, capture_output=True, text=True,
-                              timeout=10)
-        if head.returncode != 0:
-            return None
-        revision = head.stdout.strip()
-        status = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=cwd,
-                                capture_output=True, text=True, timeout=30)
-        if status.returncode == 0 and status.stdout.strip():
-            revision += "-dirty"
-        return revision or None
-    except (OSError, subprocess.SubprocessError, ValueError):
-        return None
-
-
-def file_sha256(path: str | os.PathLike, *, chunk_bytes: int = 1 << 20) -> str:
-    """Hex sha256 of a file's bytes, or of a folder's files (sorted relative path and hash of each)."""
-    path = Path(path)
-    if path.is_dir():
-        digest = hashlib.sha256()
-        for file in sorted(p for p in path.rglob("*") if p.is_file()):
-            digest.update(file.relative_to(path).as_posix().encode("utf-8") + b"\x00")
-            digest.update(file_sha256(file, chunk_bytes=chunk_bytes).encode("ascii") + b"\n")
-        return digest.hexdigest()
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        while chunk := f.read(chunk_bytes):
-            digest.update(chunk)
-    return digest.hexdigest()
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, enum.Enum):
-        return _jsonable(obj.value)
-    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return _jsonable(dataclasses.asdict(obj))
-    if isinstance(obj, Mapping):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple, set, frozenset)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, os.PathLike):
-        return os.fspath(obj)
-    if hasattr(obj, "tolist") and hasattr(obj, "dtype"):
-        return obj.tolist()
-    if obj is None or isinstance(obj, (bool, int, float, str)):
-        return obj
-    return repr(obj)
 
 
 def _package_version() -> str | None:
@@ -124,8 +68,8 @@ def write_run_record(out_dir: str | os.PathLike, config: Any, seeds: Mapping[str
     now = datetime.datetime.now(datetime.timezone.utc)
     record = {
         "time_utc": now.isoformat(timespec="seconds"),
-        "config": _jsonable(config),
-        "seeds": _jsonable(dict(seeds)),
+        "config": to_jsonable(config, lenient=True),
+        "seeds": to_jsonable(dict(seeds), lenient=True),
         "git_revision": git_revision(),
         "package_version": _package_version(),
         "checkpoints": hashed,
@@ -150,7 +94,5 @@ def write_run_record(out_dir: str | os.PathLike, config: Any, seeds: Mapping[str
             backup = out_dir / f"run.{stamp}.json"
             os.replace(path, backup)
             logger.info("kept the previous run record as %s", backup)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(record, indent=2, sort_keys=False) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
+    atomic_write_json(path, record)
     return path

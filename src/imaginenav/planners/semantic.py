@@ -83,7 +83,7 @@ class SemanticPlanner:
 
     name = "semantic"
     needs_semantics = True
-    """It reads the options' category channel: the factory refuses a synthesizer without one."""
+    """It reads the options' category channel: composition refuses a synthesizer without one."""
 
     def __init__(
         self, config: SemanticPlannerConfig | None = None, category_table: Mapping[str, int] | None = None

@@ -1,4 +1,4 @@
-"""The factory: components by name (an unknown name lists the known ones), a user's ``module:Class``."""
+"""Building a run: components by name (an unknown name lists the known ones), a user's ``module:Class``."""
 
 from __future__ import annotations
 
@@ -8,19 +8,10 @@ import pytest
 
 from imaginenav.core.registry import UnknownComponentError
 from imaginenav.core.types import Decision
-from imaginenav.factory import (
-    CONTROLLERS,
-    DETECTORS,
-    ENVS,
-    PLANNERS,
-    PROPOSERS,
-    SYNTHESIZERS,
-    ComponentSpec,
-    RunConfig,
-    build_agent,
-    build_env,
-    run_episode,
-)
+from imaginenav.compose.build import build_agent, build_env
+from imaginenav.compose.config import ComponentSpec, RunConfig
+from imaginenav.compose.episode import run_episode
+from imaginenav.compose.registry import AGENTS, CONTROLLERS, DETECTORS, ENVS, PLANNERS, PROPOSERS, SYNTHESIZERS
 from imaginenav.world.config import SensorConfig, SimConfig
 
 REGISTRIES = {
@@ -30,6 +21,7 @@ REGISTRIES = {
     "detector": DETECTORS,
     "controller": CONTROLLERS,
     "env": ENVS,
+    "agent": AGENTS,
 }
 
 
@@ -53,7 +45,7 @@ USER_PLANNER = f"{__name__}:RecordingPlanner"
 
 
 def test_user_planner_is_importable_by_its_module_path():
-    # The factory imports "module:Class"; this module must be importable under its own name.
+    # Composition imports "module:Class"; this module must be importable under its own name.
     assert sys.modules[__name__].RecordingPlanner is RecordingPlanner
     assert PLANNERS.resolve(USER_PLANNER) is RecordingPlanner
 
@@ -131,17 +123,16 @@ def test_user_planner_drives_the_agent_in_an_episode(builtin_dataset):
         episode = hidden[0]
         config = _config(builtin_dataset, planner=ComponentSpec(USER_PLANNER, {"label": "mine"}))
         result = run_episode(config, env=env, episode_id=str(episode.episode_id), record_images=False)
-        agent = result["agent"]
+        agent = result.agent
         assert type(agent.planner) is RecordingPlanner
         decided = [c for c in agent.history if c.decision.get("choice") is not None]
         assert decided, "no planning cycle ran"
         assert len(agent.planner.calls) == len(decided)
         assert all(target == episode.object_category and 1 <= n <= 6 for target, n in agent.planner.calls)
         assert all(c.decision["reason"] == "mine: the first one" for c in decided)
-        assert result["metrics"]["num_steps"] <= 30
+        assert result.metrics["num_steps"] <= 30
     finally:
         env.close()
-
 
 
 class SynthesizerWithoutSemantics:
@@ -158,9 +149,84 @@ def test_semantic_planner_refuses_a_synthesizer_without_semantics():
 
     from imaginenav.core.observations import CameraSpec
     from imaginenav.core.types import Intrinsics
-    from imaginenav.factory import ComponentSpec, RunConfig, build_agent
-
     env = SimpleNamespace(camera_spec=CameraSpec(Intrinsics.from_hfov(32, 32, 79.0)), category_table={"bed": 2})
     config = RunConfig(proposer=ComponentSpec("uniform"), synthesizer=ComponentSpec(f"{__name__}:SynthesizerWithoutSemantics"))
     with pytest.raises(ValueError, match="semantic channel"):
         build_agent(config, env)
+
+
+# ------------------------------------------------------------------------------------ agents by name
+class StoppingAgent:
+    """A user's agent (``module:Class``): STOP at once; remembers its options and its env."""
+
+    def __init__(self, patience: int = 0) -> None:
+        self.patience = patience
+        self.bound_to = None
+        self.resets = 0
+
+    def bind(self, env) -> None:
+        self.bound_to = env
+
+    def reset(self) -> None:
+        self.resets += 1
+
+    def act(self, observations) -> dict:
+        return {"action": 0}
+
+
+def _fake_env():
+    from types import SimpleNamespace
+
+    from imaginenav.core.observations import CameraSpec
+    from imaginenav.core.types import Intrinsics
+
+    return SimpleNamespace(camera_spec=CameraSpec(Intrinsics.from_hfov(32, 32, 79.0)), category_table={"bed": 2}, max_steps=7)
+
+
+def test_user_agent_as_module_class_is_built_with_its_options_and_bound():
+    env = _fake_env()
+    config = RunConfig(agent_name=f"{__name__}:StoppingAgent", agent_options={"patience": 3}, proposer=None, synthesizer=None,
+                       planner=None, detector=None, controller=None)
+    agent = build_agent(config, env)
+    assert type(agent) is StoppingAgent and agent.patience == 3 and agent.bound_to is env
+
+
+def test_random_agent_by_name_stops_at_the_envs_step_limit():
+    from imaginenav.agents.baselines import RandomAgent
+
+    config = RunConfig(agent_name="random", seed=5, proposer=None, synthesizer=None, planner=None, detector=None, controller=None)
+    agent = build_agent(config, _fake_env())
+    assert type(agent) is RandomAgent and agent.seed == 5 and agent.max_steps == 7
+
+
+def test_fbe_agent_by_name_gets_the_named_detector_only():
+    from imaginenav.agents.fbe import FrontierExplorationAgent
+    from imaginenav.detectors.semantic import SemanticDetector
+
+    config = RunConfig(agent_name="fbe", proposer=None, synthesizer=None, planner=None, detector=ComponentSpec("semantic"), controller=None)
+    agent = build_agent(config, _fake_env())
+    assert type(agent) is FrontierExplorationAgent and type(agent.detector) is SemanticDetector
+
+
+def test_imaginenav_agent_without_a_named_component_says_which():
+    config = RunConfig(planner=None)
+    with pytest.raises(ValueError, match="needs a planner"):
+        build_agent(config, _fake_env())
+
+
+def test_unknown_agent_names_the_choices():
+    with pytest.raises(UnknownComponentError) as info:
+        build_agent(RunConfig(agent_name="nope"), _fake_env())
+    assert all(name in str(info.value) for name in ("imaginenav", "fbe", "random"))
+
+
+@pytest.mark.gl
+def test_user_agent_runs_an_episode_through_the_one_loop(builtin_dataset):
+    env = _env(builtin_dataset, max_steps=30)
+    try:
+        config = RunConfig(dataset_root=str(builtin_dataset), agent_name=f"{__name__}:StoppingAgent")
+        run = run_episode(config, env=env, episode_id=str(env.episodes[0].episode_id))
+        assert run.agent.resets == 1 and run.agent.bound_to is env
+        assert run.metrics["num_steps"] == 1 and not run.owns_env
+    finally:
+        env.close()

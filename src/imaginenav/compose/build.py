@@ -1,0 +1,130 @@
+"""Building a run from its config: the env, the components, the agent.
+
+Components are built in the order of :data:`~imaginenav.compose.registry.COMPONENT_KINDS` (a
+builder may draw on the seeded random streams). A registered name calls its builder with
+``(options, ctx)``; a user's ``package.module:Class`` is built as ``Class(**options)`` and bound to
+the env where it has ``bind``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import random
+from typing import Any
+
+import numpy as np
+
+from imaginenav.compose.capabilities import bind_to_env, has_semantics, needs_semantics, uses_imagination
+from imaginenav.compose.config import ComponentSpec, RunConfig
+from imaginenav.compose.registry import AGENTS, COMPONENT_KINDS, ENVS
+from imaginenav.core.build import BuildContext
+from imaginenav.core.registry import Registry
+
+__all__ = [
+    "IMAGINENAV",
+    "seed_everything",
+    "check_names",
+    "build_env",
+    "build_component",
+    "build_parts",
+    "build_agent",
+]
+
+IMAGINENAV = "imaginenav"
+"""The ImagineNav agent's registered name."""
+
+
+def seed_everything(seed: int) -> None:
+    """Seed python's, numpy's and torch's global random streams."""
+    random.seed(seed)
+    np.random.seed(seed % 2**32)
+    try:
+        import torch
+
+        torch.manual_seed(seed)
+    except ImportError:  # pragma: no cover - torch is a dependency
+        pass
+
+
+def check_names(config: RunConfig) -> None:
+    """Fail now, naming the choices, on a component name that is neither registered nor a
+    ``module:Class`` (before any env is built)."""
+    for kind in COMPONENT_KINDS:
+        spec = config.component(kind.name)
+        if spec is not None and spec.name not in kind.registry and ":" not in spec.name:
+            kind.registry.resolve(spec.name)
+
+
+def build_env(config: RunConfig) -> Any:
+    """The env adapter named by ``config.env``."""
+    if config.env not in ENVS:
+        return ENVS.resolve(config.env)(**config.env_options)  # a user's module:Class
+    builder = ENVS.resolve(config.env)
+    return builder(dict(config.env_options), dataset_root=config.dataset_root, split=config.split, sim=config.sim)
+
+
+def build_component(registry: Registry, spec: ComponentSpec, ctx: BuildContext) -> Any:
+    """One component (or agent) from its spec: a registered builder, or a user's ``module:Class``."""
+    if spec.name in registry:
+        return registry.resolve(spec.name)(dict(spec.options), ctx)
+    component = registry.resolve(spec.name)(**spec.options)
+    bind_to_env(component, ctx.env)
+    return component
+
+
+def _context(config: RunConfig, env: Any, **extra: Any) -> BuildContext:
+    return BuildContext(
+        camera_spec=env.camera_spec,
+        category_table=dict(env.category_table),
+        seed=config.seed,
+        env=env,
+        turn_angle_deg=config.sim.turn_angle_deg,
+        **extra,
+    )
+
+
+def _check_semantics(specs: dict[str, ComponentSpec], parts: dict[str, Any]) -> None:
+    """A planner that reads the imagined views' semantic channel needs a synthesizer that makes one."""
+    synthesizer, planner = parts.get("synthesizer"), parts.get("planner")
+    if synthesizer is not None and planner is not None and not has_semantics(synthesizer) and needs_semantics(planner):
+        raise ValueError(
+            f"planner {specs['planner'].name!r} reads the imagined views' semantic channel, which synthesizer "
+            f"{specs['synthesizer'].name!r} does not produce; choose the 'vlm' planner or a synthesizer with semantics"
+        )
+
+
+def build_parts(config: RunConfig, ctx: BuildContext) -> dict[str, Any]:
+    """Every component the run config names, by kind. The synthesizer is None when the run does
+    not imagine (``agent.imagine`` off, or a proposer that does not use imagination)."""
+    parts: dict[str, Any] = {}
+    specs: dict[str, ComponentSpec] = {}
+    for kind in COMPONENT_KINDS:
+        spec = config.component(kind.name)
+        if spec is None:
+            continue
+        specs[kind.name] = spec
+        if kind.name == "synthesizer" and not (config.agent.imagine and uses_imagination(parts.get("proposer"))):
+            parts[kind.name] = None
+            continue
+        parts[kind.name] = build_component(kind.registry, spec, ctx)
+        _check_semantics(specs, parts)
+    return parts
+
+
+def _imaginenav_options(config: RunConfig, ctx: BuildContext, parts: dict[str, Any]) -> dict[str, Any]:
+    """The ImagineNav agent's loop for this env: imagination as built, the env's turn step, and
+    the turning panorama when the env has one camera."""
+    agent = dataclasses.replace(config.agent, imagine=parts.get("synthesizer") is not None, turn_angle_deg=ctx.turn_angle_deg)
+    if len(ctx.camera_spec.rig_headings) == 1:
+        agent = dataclasses.replace(agent, panorama="turn")
+    return dataclasses.asdict(agent)
+
+
+def build_agent(config: RunConfig, env: Any, *, target_name: str | None = None) -> Any:
+    """The agent named by ``config.agent_name``, with the components the config names, for ``env``."""
+    ctx = _context(config, env)
+    parts = build_parts(config, ctx)
+    ctx = dataclasses.replace(ctx, parts=parts, target_name=target_name)
+    # The ImagineNav agent's options are the run config's typed loop config; other agents take plain options.
+    options = _imaginenav_options(config, ctx, parts) if config.agent_name == IMAGINENAV else dict(config.agent_options)
+    return build_component(AGENTS, ComponentSpec(config.agent_name, options), ctx)

@@ -1,0 +1,101 @@
+"""The run config: which env, which agent, which components (by name, with options), the seed.
+
+Plain data: :meth:`RunConfig.to_dict` is what a run folder's ``run.json`` records, and every
+default of a component choice comes from :data:`~imaginenav.compose.registry.COMPONENT_KINDS`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from imaginenav.agents.imaginenav import ImagineNavAgentConfig
+from imaginenav.compose.registry import component_kind
+from imaginenav.world.config import SensorConfig, SimConfig
+
+__all__ = ["ComponentSpec", "RunConfig", "default_sim", "sim_for", "default_spec"]
+
+
+@dataclass
+class ComponentSpec:
+    """A component chosen by name, with its options (keyword arguments of its builder)."""
+
+    name: str
+    """A registered name, or a user's ``package.module:Class``."""
+    options: dict[str, Any] = field(default_factory=dict)
+    """The builder's options (for ``module:Class``: the constructor's keyword arguments)."""
+
+
+def default_spec(kind: str) -> Callable[[], ComponentSpec]:
+    """A ``default_factory`` for the spec of ``kind``'s default component."""
+    return lambda: ComponentSpec(component_kind(kind).default)
+
+
+def default_sim() -> SimConfig:
+    """The built-in world's sensors and rules with a six-camera rig (the paper's panorama)."""
+    return SimConfig(sensor=SensorConfig(rig_headings_deg=SensorConfig.panorama_headings(6)))
+
+
+def sim_for(*, resolution: Sequence[int] | None = None, panorama: str = "rig", max_steps: int | None = None) -> SimConfig:
+    """:func:`default_sim` with a resolution (width, height), one turning camera for
+    ``panorama="turn"``, and a step limit; ``None`` (or 0) keeps the default."""
+    sim = default_sim()
+    if panorama == "turn":
+        sim.sensor.rig_headings_deg = (0.0,)
+    if resolution:
+        sim.sensor.width, sim.sensor.height = resolution
+    if max_steps:
+        sim.max_steps = int(max_steps)
+    return sim
+
+
+@dataclass
+class RunConfig:
+    """One run of an agent: the env, the agent, its components, the seed."""
+
+    env: str = "builtin"
+    """Env adapter by name: builtin | habitat, or a user's ``package.module:Class``."""
+    env_options: dict[str, Any] = field(default_factory=dict)
+    """Options of the env adapter (for habitat: its HabitatEnvConfig fields)."""
+    dataset_root: str = "data/builtin"
+    """Built-in dataset folder (``imaginenav world make``)."""
+    split: str = "val"
+    """Dataset split."""
+    sim: SimConfig = field(default_factory=default_sim)
+    """Sensors and rules; a six-camera rig by default (the paper's panorama)."""
+    agent: ImagineNavAgentConfig = field(default_factory=ImagineNavAgentConfig)
+    """The ImagineNav agent's loop (its options when ``agent_name`` is ``imaginenav``)."""
+    agent_name: str = "imaginenav"
+    """The agent: imaginenav | fbe | random, or a user's ``package.module:Class``."""
+    agent_options: dict[str, Any] = field(default_factory=dict)
+    """Options of any other agent than ImagineNav (fbe: FBEAgentConfig fields; ``module:Class``:
+    its keyword arguments)."""
+    proposer: ComponentSpec | None = field(default_factory=default_spec("proposer"))
+    """Waypoint proposer; None: the agent uses none."""
+    synthesizer: ComponentSpec | None = field(default_factory=default_spec("synthesizer"))
+    """View synthesizer; None: the agent uses none."""
+    planner: ComponentSpec | None = field(default_factory=default_spec("planner"))
+    """Planner; None: the agent uses none."""
+    detector: ComponentSpec | None = field(default_factory=default_spec("detector"))
+    """Target detector; None: the agent uses none."""
+    controller: ComponentSpec | None = field(default_factory=default_spec("controller"))
+    """Point-goal controller; None: the agent uses none."""
+    seed: int = 0
+    """Seeds python, numpy and torch, and every seeded component."""
+    runs_dir: str = "runs"
+    """Where run folders go by default."""
+
+    def component(self, kind: str) -> ComponentSpec | None:
+        """The spec of component kind ``kind`` (``"proposer"``, ...), None where the run has none."""
+        spec: ComponentSpec | None = getattr(self, component_kind(kind).name)
+        return spec
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def run_name(self, episode_id: str) -> str:
+        """The one place run names are built."""
+        names = "-".join(spec.name if spec is not None else "-" for spec in (self.proposer, self.synthesizer, self.planner, self.controller))
+        return f"{self.split}_ep{episode_id}_{names}_s{self.seed}"

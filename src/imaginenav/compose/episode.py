@@ -1,0 +1,165 @@
+"""One episode of a run: seeded, built, driven by the one episode loop; its run folder; the demo.
+
+``imaginenav run``, ``imaginenav demo`` and the episode function of ``imaginenav eval`` all go
+through :func:`run_episode`, which drives the agent with :func:`imaginenav.core.loop.drive_episode`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import random
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from imaginenav.compose.build import build_agent, build_env, seed_everything
+from imaginenav.compose.capabilities import accepts_goal, checkpoint_path_of, episodes_for_goal, events_of, history_of
+from imaginenav.compose.config import RunConfig
+from imaginenav.core.files import file_sha256
+from imaginenav.core.loop import drive_episode
+from imaginenav.core.provenance import git_revision
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["EpisodeRun", "FolderRun", "run_episode", "run_episode_to_folder", "checkpoint_hashes", "run_demo"]
+
+
+@dataclass
+class EpisodeRun:
+    """A finished episode: the env's metrics, the agent (with its history) and the env."""
+
+    metrics: dict[str, Any]
+    agent: Any
+    env: Any
+    owns_env: bool
+    """Whether :func:`run_episode` built the env (then :meth:`close` closes it)."""
+
+    def close(self) -> None:
+        """Close the env if this run built it."""
+        if self.owns_env:
+            self.env.close()
+
+
+@dataclass
+class FolderRun:
+    """An episode written to its run folder."""
+
+    metrics: dict[str, Any]
+    folder: Path
+
+
+def run_episode(
+    config: RunConfig,
+    *,
+    env: Any = None,
+    make_env: Callable[[RunConfig], Any] | None = None,
+    episode_id: str | None = None,
+    goal: str | None = None,
+    record_images: bool | None = None,
+) -> EpisodeRun:
+    """Run one episode of ``config``'s agent.
+
+    The random streams are seeded first, then the env is ``env``, or made by ``make_env`` (e.g. a
+    per-worker cache), or built here (and closed by :meth:`EpisodeRun.close`). Without
+    ``episode_id`` one is drawn with the run's seed (among those whose house has ``goal``).
+    ``record_images`` overrides ``config.agent.record_images``.
+    """
+    seed_everything(config.seed)
+    owns_env = env is None and make_env is None
+    if env is None:
+        env = make_env(config) if make_env is not None else build_env(config)
+    if episode_id is None:
+        episodes = episodes_for_goal(env, goal)
+        episode_id = str(episodes[random.Random(config.seed).randrange(len(episodes))].episode_id)
+    if goal is not None:
+        if not accepts_goal(env):
+            raise ValueError(f"env {config.env!r} cannot change an episode's goal")
+        obs = env.reset(episode_id=episode_id, goal=goal)
+    else:
+        obs = env.reset(episode_id=episode_id)
+    if record_images is not None:
+        config = dataclasses.replace(config, agent=dataclasses.replace(config.agent, record_images=record_images))
+    agent = build_agent(config, env, target_name=env.current_episode.object_category)
+    metrics = drive_episode(env, agent, obs)
+    return EpisodeRun(metrics=metrics, agent=agent, env=env, owns_env=owns_env)
+
+
+def checkpoint_hashes(agent: Any) -> dict[str, str]:
+    """sha256 of the weights the agent's proposer and controller loaded, by their class name."""
+    out = {}
+    for part in (getattr(agent, "proposer", None), getattr(agent, "controller", None)):
+        path = checkpoint_path_of(part)
+        if path is not None and Path(path).exists():
+            out[type(part).__name__] = file_sha256(path)
+    return out
+
+
+def run_episode_to_folder(
+    config: RunConfig, *, episode_id: str | None = None, goal: str | None = None, out_dir: Path | None = None
+) -> FolderRun:
+    """``imaginenav run``: one episode and its run folder (default ``runs/<run name>``)."""
+    from imaginenav.runs.episode_report import write_episode_folder
+
+    run = run_episode(config, episode_id=episode_id, goal=goal, record_images=True)
+    try:
+        metrics = run.metrics
+        folder = Path(out_dir) if out_dir is not None else Path(config.runs_dir) / config.run_name(str(metrics["episode_id"]))
+        record = {
+            "config": config.to_dict(),
+            "seeds": {"run": config.seed},
+            "git_revision": git_revision(),
+            "checkpoints": checkpoint_hashes(run.agent),
+            "episode_id": metrics["episode_id"],
+        }
+        write_episode_folder(
+            folder,
+            metrics=metrics,
+            history=history_of(run.agent),
+            events=events_of(run.agent),
+            env=run.env,
+            run_record=record,
+            target=metrics["object_category"],
+        )
+    finally:
+        run.close()
+    return FolderRun(metrics=metrics, folder=folder)
+
+
+def run_demo(out_dir: Path, dataset_root: Path, shortest_path: bool = False) -> FolderRun:
+    """``imaginenav demo``: a small built-in dataset (made once) and one episode with the defaults."""
+    from imaginenav.world.dataset import make_dataset
+
+    if not (Path(dataset_root) / "val" / "val.json.gz").exists():
+        logger.info("making the demo dataset in %s", dataset_root)
+        make_dataset(Path(dataset_root), split="val", num_houses=3, episodes_per_house=4, seed=0)
+    config = RunConfig(dataset_root=str(dataset_root), split="val")
+    if shortest_path:
+        return _run_shortest_path_demo(config, Path(out_dir))
+    return run_episode_to_folder(config, episode_id=None, out_dir=Path(out_dir))
+
+
+def _run_shortest_path_demo(config: RunConfig, out_dir: Path) -> FolderRun:
+    from imaginenav.agents.baselines import ShortestPathOracleAgent
+    from imaginenav.runs.episode_report import write_episode_folder
+
+    env = build_env(config)
+    try:
+        obs = env.reset()
+        frames = [obs["rgb"]]
+        metrics = drive_episode(env, ShortestPathOracleAgent(env), obs, on_step=lambda _action, after: frames.append(after["rgb"]))
+        frames.pop()  # the frames are what the agent saw before each step: not the one after the last
+        write_episode_folder(out_dir, metrics=metrics, history=[], events=[], env=env, target=metrics["object_category"])
+        _save_frames(out_dir / "frames", frames)
+    finally:
+        env.close()
+    return FolderRun(metrics=metrics, folder=out_dir)
+
+
+def _save_frames(folder: Path, frames: list[Any], every: int = 4) -> None:
+    from PIL import Image
+
+    folder.mkdir(parents=True, exist_ok=True)
+    for i, frame in enumerate(frames[::every]):
+        Image.fromarray(frame).save(folder / f"frame_{i * every:03d}.png")

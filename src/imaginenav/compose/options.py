@@ -1,0 +1,171 @@
+"""The command line's face of a run config: flat options whose flags :mod:`imaginenav.core.flags`
+generates (``--planner vlm --planner-opt model=x --resolution 64 64 ...``), also read from
+``--config FILE``.
+
+:class:`RunOptions` is what ``imaginenav run`` and ``imaginenav eval`` share;
+:class:`EpisodeChoice` and :class:`DemoOptions` are ``run``'s and ``demo``'s own.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from imaginenav.agents.imaginenav import ImagineNavAgentConfig
+from imaginenav.compose.config import ComponentSpec, RunConfig, sim_for
+from imaginenav.compose.registry import COMPONENT_KINDS, ENVS, component_kind
+from imaginenav.core.flags import add_dataclass_arguments, dataclass_from_args
+
+__all__ = [
+    "RunOptions",
+    "EpisodeChoice",
+    "DemoOptions",
+    "parse_options",
+    "add_run_arguments",
+    "run_options_from_args",
+    "components_epilog",
+]
+
+
+@dataclass
+class RunOptions:
+    """The dataset and env, the agent's components by name with their options, the sensors, the seed."""
+
+    dataset: str = "data/builtin"
+    """Built-in dataset folder (imaginenav world make)."""
+    split: str = "val"
+    """Dataset split."""
+    env: str = "builtin"
+    """Env adapter: builtin, habitat, or package.module:Class."""
+    proposer: str = component_kind("proposer").default
+    """Waypoint proposer by name (listed below), or package.module:Class."""
+    synthesizer: str = component_kind("synthesizer").default
+    """View synthesizer by name (listed below), or package.module:Class."""
+    planner: str = component_kind("planner").default
+    """Planner by name (listed below), or package.module:Class."""
+    detector: str = component_kind("detector").default
+    """Target detector by name (listed below), or package.module:Class."""
+    controller: str = component_kind("controller").default
+    """Point-goal controller by name (listed below), or package.module:Class."""
+    panorama: Literal["rig", "turn"] = "rig"
+    """Six-camera rig, or one camera turning."""
+    resolution: tuple[int, int] | None = None
+    """Image width and height in pixels (None: the sensor's 256 256)."""
+    vlm_base_url: str | None = None
+    """OpenAI-compatible server, e.g. http://127.0.0.1:8000/v1."""
+    vlm_model: str | None = None
+    """Model name, e.g. gpt-4o-mini."""
+    vlm_api_key_env: str | None = None
+    """Environment variable holding the API key."""
+    max_steps: int | None = None
+    """Episode step limit (None: 500, habitat's)."""
+    seed: int = 0
+    """Seed of the run."""
+    env_options: dict[str, Any] = field(default_factory=dict)
+    """Env adapter options (--env-opt KEY=VALUE, repeatable)."""
+    component_options: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """Each component's options by kind (--proposer-opt KEY=VALUE, ..., repeatable)."""
+
+    def component_name(self, kind: str) -> str:
+        """The name chosen for component kind ``kind``."""
+        name: str = getattr(self, component_kind(kind).name)
+        return name
+
+    def options_of(self, kind: str) -> dict[str, Any]:
+        """The options given for component kind ``kind``."""
+        return dict(self.component_options.get(kind, {}))
+
+    def vlm_client_options(self) -> dict[str, Any]:
+        """The ``--vlm-*`` flags given, as VLM client options."""
+        vlm: dict[str, Any] = {}
+        for key, value in (("base_url", self.vlm_base_url), ("model", self.vlm_model), ("api_key_env", self.vlm_api_key_env)):
+            if value:
+                vlm[key] = value
+        return vlm
+
+    def run_config(self) -> RunConfig:
+        """The ImagineNav run these options describe (the ``--vlm-*`` flags go to every ``vlm`` component)."""
+        vlm = self.vlm_client_options()
+        specs: dict[str, Any] = {}
+        for kind in COMPONENT_KINDS:
+            name, options = self.component_name(kind.name), self.options_of(kind.name)
+            if name == "vlm":
+                options = {**vlm, **options}
+            specs[kind.name] = ComponentSpec(name, options)
+        return RunConfig(
+            env=self.env,
+            env_options=dict(self.env_options),
+            dataset_root=self.dataset,
+            split=self.split,
+            sim=sim_for(resolution=self.resolution, panorama=self.panorama, max_steps=self.max_steps),
+            agent=ImagineNavAgentConfig(panorama=self.panorama),
+            seed=self.seed,
+            **specs,
+        )
+
+
+@dataclass
+class EpisodeChoice:
+    """Which episode ``imaginenav run`` runs, and where its folder goes."""
+
+    episode: str | None = None
+    """Episode id (default: one at random from the split)."""
+    goal: str | None = None
+    """Any object category the house has (open vocabulary)."""
+    out: str | None = None
+    """Run folder (default runs/<name>)."""
+
+
+@dataclass
+class DemoOptions:
+    """``imaginenav demo``: where the small dataset and the run folder go."""
+
+    out: str = "runs/demo"
+    """Run folder."""
+    dataset: str = "data/demo"
+    """Demo dataset folder (made there if missing)."""
+    shortest_path: bool = False
+    """Drive the shortest-path oracle instead."""
+
+
+def parse_options(pairs: list[str] | None) -> dict[str, Any]:
+    """``key=value`` pairs; values parsed as JSON where they are JSON (numbers, true, lists), else text."""
+    out: dict[str, Any] = {}
+    for pair in pairs or []:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise ValueError(f"expected key=value, got {pair!r}")
+        try:
+            out[key.replace("-", "_")] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key.replace("-", "_")] = value
+    return out
+
+
+def components_epilog() -> str:
+    """The registered names of every component kind and env, with what each is (for ``--help``)."""
+    lines = ["components (--<kind> NAME, or a user's package.module:Class; --<kind>-opt KEY=VALUE its options):"]
+    for kind in COMPONENT_KINDS:
+        lines.append(f"  {kind.name} (default {kind.default}):")
+        lines.extend(f"    {name:<14} {text}" for name, text in kind.registry.describe().items())
+    lines.append("  env (default builtin):")
+    lines.extend(f"    {name:<14} {text}" for name, text in ENVS.describe().items())
+    return "\n".join(lines)
+
+
+def add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    """The flags of :class:`RunOptions`, ``--env-opt`` and ``--<kind>-opt`` (repeatable ``KEY=VALUE``)."""
+    add_dataclass_arguments(parser, RunOptions)
+    parser.add_argument("--env-opt", action="append", metavar="KEY=VALUE", help="env adapter option (repeatable)")
+    for kind in COMPONENT_KINDS:
+        parser.add_argument(f"--{kind.name}-opt", action="append", metavar="KEY=VALUE", help=f"{kind.name} option (repeatable)")
+
+
+def run_options_from_args(namespace: argparse.Namespace) -> RunOptions:
+    """:class:`RunOptions` from flags added by :func:`add_run_arguments`."""
+    options = dataclass_from_args(RunOptions, namespace)
+    options.env_options = parse_options(getattr(namespace, "env_opt", None))
+    options.component_options = {kind.name: parse_options(getattr(namespace, f"{kind.name}_opt", None)) for kind in COMPONENT_KINDS}
+    return options

@@ -1,0 +1,59 @@
+"""The command line's face of a run config: flags (and --config FILE) into the RunConfig."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import pytest
+
+from imaginenav.compose.config import ComponentSpec, default_sim
+from imaginenav.compose.options import add_run_arguments, parse_options, run_options_from_args
+from imaginenav.core.flags import add_config_argument
+
+
+def _parse(argv):
+    parser = argparse.ArgumentParser()
+    add_config_argument(parser)
+    add_run_arguments(parser)
+    return run_options_from_args(parser.parse_args(argv))
+
+
+def test_defaults_are_the_run_configs_defaults():
+    config = _parse([]).run_config()
+    assert config.dataset_root == "data/builtin" and config.split == "val" and config.env == "builtin"
+    assert config.sim == default_sim() and config.agent.panorama == "rig" and config.seed == 0
+    assert config.proposer == ComponentSpec("where2imagine") and config.controller == ComponentSpec("geometric")
+
+
+def test_flags_keep_their_spellings():
+    options = _parse([
+        "--dataset", "d", "--split", "test", "--planner", "vlm", "--vlm-model", "m", "--vlm-base-url", "http://h/v1",
+        "--planner-opt", "timeout_s=60", "--planner-opt", "model=other", "--resolution", "64", "48", "--panorama", "turn",
+        "--max-steps", "30", "--env-opt", "episode_ids=[\"0\"]", "--controller", "pkg.mod:Ctrl", "--seed", "3",
+    ])
+    config = options.run_config()
+    assert config.dataset_root == "d" and config.split == "test" and config.seed == 3
+    # --vlm-* go to every vlm component; options given per component win.
+    assert config.planner == ComponentSpec("vlm", {"base_url": "http://h/v1", "model": "other", "timeout_s": 60})
+    assert config.detector == ComponentSpec("semantic")
+    assert config.controller == ComponentSpec("pkg.mod:Ctrl")
+    assert (config.sim.sensor.width, config.sim.sensor.height) == (64, 48)
+    assert config.sim.sensor.rig_headings_deg == (0.0,) and config.agent.panorama == "turn"
+    assert config.sim.max_steps == 30 and config.env_options == {"episode_ids": ["0"]}
+
+
+def test_config_file_sets_the_same_flags(tmp_path):
+    path = tmp_path / "run.yaml"
+    path.write_text("planner: random\nplanner_opt:\n  seed: 4\nresolution: [32, 32]\nseed: 9\n")
+    from_file = _parse(["--config", str(path)]).run_config()
+    from_flags = _parse(["--planner", "random", "--planner-opt", "seed=4", "--resolution", "32", "32", "--seed", "9"]).run_config()
+    assert from_file == from_flags
+    assert _parse(["--config", str(path), "--seed", "1"]).seed == 1  # flags after the file win
+
+
+def test_parse_options_reads_json_values_else_text():
+    assert parse_options(["a=1", "b=true", "c=[1, 2]", "d=text", "e-f=x=y"]) == {"a": 1, "b": True, "c": [1, 2], "d": "text", "e_f": "x=y"}
+    with pytest.raises(ValueError, match="key=value"):
+        parse_options(["novalue"])
+    assert json.dumps(parse_options(None)) == "{}"

@@ -1,0 +1,117 @@
+"""Methods and job configs are typed, and their JSON form is the one earlier runs fingerprinted:
+a run resumes on results files written before (same ``config_sha256``)."""
+
+from __future__ import annotations
+
+import argparse
+
+import pytest
+
+from imaginenav.compose.config import ComponentSpec
+from imaginenav.eval.cli import _methods, _vlm_options, add_eval_arguments, eval_options_from_args
+from imaginenav.eval.jobs import EpisodeJob, config_fingerprint
+from imaginenav.eval.methods import BASE_METHODS, JobConfig, MethodConfig, resolve_methods
+
+_IMAGINENAV = {"agent": "imaginenav", "planner": "semantic", "detector": "semantic", "controller": "geometric"}
+OLD_METHODS = {
+    "random": {"agent": "random"},
+    "fbe": {"agent": "fbe", "detector": "semantic"},
+    "no-imagination": {**_IMAGINENAV, "proposer": "none", "synthesizer": "warp"},
+    "uniform-oracle": {**_IMAGINENAV, "proposer": "uniform", "synthesizer": "oracle"},
+    "imaginenav-oracle": {**_IMAGINENAV, "proposer": "where2imagine", "synthesizer": "oracle"},
+    "uniform-warp": {**_IMAGINENAV, "proposer": "uniform", "synthesizer": "warp"},
+    "imaginenav": {**_IMAGINENAV, "proposer": "where2imagine", "synthesizer": "warp"},
+}
+"""The methods as plain dicts, as eval/methods.py wrote them before they were typed."""
+
+README_FINGERPRINTS = {
+    "random": "878d934def4df9ec",
+    "fbe": "0210c18fa4eae51b",
+    "imaginenav": "74842cc81d0a43ad",
+    "imaginenav-oracle": "52a651025f2baca0",
+    "no-imagination": "616f7e8778ba9547",
+    "uniform-oracle": "0f5e6e5ed1d90517",
+    "uniform-warp": "d8d6cccd61e3aab7",
+}
+"""``config_sha256`` of the README's eval command's jobs (``--table all --resolution 128 128
+--run-folders --out outputs/eval_builtin``), as results files written before hold them."""
+
+
+def _options(*argv: str):
+    parser = argparse.ArgumentParser()
+    add_eval_arguments(parser)
+    return eval_options_from_args(parser.parse_args(list(argv)))
+
+
+def _job_configs(*argv: str) -> dict[str, dict]:
+    run, options = _options(*argv)
+    from pathlib import Path
+
+    out = Path(options.out)
+    methods = _methods(run, options, _vlm_options(run, options, out, max(1, options.workers)))
+    return {
+        name: JobConfig(method=m, dataset_root=run.dataset, env=run.env, env_options=run.env_options, resolution=run.resolution,
+                        panorama=run.panorama, max_steps=run.max_steps,
+                        run_folders=str(out / "episodes") if options.run_folders else None).to_dict()
+        for name, m in methods.items()
+    }
+
+
+def test_named_methods_have_their_old_json_form():
+    assert {name: m.to_dict() for name, m in BASE_METHODS.items()} == OLD_METHODS
+    assert all(MethodConfig.from_dict(d) == BASE_METHODS[name] for name, d in OLD_METHODS.items())
+
+
+def test_readme_eval_jobs_keep_their_fingerprints():
+    configs = _job_configs("--dataset", "data/builtin", "--table", "all", "--episodes", "20", "--resolution", "128", "128",
+                           "--workers", "2", "--run-folders", "--out", "outputs/eval_builtin")
+    common = {"dataset_root": "data/builtin", "env": "builtin", "env_options": {}, "resolution": [128, 128], "panorama": "rig",
+              "max_steps": None, "run_folders": "outputs/eval_builtin/episodes"}
+    assert configs == {name: {**common, "method": OLD_METHODS[name]} for name in README_FINGERPRINTS}
+    assert {name: config_fingerprint(c) for name, c in configs.items()} == README_FINGERPRINTS
+    assert all(JobConfig.from_dict(c).to_dict() == c for c in configs.values())
+
+
+def test_custom_method_from_component_flags_names_every_component_and_its_options():
+    (name, config), = _job_configs("--proposer", "uniform", "--synthesizer", "oracle", "--planner-opt", "min_target_pixels=5").items()
+    assert name == "uniform-oracle-semantic-geometric"
+    assert config["method"] == {
+        "agent": "imaginenav",
+        "proposer": "uniform", "proposer_options": {},
+        "synthesizer": "oracle", "synthesizer_options": {},
+        "planner": "semantic", "planner_options": {"min_target_pixels": 5},
+        "detector": "semantic", "detector_options": {},
+        "controller": "geometric", "controller_options": {},
+    }
+    assert "run_folders" not in config and config["resolution"] is None
+
+
+def test_vlm_variants_get_the_client_options_with_shared_caps():
+    methods = resolve_methods(["imaginenav-vlm"], vlm={"model": "m", "max_calls": 5})
+    assert methods["imaginenav-vlm"].planner == "vlm" and methods["imaginenav-vlm"].planner_options == {"model": "m", "max_calls": 5}
+    with pytest.raises(KeyError, match="only ImagineNav variants"):
+        resolve_methods(["fbe-vlm"], vlm={"model": "m"})
+    with pytest.raises(ValueError, match="needs a VLM endpoint"):
+        resolve_methods(["imaginenav-vlm"])
+    configs = _job_configs("--methods", "imaginenav", "--vlm-model", "m", "--max-vlm-calls", "9", "--workers", "2", "--out", "o")
+    assert configs["imaginenav-vlm"]["method"]["planner_options"] == {"cache_dir": "o/vlm_cache", "model": "m", "max_calls": 4}
+
+
+def test_job_config_gives_the_run_config_of_its_agent():
+    job = EpisodeJob("fbe", "3", "val", 11, JobConfig(method=BASE_METHODS["fbe"], dataset_root="d", resolution=(64, 64),
+                                                       max_steps=30).to_dict())
+    config = JobConfig.from_dict(job.config).run_config(split=job.split, seed=job.seed)
+    assert config.agent_name == "fbe" and config.seed == 11 and config.split == "val" and config.dataset_root == "d"
+    assert config.detector == ComponentSpec("semantic") and config.proposer is None and config.controller is None
+    assert (config.sim.sensor.width, config.sim.sensor.height, config.sim.max_steps) == (64, 64, 30)
+    assert config.agent.record_images is False
+    imaginenav = JobConfig(method=BASE_METHODS["uniform-oracle"], dataset_root="d", run_folders="x").run_config(split="val", seed=0)
+    assert imaginenav.agent_name == "imaginenav" and imaginenav.agent.record_images is True
+    assert imaginenav.synthesizer == ComponentSpec("oracle") and imaginenav.planner == ComponentSpec("semantic")
+
+
+def test_unknown_keys_are_refused():
+    with pytest.raises(ValueError, match="unknown key"):
+        MethodConfig.from_dict({"agent": "fbe", "detecter": "semantic"})
+    with pytest.raises(ValueError, match="unknown key"):
+        JobConfig.from_dict({"method": {"agent": "random"}, "dataset_root": "d", "resolutoin": [1, 1]})
