@@ -148,3 +148,30 @@ def test_run_with_a_user_planner_writes_its_folder(two_room_dataset, tmp_path, c
     cycles = [json.loads(line) for line in (out / "events.jsonl").read_text().splitlines() if '"type": "cycle"' in line]
     assert len([c for c in cycles if c["decision"]["choice"] is not None]) == used.calls
     assert len(list(Path(out, "cycles").glob("cycle_*.png"))) == len(cycles)
+
+
+# ------------------------------------------------------------------------------------ flags
+def test_every_command_takes_a_config_file_and_refuses_unknown_keys(tmp_path, capsys):
+    path = tmp_path / "c.yaml"
+    path.write_text("planner: semantic\nno_such_flag: 1\n")
+    for command in (["run"], ["eval"], ["demo"], ["world", "make"], ["world", "show"], ["world", "gallery"]):
+        with pytest.raises(SystemExit) as info:
+            main([*command, "--config", str(path)])
+        assert info.value.code == 2
+        assert "no_such_flag" in capsys.readouterr().err
+
+
+def test_run_help_lists_every_registered_component(capsys):
+    from imaginenav.compose.registry import COMPONENT_KINDS
+
+    with pytest.raises(SystemExit):
+        main(["run", "--help"])
+    out = capsys.readouterr().out
+    for flag in ("--planner-opt", "--resolution", "--episode", "--goal", "--max-steps", "--config"):
+        assert flag in out
+    assert all(name in out for kind in COMPONENT_KINDS for name in kind.registry.names())
+
+
+def test_world_make_without_out_is_a_one_line_error(capsys):
+    rc = main(["world", "make", "--houses", "1"])
+    assert "--out" in _assert_one_line_error(rc, capsys.readouterr().err)

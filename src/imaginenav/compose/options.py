@@ -111,11 +111,11 @@ class EpisodeChoice:
     """Which episode ``imaginenav run`` runs, and where its folder goes."""
 
     episode: str | None = None
-    """Episode id (default: one at random from the split)."""
+    """Episode id (None: one at random from the split)."""
     goal: str | None = None
     """Any object category the house has (open vocabulary)."""
     out: str | None = None
-    """Run folder (default runs/<name>)."""
+    """Run folder (None: runs/<name>)."""
 
 
 @dataclass

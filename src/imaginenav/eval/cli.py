@@ -43,7 +43,7 @@ class EvalOptions:
     """What ``imaginenav eval`` adds to the run options: which methods and episodes, how, where."""
 
     episodes: int | None = None
-    """First N episodes of the split (default: all)."""
+    """First N episodes of the split (None: all)."""
     methods: str | None = None
     """Comma-separated named methods (imaginenav.eval.methods)."""
     table: Literal["1", "2", "all"] | None = None
@@ -57,7 +57,7 @@ class EvalOptions:
     run_folders: bool = False
     """Write a run folder per episode (pictures)."""
     vlm_cache: str | None = None
-    """VLM response cache folder (default <out>/vlm_cache)."""
+    """VLM response cache folder (None: <out>/vlm_cache)."""
     max_vlm_calls: int | None = None
     """Cap on VLM calls for the run."""
     max_cost_usd: float | None = None
