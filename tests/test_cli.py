@@ -13,8 +13,7 @@ import pytest
 from imaginenav.cli import main
 from imaginenav.compose.registry import PLANNERS
 
-
-BUILT_PLANNERS: list["CountingSemanticPlanner"] = []
+BUILT_PLANNERS: list[CountingSemanticPlanner] = []
 """Every CountingSemanticPlanner made, so a test can look at the one the CLI built."""
 
 

@@ -95,7 +95,9 @@ def _cmd_world_make(args: argparse.Namespace) -> int:
 
     opts = dataclass_from_args(WorldMakeOptions, args)
     out = _required_out(opts.out, "world make")
-    summary = make_dataset(out, split=opts.split, num_houses=opts.houses, episodes_per_house=opts.episodes_per_house, seed=opts.seed)
+    summary = make_dataset(
+        out, split=opts.split, num_houses=opts.houses, episodes_per_house=opts.episodes_per_house, seed=opts.seed
+    )
     print(f"wrote {summary['episodes']} episodes in {summary['houses']} houses to {opts.out}/{opts.split}")
     return 0
 
@@ -128,7 +130,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     config = run_options_from_args(args).run_config()
     check_names(config)  # fail now, naming the choices, before any env is built
     choice = dataclass_from_args(EpisodeChoice, args)
-    result = run_episode_to_folder(config, episode_id=choice.episode, goal=choice.goal, out_dir=Path(choice.out) if choice.out else None)
+    result = run_episode_to_folder(
+        config, episode_id=choice.episode, goal=choice.goal, out_dir=Path(choice.out) if choice.out else None
+    )
     m = result.metrics
     print(
         f"episode {m['episode_id']} ({m['object_category']}): success={bool(m['success'])} spl={m['spl']:.3f} "
@@ -172,7 +176,9 @@ def _cmd_w2i(args: argparse.Namespace) -> int:
 
 
 def _command(sub: argparse._SubParsersAction, name: str, help_text: str, *, epilog: str | None = None) -> argparse.ArgumentParser:
-    return sub.add_parser(name, help=help_text, description=help_text, epilog=epilog, formatter_class=argparse.RawDescriptionHelpFormatter)
+    return sub.add_parser(
+        name, help=help_text, description=help_text, epilog=epilog, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:

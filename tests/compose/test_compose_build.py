@@ -6,12 +6,12 @@ import sys
 
 import pytest
 
-from imaginenav.core.registry import UnknownComponentError
-from imaginenav.core.types import Decision
 from imaginenav.compose.build import build_agent, build_env
 from imaginenav.compose.config import ComponentSpec, RunConfig
 from imaginenav.compose.episode import run_episode
 from imaginenav.compose.registry import AGENTS, CONTROLLERS, DETECTORS, ENVS, PLANNERS, PROPOSERS, SYNTHESIZERS
+from imaginenav.core.registry import UnknownComponentError
+from imaginenav.core.types import Decision
 from imaginenav.world.config import SensorConfig, SimConfig
 
 REGISTRIES = {
@@ -149,6 +149,7 @@ def test_semantic_planner_refuses_a_synthesizer_without_semantics():
 
     from imaginenav.core.observations import CameraSpec
     from imaginenav.core.types import Intrinsics
+
     env = SimpleNamespace(camera_spec=CameraSpec(Intrinsics.from_hfov(32, 32, 79.0)), category_table={"bed": 2})
     config = RunConfig(proposer=ComponentSpec("uniform"), synthesizer=ComponentSpec(f"{__name__}:SynthesizerWithoutSemantics"))
     with pytest.raises(ValueError, match="semantic channel"):
@@ -185,8 +186,15 @@ def _fake_env():
 
 def test_user_agent_as_module_class_is_built_with_its_options_and_bound():
     env = _fake_env()
-    config = RunConfig(agent_name=f"{__name__}:StoppingAgent", agent_options={"patience": 3}, proposer=None, synthesizer=None,
-                       planner=None, detector=None, controller=None)
+    config = RunConfig(
+        agent_name=f"{__name__}:StoppingAgent",
+        agent_options={"patience": 3},
+        proposer=None,
+        synthesizer=None,
+        planner=None,
+        detector=None,
+        controller=None,
+    )
     agent = build_agent(config, env)
     assert type(agent) is StoppingAgent and agent.patience == 3 and agent.bound_to is env
 
@@ -203,7 +211,9 @@ def test_fbe_agent_by_name_gets_the_named_detector_only():
     from imaginenav.agents.fbe import FrontierExplorationAgent
     from imaginenav.detectors.semantic import SemanticDetector
 
-    config = RunConfig(agent_name="fbe", proposer=None, synthesizer=None, planner=None, detector=ComponentSpec("semantic"), controller=None)
+    config = RunConfig(
+        agent_name="fbe", proposer=None, synthesizer=None, planner=None, detector=ComponentSpec("semantic"), controller=None
+    )
     agent = build_agent(config, _fake_env())
     assert type(agent) is FrontierExplorationAgent and type(agent.detector) is SemanticDetector
 

@@ -27,11 +27,37 @@ def test_defaults_are_the_run_configs_defaults():
 
 
 def test_flags_keep_their_spellings():
-    options = _parse([
-        "--dataset", "d", "--split", "test", "--planner", "vlm", "--vlm-model", "m", "--vlm-base-url", "http://h/v1",
-        "--planner-opt", "timeout_s=60", "--planner-opt", "model=other", "--resolution", "64", "48", "--panorama", "turn",
-        "--max-steps", "30", "--env-opt", "episode_ids=[\"0\"]", "--controller", "pkg.mod:Ctrl", "--seed", "3",
-    ])
+    options = _parse(
+        [
+            "--dataset",
+            "d",
+            "--split",
+            "test",
+            "--planner",
+            "vlm",
+            "--vlm-model",
+            "m",
+            "--vlm-base-url",
+            "http://h/v1",
+            "--planner-opt",
+            "timeout_s=60",
+            "--planner-opt",
+            "model=other",
+            "--resolution",
+            "64",
+            "48",
+            "--panorama",
+            "turn",
+            "--max-steps",
+            "30",
+            "--env-opt",
+            'episode_ids=["0"]',
+            "--controller",
+            "pkg.mod:Ctrl",
+            "--seed",
+            "3",
+        ]
+    )
     config = options.run_config()
     assert config.dataset_root == "d" and config.split == "test" and config.seed == 3
     # --vlm-* go to every vlm component; options given per component win.
@@ -47,13 +73,21 @@ def test_config_file_sets_the_same_flags(tmp_path):
     path = tmp_path / "run.yaml"
     path.write_text("planner: random\nplanner_opt:\n  seed: 4\nresolution: [32, 32]\nseed: 9\n")
     from_file = _parse(["--config", str(path)]).run_config()
-    from_flags = _parse(["--planner", "random", "--planner-opt", "seed=4", "--resolution", "32", "32", "--seed", "9"]).run_config()
+    from_flags = _parse(
+        ["--planner", "random", "--planner-opt", "seed=4", "--resolution", "32", "32", "--seed", "9"]
+    ).run_config()
     assert from_file == from_flags
     assert _parse(["--config", str(path), "--seed", "1"]).seed == 1  # flags after the file win
 
 
 def test_parse_options_reads_json_values_else_text():
-    assert parse_options(["a=1", "b=true", "c=[1, 2]", "d=text", "e-f=x=y"]) == {"a": 1, "b": True, "c": [1, 2], "d": "text", "e_f": "x=y"}
+    assert parse_options(["a=1", "b=true", "c=[1, 2]", "d=text", "e-f=x=y"]) == {
+        "a": 1,
+        "b": True,
+        "c": [1, 2],
+        "d": "text",
+        "e_f": "x=y",
+    }
     with pytest.raises(ValueError, match="key=value"):
         parse_options(["novalue"])
     assert json.dumps(parse_options(None)) == "{}"

@@ -50,9 +50,16 @@ def _job_configs(*argv: str) -> dict[str, dict]:
     out = Path(options.out)
     methods = _methods(run, options, _vlm_options(run, options, out, max(1, options.workers)))
     return {
-        name: JobConfig(method=m, dataset_root=run.dataset, env=run.env, env_options=run.env_options, resolution=run.resolution,
-                        panorama=run.panorama, max_steps=run.max_steps,
-                        run_folders=str(out / "episodes") if options.run_folders else None).to_dict()
+        name: JobConfig(
+            method=m,
+            dataset_root=run.dataset,
+            env=run.env,
+            env_options=run.env_options,
+            resolution=run.resolution,
+            panorama=run.panorama,
+            max_steps=run.max_steps,
+            run_folders=str(out / "episodes") if options.run_folders else None,
+        ).to_dict()
         for name, m in methods.items()
     }
 
@@ -63,32 +70,63 @@ def test_named_methods_have_their_old_json_form():
 
 
 def test_readme_eval_jobs_keep_their_fingerprints():
-    configs = _job_configs("--dataset", "data/builtin", "--table", "all", "--episodes", "20", "--resolution", "128", "128",
-                           "--workers", "2", "--run-folders", "--out", "outputs/eval_builtin")
-    common = {"dataset_root": "data/builtin", "env": "builtin", "env_options": {}, "resolution": [128, 128], "panorama": "rig",
-              "max_steps": None, "run_folders": "outputs/eval_builtin/episodes"}
+    configs = _job_configs(
+        "--dataset",
+        "data/builtin",
+        "--table",
+        "all",
+        "--episodes",
+        "20",
+        "--resolution",
+        "128",
+        "128",
+        "--workers",
+        "2",
+        "--run-folders",
+        "--out",
+        "outputs/eval_builtin",
+    )
+    common = {
+        "dataset_root": "data/builtin",
+        "env": "builtin",
+        "env_options": {},
+        "resolution": [128, 128],
+        "panorama": "rig",
+        "max_steps": None,
+        "run_folders": "outputs/eval_builtin/episodes",
+    }
     assert configs == {name: {**common, "method": OLD_METHODS[name]} for name in README_FINGERPRINTS}
     assert {name: config_fingerprint(c) for name, c in configs.items()} == README_FINGERPRINTS
     assert all(JobConfig.from_dict(c).to_dict() == c for c in configs.values())
 
 
 def test_custom_method_from_component_flags_names_every_component_and_its_options():
-    (name, config), = _job_configs("--proposer", "uniform", "--synthesizer", "oracle", "--planner-opt", "min_target_pixels=5").items()
+    ((name, config),) = _job_configs(
+        "--proposer", "uniform", "--synthesizer", "oracle", "--planner-opt", "min_target_pixels=5"
+    ).items()
     assert name == "uniform-oracle-semantic-geometric"
     assert config["method"] == {
         "agent": "imaginenav",
-        "proposer": "uniform", "proposer_options": {},
-        "synthesizer": "oracle", "synthesizer_options": {},
-        "planner": "semantic", "planner_options": {"min_target_pixels": 5},
-        "detector": "semantic", "detector_options": {},
-        "controller": "geometric", "controller_options": {},
+        "proposer": "uniform",
+        "proposer_options": {},
+        "synthesizer": "oracle",
+        "synthesizer_options": {},
+        "planner": "semantic",
+        "planner_options": {"min_target_pixels": 5},
+        "detector": "semantic",
+        "detector_options": {},
+        "controller": "geometric",
+        "controller_options": {},
     }
     assert "run_folders" not in config and config["resolution"] is None
 
 
 def test_vlm_variants_get_the_client_options_with_shared_caps():
     methods = resolve_methods(["imaginenav-vlm"], vlm={"model": "m", "max_calls": 5})
-    assert methods["imaginenav-vlm"].planner == "vlm" and methods["imaginenav-vlm"].planner_options == {"model": "m", "max_calls": 5}
+    assert methods["imaginenav-vlm"].planner == "vlm" and methods["imaginenav-vlm"].planner_options == {
+        "model": "m",
+        "max_calls": 5,
+    }
     with pytest.raises(KeyError, match="only ImagineNav variants"):
         resolve_methods(["fbe-vlm"], vlm={"model": "m"})
     with pytest.raises(ValueError, match="needs a VLM endpoint"):
@@ -98,14 +136,21 @@ def test_vlm_variants_get_the_client_options_with_shared_caps():
 
 
 def test_job_config_gives_the_run_config_of_its_agent():
-    job = EpisodeJob("fbe", "3", "val", 11, JobConfig(method=BASE_METHODS["fbe"], dataset_root="d", resolution=(64, 64),
-                                                       max_steps=30).to_dict())
+    job = EpisodeJob(
+        "fbe",
+        "3",
+        "val",
+        11,
+        JobConfig(method=BASE_METHODS["fbe"], dataset_root="d", resolution=(64, 64), max_steps=30).to_dict(),
+    )
     config = JobConfig.from_dict(job.config).run_config(split=job.split, seed=job.seed)
     assert config.agent_name == "fbe" and config.seed == 11 and config.split == "val" and config.dataset_root == "d"
     assert config.detector == ComponentSpec("semantic") and config.proposer is None and config.controller is None
     assert (config.sim.sensor.width, config.sim.sensor.height, config.sim.max_steps) == (64, 64, 30)
     assert config.agent.record_images is False
-    imaginenav = JobConfig(method=BASE_METHODS["uniform-oracle"], dataset_root="d", run_folders="x").run_config(split="val", seed=0)
+    imaginenav = JobConfig(method=BASE_METHODS["uniform-oracle"], dataset_root="d", run_folders="x").run_config(
+        split="val", seed=0
+    )
     assert imaginenav.agent_name == "imaginenav" and imaginenav.agent.record_images is True
     assert imaginenav.synthesizer == ComponentSpec("oracle") and imaginenav.planner == ComponentSpec("semantic")
 

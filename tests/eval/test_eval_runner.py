@@ -10,10 +10,10 @@ import sys
 import time
 from pathlib import Path
 
-import pytest
-
 import dummy_episode
+import pytest
 from dummy_episode import make_jobs
+
 from imaginenav.eval.aggregate import aggregate
 from imaginenav.eval.executors import EpisodeFnError
 from imaginenav.eval.jobs import EpisodeJob, derive_episode_seed
@@ -146,8 +146,8 @@ def test_torn_last_line_is_dropped_and_file_rewritten(tmp_path, caplog):
     assert "torn last line" in caplog.text
     keys = _file_keys(results)
     assert sorted(keys) == sorted(j.key for j in jobs)
-    assert keys[:2] == [(json.loads(l)["method"], json.loads(l)["episode_id"]) for l in lines[:2]]
-    assert all(json.loads(l) for l in results.read_text().splitlines())
+    assert keys[:2] == [(json.loads(line)["method"], json.loads(line)["episode_id"]) for line in lines[:2]]
+    assert all(json.loads(line) for line in results.read_text().splitlines())
     assert _strip(rows) == _strip(full)
 
 

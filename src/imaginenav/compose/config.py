@@ -97,5 +97,7 @@ class RunConfig:
 
     def run_name(self, episode_id: str) -> str:
         """The one place run names are built."""
-        names = "-".join(spec.name if spec is not None else "-" for spec in (self.proposer, self.synthesizer, self.planner, self.controller))
+        names = "-".join(
+            spec.name if spec is not None else "-" for spec in (self.proposer, self.synthesizer, self.planner, self.controller)
+        )
         return f"{self.split}_ep{episode_id}_{names}_s{self.seed}"

@@ -148,7 +148,9 @@ def _run_shortest_path_demo(config: RunConfig, out_dir: Path) -> FolderRun:
     try:
         obs = env.reset()
         frames = [obs["rgb"]]
-        metrics = drive_episode(env, ShortestPathOracleAgent(env), obs, on_step=lambda _action, after: frames.append(after["rgb"]))
+        metrics = drive_episode(
+            env, ShortestPathOracleAgent(env), obs, on_step=lambda _action, after: frames.append(after["rgb"])
+        )
         frames.pop()  # the frames are what the agent saw before each step: not the one after the last
         write_episode_folder(out_dir, metrics=metrics, history=[], events=[], env=env, target=metrics["object_category"])
         _save_frames(out_dir / "frames", frames)

@@ -167,5 +167,7 @@ def run_options_from_args(namespace: argparse.Namespace) -> RunOptions:
     """:class:`RunOptions` from flags added by :func:`add_run_arguments`."""
     options = dataclass_from_args(RunOptions, namespace)
     options.env_options = parse_options(getattr(namespace, "env_opt", None))
-    options.component_options = {kind.name: parse_options(getattr(namespace, f"{kind.name}_opt", None)) for kind in COMPONENT_KINDS}
+    options.component_options = {
+        kind.name: parse_options(getattr(namespace, f"{kind.name}_opt", None)) for kind in COMPONENT_KINDS
+    }
     return options

@@ -26,26 +26,65 @@ __all__ = [
 ]
 
 PROPOSERS = Registry("proposer")
-PROPOSERS.register("where2imagine", "imaginenav.proposers.where2imagine:build_where2imagine_proposer", description="learned ResNet-18 waypoints (paper 3.2)")
-PROPOSERS.register("uniform", "imaginenav.proposers.uniform:build_uniform_proposer", description="2 m along each view (w/o Where2Imagine)")
-PROPOSERS.register("none", "imaginenav.proposers.uniform:build_no_imagination_proposer", description="current views, 2 m along the chosen one (w/o Imagination)")
+PROPOSERS.register(
+    "where2imagine",
+    "imaginenav.proposers.where2imagine:build_where2imagine_proposer",
+    description="learned ResNet-18 waypoints (paper 3.2)",
+)
+PROPOSERS.register(
+    "uniform", "imaginenav.proposers.uniform:build_uniform_proposer", description="2 m along each view (w/o Where2Imagine)"
+)
+PROPOSERS.register(
+    "none",
+    "imaginenav.proposers.uniform:build_no_imagination_proposer",
+    description="current views, 2 m along the chosen one (w/o Imagination)",
+)
 
 SYNTHESIZERS = Registry("synthesizer")
-SYNTHESIZERS.register("warp", "imaginenav.synthesizers.warp:build_warp_synthesizer", description="RGB-D forward warping with a z-buffer (CPU)")
-SYNTHESIZERS.register("oracle", "imaginenav.synthesizers.oracle:build_oracle_synthesizer", description="renders the true view at the pose (ImagineNav-Oracle)")
-SYNTHESIZERS.register("remote", "imaginenav.synthesizers.remote:build_remote_synthesizer", description="an NVS server over HTTP (diffusion models)")
+SYNTHESIZERS.register(
+    "warp", "imaginenav.synthesizers.warp:build_warp_synthesizer", description="RGB-D forward warping with a z-buffer (CPU)"
+)
+SYNTHESIZERS.register(
+    "oracle",
+    "imaginenav.synthesizers.oracle:build_oracle_synthesizer",
+    description="renders the true view at the pose (ImagineNav-Oracle)",
+)
+SYNTHESIZERS.register(
+    "remote", "imaginenav.synthesizers.remote:build_remote_synthesizer", description="an NVS server over HTTP (diffusion models)"
+)
 
 PLANNERS = Registry("planner")
-PLANNERS.register("semantic", "imaginenav.planners.semantic:build_semantic_planner", description="offline stand-in: target pixels, then free space")
-PLANNERS.register("vlm", "imaginenav.planners.vlm:build_vlm_planner", install_hint="openai (installed with imaginenav)", description="a VLM over an OpenAI-compatible API (paper 3.3)")
-PLANNERS.register("random", "imaginenav.planners.random_planner:build_random_planner", description="uniformly random option (the floor)")
+PLANNERS.register(
+    "semantic",
+    "imaginenav.planners.semantic:build_semantic_planner",
+    description="offline stand-in: target pixels, then free space",
+)
+PLANNERS.register(
+    "vlm",
+    "imaginenav.planners.vlm:build_vlm_planner",
+    install_hint="openai (installed with imaginenav)",
+    description="a VLM over an OpenAI-compatible API (paper 3.3)",
+)
+PLANNERS.register(
+    "random", "imaginenav.planners.random_planner:build_random_planner", description="uniformly random option (the floor)"
+)
 
 DETECTORS = Registry("detector")
-DETECTORS.register("semantic", "imaginenav.detectors.semantic:build_semantic_detector", description="ground-truth masks of the built-in world (oracle)")
-DETECTORS.register("vlm", "imaginenav.detectors.vlm:build_vlm_detector", description="asks the VLM whether and where the target is")
+DETECTORS.register(
+    "semantic",
+    "imaginenav.detectors.semantic:build_semantic_detector",
+    description="ground-truth masks of the built-in world (oracle)",
+)
+DETECTORS.register(
+    "vlm", "imaginenav.detectors.vlm:build_vlm_detector", description="asks the VLM whether and where the target is"
+)
 
 CONTROLLERS = Registry("controller")
-CONTROLLERS.register("geometric", "imaginenav.controllers.geometric:build_geometric_controller", description="local obstacle map from depth, planned discrete actions")
+CONTROLLERS.register(
+    "geometric",
+    "imaginenav.controllers.geometric:build_geometric_controller",
+    description="local obstacle map from depth, planned discrete actions",
+)
 CONTROLLERS.register(
     "ver",
     "imaginenav.controllers.ver:build_ver_controller",
@@ -63,9 +102,15 @@ ENVS.register(
 )
 
 AGENTS = Registry("agent")
-AGENTS.register("imaginenav", "imaginenav.agents.imaginenav:build_imaginenav_agent", description="ImagineNav: imagine, choose, drive (the paper's agent)")
+AGENTS.register(
+    "imaginenav",
+    "imaginenav.agents.imaginenav:build_imaginenav_agent",
+    description="ImagineNav: imagine, choose, drive (the paper's agent)",
+)
 AGENTS.register("fbe", "imaginenav.agents.fbe:build_fbe_agent", description="frontier-based exploration (table 1's baseline)")
-AGENTS.register("random", "imaginenav.agents.baselines:build_random_agent", description="random moves, STOP at the step limit (the floor)")
+AGENTS.register(
+    "random", "imaginenav.agents.baselines:build_random_agent", description="random moves, STOP at the step limit (the floor)"
+)
 
 
 @dataclass(frozen=True)

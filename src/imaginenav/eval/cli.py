@@ -121,7 +121,9 @@ def _vlm_options(run: RunOptions, options: EvalOptions, out: Path, workers: int)
     return opts
 
 
-def dry_run_estimate(num_vlm_episodes: int, vlm: dict[str, Any], cycles_per_episode: int = EST_CYCLES_PER_EPISODE) -> dict[str, Any]:
+def dry_run_estimate(
+    num_vlm_episodes: int, vlm: dict[str, Any], cycles_per_episode: int = EST_CYCLES_PER_EPISODE
+) -> dict[str, Any]:
     """Calls, tokens and USD a VLM run would cost, before any call (one call per cycle)."""
     from imaginenav.vlm.client import VLMConfig, estimate_cost, estimate_image_tokens
 
@@ -183,10 +185,15 @@ def evaluate(run: RunOptions, options: EvalOptions) -> dict[str, Any]:
     jobs = build_jobs(job_configs, episode_ids, split=run.split, run_seed=run.seed)
     vlm_episodes = sum(1 for j in jobs if j.config["method"].get("planner") == "vlm")
     if options.dry_run:
-        estimate = dry_run_estimate(vlm_episodes, vlm or {}) if vlm else {"vlm_episodes": 0, "calls": 0, "estimated_cost_usd": 0.0}
+        estimate = (
+            dry_run_estimate(vlm_episodes, vlm or {}) if vlm else {"vlm_episodes": 0, "calls": 0, "estimated_cost_usd": 0.0}
+        )
         return {"dry_run": True, "jobs": len(jobs), "methods": list(methods), **estimate}
     out.mkdir(parents=True, exist_ok=True)
-    record = {"methods": {n: m.to_dict() for n, m in methods.items()}, "options": {"run": dataclasses.asdict(run), "eval": dataclasses.asdict(options)}}
+    record = {
+        "methods": {n: m.to_dict() for n, m in methods.items()},
+        "options": {"run": dataclasses.asdict(run), "eval": dataclasses.asdict(options)},
+    }
     write_run_record(out, record, {"run": run.seed}, _checkpoints(methods))
     rows = run_jobs(jobs, EPISODE_FN, out / "results.jsonl", workers=workers, ray_address=options.ray, progress=options.progress)
     ok = [r for r in rows if r.get("status") == "ok"]
@@ -198,12 +205,21 @@ def evaluate(run: RunOptions, options: EvalOptions) -> dict[str, Any]:
     (out / "table_by_category.md").write_text(to_markdown(by_cat, columns=("method", "object_category", "SR", "SPL", "N")) + "\n")
     to_csv(by_cat, out / "table_by_category.csv")
     links = {(r["method"], r["episode_id"]): str(Path(r["run_folder"]).relative_to(out)) for r in ok if r.get("run_folder")}
-    report = write_report(out, rows, title=f"ImagineNav evaluation: {run.split}, {len(episode_ids)} episodes", episode_links=links)
+    report = write_report(
+        out, rows, title=f"ImagineNav evaluation: {run.split}, {len(episode_ids)} episodes", episode_links=links
+    )
     usage = {
         "vlm_calls": sum(int(r.get("vlm_calls", 0)) for r in ok),
         "vlm_cost_usd": round(sum(float(r.get("vlm_cost_usd", 0.0)) for r in ok), 4),
     }
-    return {"table": table_md, "report": str(report), "results": str(out / "results.jsonl"), "episodes": len(ok), "errors": len(rows) - len(ok), **usage}
+    return {
+        "table": table_md,
+        "report": str(report),
+        "results": str(out / "results.jsonl"),
+        "episodes": len(ok),
+        "errors": len(rows) - len(ok),
+        **usage,
+    }
 
 
 def _episode_ids(run: RunOptions) -> list[str]:
@@ -240,6 +256,8 @@ def run_eval_command(run: RunOptions, options: EvalOptions) -> int:
         print(json.dumps(result, indent=2))
         return 0
     print(result["table"])
-    print(f"\n{result['episodes']} episodes ({result['errors']} errors); VLM calls {result['vlm_calls']}, "
-          f"estimated cost ${result['vlm_cost_usd']}\nreport: {result['report']}")
+    print(
+        f"\n{result['episodes']} episodes ({result['errors']} errors); VLM calls {result['vlm_calls']}, "
+        f"estimated cost ${result['vlm_cost_usd']}\nreport: {result['report']}"
+    )
     return 0 if result["errors"] == 0 else 1

@@ -26,7 +26,7 @@ import time
 import traceback
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
-from typing import Any, Union
+from typing import Any
 
 from imaginenav.core.files import to_jsonable
 from imaginenav.eval.jobs import EpisodeJob, EvalRunError
@@ -48,12 +48,18 @@ __all__ = [
 ]
 
 EpisodeFn = Callable[[EpisodeJob], dict]
-FnRef = Union[str, EpisodeFn]
+FnRef = str | EpisodeFn
 Record = Callable[[dict], None]
 """Takes each finished row (the runner writes it to the results file)."""
 
-THREAD_ENV_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "LP_NUM_THREADS",
-                   "NUMEXPR_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
+THREAD_ENV_VARS = (
+    "OMP_NUM_THREADS",
+    "MKL_NUM_THREADS",
+    "OPENBLAS_NUM_THREADS",
+    "LP_NUM_THREADS",
+    "NUMEXPR_NUM_THREADS",
+    "VECLIB_MAXIMUM_THREADS",
+)
 """Thread-count variables read by OpenMP (torch), MKL, OpenBLAS, Mesa llvmpipe, numexpr, Accelerate."""
 
 
@@ -111,14 +117,16 @@ def execute_job(fn_ref: FnRef, job: EpisodeJob, threads: int | None) -> dict:
             raise EpisodeFnError(f"episode function returned {type(result).__name__}, expected a dict")
         result = to_jsonable(result)
     except (Exception, SystemExit) as exc:  # SystemExit: a library's exit() must not end the run
-        return error_row(job, f"{type(exc).__name__}: {exc}", traceback.format_exc(),
-                         round(time.perf_counter() - t0, 4))
+        return error_row(job, f"{type(exc).__name__}: {exc}", traceback.format_exc(), round(time.perf_counter() - t0, 4))
     row = row_head(job, STATUS_OK)
     for key, value in result.items():
         if key in RESERVED_KEYS:
             if key not in row or value != row[key]:
-                return error_row(job, f"episode function returned the runner's key {key!r}={value!r} "
-                                      f"(the runner's value: {row.get(key)!r}): rename it")
+                return error_row(
+                    job,
+                    f"episode function returned the runner's key {key!r}={value!r} "
+                    f"(the runner's value: {row.get(key)!r}): rename it",
+                )
             continue
         row[key] = value
     row["wall_time_s"] = round(time.perf_counter() - t0, 4)
@@ -142,8 +150,7 @@ def _init_worker(threads: int, parent_pid: int) -> None:
     """Pool initializer: one-thread numerical libraries, and exit when the parent dies."""
     _set_thread_env(threads)
     _limit_torch_threads(threads)
-    threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True,
-                     name="imaginenav-parent-watch").start()
+    threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True, name="imaginenav-parent-watch").start()
 
 
 @contextmanager
@@ -167,8 +174,7 @@ def run_in_process(todo: Sequence[EpisodeJob], fn_ref: FnRef, record: Record) ->
         record(execute_job(fn_ref, job, None))
 
 
-def run_pool(todo: Sequence[EpisodeJob], fn_ref: FnRef, workers: int, threads: int,
-              record: Record) -> None:
+def run_pool(todo: Sequence[EpisodeJob], fn_ref: FnRef, workers: int, threads: int, record: Record) -> None:
     from concurrent.futures.process import BrokenProcessPool
 
     ctx = multiprocessing.get_context("spawn")
@@ -177,7 +183,8 @@ def run_pool(todo: Sequence[EpisodeJob], fn_ref: FnRef, workers: int, threads: i
     with _child_thread_env(threads):
         while pending:
             pool = concurrent.futures.ProcessPoolExecutor(
-                max_workers=workers, mp_context=ctx, initializer=_init_worker, initargs=(threads, os.getpid()))
+                max_workers=workers, mp_context=ctx, initializer=_init_worker, initargs=(threads, os.getpid())
+            )
             in_flight: dict[concurrent.futures.Future, EpisodeJob] = {}
             broken = False
             try:
@@ -192,8 +199,11 @@ def run_pool(todo: Sequence[EpisodeJob], fn_ref: FnRef, workers: int, threads: i
                             row = fut.result()
                         except BrokenProcessPool:
                             broken = True
-                            row = error_row(job, "BrokenProcessPool: a worker process died while this "
-                                                 "episode was running or queued; retried on the next run")
+                            row = error_row(
+                                job,
+                                "BrokenProcessPool: a worker process died while this "
+                                "episode was running or queued; retried on the next run",
+                            )
                         except Exception as exc:  # e.g. the job could not be pickled
                             row = error_row(job, f"{type(exc).__name__}: {exc}", traceback.format_exc())
                         record(row)
@@ -237,8 +247,7 @@ def _ray_execute_job(fn_ref: FnRef, job: EpisodeJob, threads: int, sys_path: lis
     return execute_job(fn_ref, job, threads)
 
 
-def run_ray(todo: Sequence[EpisodeJob], fn_ref: FnRef, workers: int, threads: int, ray_address: str,
-             record: Record) -> None:
+def run_ray(todo: Sequence[EpisodeJob], fn_ref: FnRef, workers: int, threads: int, ray_address: str, record: Record) -> None:
     ray = _import_ray()
     started_here = False
     if ray.is_initialized():
@@ -283,5 +292,7 @@ def check_picklable(fn: FnRef) -> None:
     try:
         pickle.dumps(fn)
     except Exception as exc:
-        raise EpisodeFnError(f"episode function {fn!r} cannot be sent to worker processes ({exc}): use a "
-                             f"top-level function or a 'module:function' string") from exc
+        raise EpisodeFnError(
+            f"episode function {fn!r} cannot be sent to worker processes ({exc}): use a "
+            f"top-level function or a 'module:function' string"
+        ) from exc

@@ -37,8 +37,7 @@ __all__ = [
 
 STATUS_OK = "ok"
 STATUS_ERROR = "error"
-RESERVED_KEYS = ("method", "episode_id", "split", "seed", "status", "config_sha256", "wall_time_s",
-                 "error", "traceback")
+RESERVED_KEYS = ("method", "episode_id", "split", "seed", "status", "config_sha256", "wall_time_s", "error", "traceback")
 """Keys the runner writes into every row; an episode function may not return other values for them."""
 NONDETERMINISTIC_KEYS = ("wall_time_s",)
 """Row keys that differ between two runs of the same job (drop them to compare runs)."""
@@ -73,15 +72,17 @@ def _parse_lines(path: Path) -> tuple[list[dict], bool]:
         except ValueError as exc:
             if is_last:
                 torn = True
-                logger.warning("%s: dropping a torn last line (%d bytes, from a killed run): %s",
-                               path, len(raw), exc)
+                logger.warning("%s: dropping a torn last line (%d bytes, from a killed run): %s", path, len(raw), exc)
                 break
-            raise ResultsFileError(f"{path}:{i + 1}: not a JSON object ({exc}); only a torn last "
-                                   f"line can come from a kill: repair or remove that line") from None
+            raise ResultsFileError(
+                f"{path}:{i + 1}: not a JSON object ({exc}); only a torn last "
+                f"line can come from a kill: repair or remove that line"
+            ) from None
         for key in ("method", "episode_id"):
             if not isinstance(row.get(key), str):
-                raise ResultsFileError(f"{path}:{i + 1}: row has no string {key!r}: not a results file "
-                                       f"written by imaginenav.eval")
+                raise ResultsFileError(
+                    f"{path}:{i + 1}: row has no string {key!r}: not a results file written by imaginenav.eval"
+                )
         rows.append(row)
     return rows, torn or not ends_clean
 
@@ -161,8 +162,7 @@ def exclusive_lock(results_path: Path) -> Iterator[None]:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            raise ResultsFileLockedError(f"{results_path} is being written by another run "
-                                         f"(lock {lock_path} held)") from None
+            raise ResultsFileLockedError(f"{results_path} is being written by another run (lock {lock_path} held)") from None
         yield
     finally:
         os.close(fd)  # closing releases the lock; the kernel also releases it on SIGKILL
@@ -170,8 +170,14 @@ def exclusive_lock(results_path: Path) -> Iterator[None]:
 
 def row_head(job: EpisodeJob, status: str) -> dict:
     """The runner's keys of a job's row."""
-    return {"method": job.method, "episode_id": job.episode_id, "split": job.split, "seed": job.seed,
-            "status": status, "config_sha256": config_fingerprint(job.config)}
+    return {
+        "method": job.method,
+        "episode_id": job.episode_id,
+        "split": job.split,
+        "seed": job.seed,
+        "status": status,
+        "config_sha256": config_fingerprint(job.config),
+    }
 
 
 def error_row(job: EpisodeJob, error: str, tb: str | None = None, wall_time_s: float | None = None) -> dict:

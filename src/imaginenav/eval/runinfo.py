@@ -45,8 +45,12 @@ def _library_versions() -> dict[str, str]:
     return versions
 
 
-def write_run_record(out_dir: str | os.PathLike, config: Any, seeds: Mapping[str, int],
-                     checkpoints: Mapping[str, str | os.PathLike | None] | None = None) -> Path:
+def write_run_record(
+    out_dir: str | os.PathLike,
+    config: Any,
+    seeds: Mapping[str, int],
+    checkpoints: Mapping[str, str | os.PathLike | None] | None = None,
+) -> Path:
     """Write ``out_dir/run.json``; return its path.
 
     ``config`` is the resolved config (a dict or a dataclass); ``seeds`` names every seed used;
@@ -63,8 +67,11 @@ def write_run_record(out_dir: str | os.PathLike, config: Any, seeds: Mapping[str
         ckpt_path = Path(ckpt)
         if not ckpt_path.exists():
             raise RunRecordError(f"checkpoint {name!r} not found at {ckpt_path}")
-        hashed[name] = {"path": str(ckpt_path.resolve()), "sha256": file_sha256(ckpt_path),
-                        "bytes": ckpt_path.stat().st_size if ckpt_path.is_file() else None}
+        hashed[name] = {
+            "path": str(ckpt_path.resolve()),
+            "sha256": file_sha256(ckpt_path),
+            "bytes": ckpt_path.stat().st_size if ckpt_path.is_file() else None,
+        }
     now = datetime.datetime.now(datetime.timezone.utc)
     record = {
         "time_utc": now.isoformat(timespec="seconds"),

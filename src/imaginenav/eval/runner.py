@@ -93,9 +93,17 @@ def _check_jobs(jobs: Sequence[EpisodeJob]) -> None:
         seen.add(job.key)
 
 
-def run_jobs(jobs: Sequence[EpisodeJob], fn: FnRef, results_path: str | os.PathLike, *, workers: int = 1,
-             ray_address: str | None = None, progress: bool = True, threads_per_worker: int = 1,
-             in_process: bool | None = None) -> list[dict]:
+def run_jobs(
+    jobs: Sequence[EpisodeJob],
+    fn: FnRef,
+    results_path: str | os.PathLike,
+    *,
+    workers: int = 1,
+    ray_address: str | None = None,
+    progress: bool = True,
+    threads_per_worker: int = 1,
+    in_process: bool | None = None,
+) -> list[dict]:
     """Run every job not yet done in ``results_path``; return one row per job, in job order.
 
     Args:
@@ -138,13 +146,20 @@ def run_jobs(jobs: Sequence[EpisodeJob], fn: FnRef, results_path: str | os.PathL
                     raise ResumeMismatchError(
                         f"{results_path}: episode ({job.method}, {job.episode_id}) was run with seed "
                         f"{old.get('seed')} / config {old.get('config_sha256')}, this job has seed {job.seed} / "
-                        f"config {fingerprint}: use a new results file for a changed run")
+                        f"config {fingerprint}: use a new results file for a changed run"
+                    )
                 continue
             n_retry += old is not None
             todo.append(job)
         done_keys = {job.key for job in jobs} - {job.key for job in todo}
-        logger.info("%s: %d jobs, %d already done, %d failed before and retried, %d to run", results_path,
-                    len(jobs), len(done_keys), n_retry, len(todo) - n_retry)
+        logger.info(
+            "%s: %d jobs, %d already done, %d failed before and retried, %d to run",
+            results_path,
+            len(jobs),
+            len(done_keys),
+            n_retry,
+            len(todo) - n_retry,
+        )
 
         bar = _Progress(len(jobs), (existing[k] for k in done_keys), progress)
         writer = ResultsWriter(results_path)
@@ -175,6 +190,5 @@ def run_jobs(jobs: Sequence[EpisodeJob], fn: FnRef, results_path: str | os.PathL
     rows = [existing[job.key] for job in jobs]
     n_error = sum(row.get("status") == STATUS_ERROR for row in rows)
     if n_error:
-        logger.warning("%d of %d episodes ended in an error; run again on %s to retry them",
-                       n_error, len(rows), results_path)
+        logger.warning("%d of %d episodes ended in an error; run again on %s to retry them", n_error, len(rows), results_path)
     return rows
