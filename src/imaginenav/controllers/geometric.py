@@ -33,6 +33,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from imaginenav.core.build import BuildContext, config_of
 from imaginenav.core.geometry import RelativePose, compose
 from imaginenav.core.observations import CameraSpec, agent_pose
 from imaginenav.mapping.config import MapGridConfig, PathCostConfig, SteeringConfig, config_from
@@ -262,3 +263,9 @@ class GeometricController:
         self.give_up_reason = reason
         logger.debug("geometric controller gave up after %d steps: %s", self.steps, reason)
         return None
+
+
+# -- building from options (compose registry entry) --
+def build_geometric_controller(options: Mapping[str, Any], ctx: BuildContext) -> GeometricController:
+    """The ``geometric`` controller: ``options`` are :class:`GeometricControllerConfig` fields."""
+    return GeometricController(config_of(GeometricControllerConfig, options), camera_spec=ctx.camera_spec)

@@ -318,3 +318,9 @@ class Benchmark:
     def run(self, agent: Agent, num_episodes: int | None = None) -> list[dict[str, Any]]:
         total = len(self.env.episodes) if num_episodes is None else num_episodes
         return [drive_episode(self.env, agent, self.env.reset()) for _ in range(total)]
+
+
+# -- building from options (compose registry entry) --
+def build_builtin_env(options: Mapping[str, Any], *, dataset_root: str, split: str, sim: SimConfig) -> BuiltinNavEnv:
+    """The ``builtin`` env: ``options`` are further :class:`BuiltinEnvConfig` fields (``episode_ids``)."""
+    return BuiltinNavEnv(BuiltinEnvConfig(dataset_root=dataset_root, split=split, sim=sim, **options))

@@ -10,10 +10,12 @@ heading_offsets=(0,), pitch)`` on whatever ``core.protocols.EpisodePoseRenderer`
 from __future__ import annotations
 
 import math
+from typing import Any, Mapping
 
 import numpy as np
 
 from imaginenav.core.body import CAMERA_HEIGHT
+from imaginenav.core.build import BuildContext
 from imaginenav.core.geometry import RelativePose
 from imaginenav.core.protocols import EnvBound, EpisodePoseRenderer, ViewSynthesizer
 from imaginenav.core.types import View
@@ -84,3 +86,12 @@ class OracleSynthesizer(ViewSynthesizer, EnvBound):
         )
         # The imagined camera's heading relative to the body at the time of the source view.
         return out.with_(heading_offset=float(view.heading_offset + pose.theta), meta=meta)
+
+
+# -- building from options (compose registry entry) --
+def build_oracle_synthesizer(options: Mapping[str, Any], ctx: BuildContext) -> OracleSynthesizer:
+    """The ``oracle`` synthesizer, bound to the env it renders the true views of."""
+    synth = OracleSynthesizer(camera_height=ctx.camera_spec.camera_height, **options)
+    if ctx.env is not None:
+        synth.bind(ctx.env)
+    return synth

@@ -22,6 +22,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
+from imaginenav.core.build import config_of
 from imaginenav.core.geometry import camera_to_world
 from imaginenav.core.observations import CameraSpec
 from imaginenav.core.registry import MissingDependencyError
@@ -337,3 +338,10 @@ class HabitatNavEnv:
 
     def __exit__(self, *exc: Any) -> None:
         self.close()
+
+
+# -- building from options (compose registry entry) --
+def build_habitat_env(options: Mapping[str, Any], *, dataset_root: str, split: str, sim: Any) -> HabitatNavEnv:
+    """The ``habitat`` env: ``options`` are :class:`HabitatEnvConfig` fields, which hold habitat's own
+    dataset, split and sensors (``dataset_root``, ``split`` and ``sim`` are the built-in world's)."""
+    return HabitatNavEnv(config_of(HabitatEnvConfig, options))
