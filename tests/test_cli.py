@@ -20,6 +20,9 @@ BUILT_PLANNERS: list[CountingSemanticPlanner] = []
 class CountingSemanticPlanner:
     """A user's planner (``--planner module:Class``): the semantic stand-in, counting its calls."""
 
+    needs_semantics = True
+    """It reads the imagined views' semantic channel, as the stand-in it wraps."""
+
     def __init__(self, tag: str = "") -> None:
         self.tag = tag
         self.calls = 0

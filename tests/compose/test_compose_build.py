@@ -10,6 +10,7 @@ from imaginenav.compose.build import build_agent, build_env
 from imaginenav.compose.config import ComponentSpec, RunConfig
 from imaginenav.compose.episode import run_episode
 from imaginenav.compose.registry import AGENTS, CONTROLLERS, DETECTORS, ENVS, PLANNERS, PROPOSERS, SYNTHESIZERS
+from imaginenav.core.protocols import Planner, ViewSynthesizer
 from imaginenav.core.registry import UnknownComponentError
 from imaginenav.core.types import Decision
 from imaginenav.world.config import SensorConfig, SimConfig
@@ -25,8 +26,9 @@ REGISTRIES = {
 }
 
 
-class RecordingPlanner:
-    """A user's planner: always the first option; remembers its options, calls and the env it was bound to."""
+class RecordingPlanner(Planner):
+    """A user's planner: always the first option; remembers its options, calls and the env it was bound to.
+    It subclasses the Protocol, so it inherits ``needs_semantics = False``."""
 
     def __init__(self, label: str = "default") -> None:
         self.label = label
@@ -135,7 +137,7 @@ def test_user_planner_drives_the_agent_in_an_episode(builtin_dataset):
         env.close()
 
 
-class SynthesizerWithoutSemantics:
+class SynthesizerWithoutSemantics(ViewSynthesizer):
     """Like a diffusion server: images only."""
 
     has_semantics = False
@@ -153,6 +155,25 @@ def test_semantic_planner_refuses_a_synthesizer_without_semantics():
     env = SimpleNamespace(camera_spec=CameraSpec(Intrinsics.from_hfov(32, 32, 79.0)), category_table={"bed": 2})
     config = RunConfig(proposer=ComponentSpec("uniform"), synthesizer=ComponentSpec(f"{__name__}:SynthesizerWithoutSemantics"))
     with pytest.raises(ValueError, match="semantic channel"):
+        build_agent(config, env)
+
+
+class PlannerWithoutDeclarations:
+    """A user's planner that neither subclasses ``Planner`` nor declares ``needs_semantics``."""
+
+    def choose(self, target, options) -> Decision:  # pragma: no cover - never reached
+        return Decision(choice=0)
+
+
+def test_a_component_that_does_not_implement_its_protocol_is_refused_naming_what_it_lacks():
+    from types import SimpleNamespace
+
+    from imaginenav.core.observations import CameraSpec
+    from imaginenav.core.types import Intrinsics
+
+    env = SimpleNamespace(camera_spec=CameraSpec(Intrinsics.from_hfov(32, 32, 79.0)), category_table={"bed": 2})
+    config = RunConfig(proposer=ComponentSpec("uniform"), planner=ComponentSpec(f"{__name__}:PlannerWithoutDeclarations"))
+    with pytest.raises(TypeError, match=r"does not implement Planner: it lacks needs_semantics"):
         build_agent(config, env)
 
 

@@ -47,7 +47,7 @@ from imaginenav.core.body import TURN_ANGLE_DEG
 from imaginenav.core.build import BuildContext, config_of
 from imaginenav.core.geometry import RelativePose
 from imaginenav.core.observations import CameraSpec, agent_pose, views_from_observations
-from imaginenav.core.types import Action
+from imaginenav.core.types import Action, CycleRecord
 from imaginenav.mapping.config import MapGridConfig, PathCostConfig, SteeringConfig, config_from
 from imaginenav.mapping.evidence import DepthInputError, rig_depth_evidence
 from imaginenav.mapping.frontiers import (
@@ -179,6 +179,8 @@ class FrontierExplorationAgent:
         self.category_names = {int(k): str(v) for k, v in (category_names or {}).items()}
         self._sees_all_around = _rig_sees_all_around(camera_spec)
         self.map = OccupancyGrid(cfg.map_size, cfg.grid.cell_size)
+        self.history: list[CycleRecord] = []
+        """Always empty: FBE has no planning cycles (it is ``RecordsHistory`` for its events)."""
         self.events: list[dict[str, Any]] = []
         self.stats: dict[str, Any] = {}
         self.status = "exploring"

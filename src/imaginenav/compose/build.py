@@ -3,7 +3,10 @@
 Components are built in the order of :data:`~imaginenav.compose.registry.COMPONENT_KINDS` (a
 builder may draw on the seeded random streams). A registered name calls its builder with
 ``(options, ctx)``; a user's ``package.module:Class`` is built as ``Class(**options)`` and bound to
-the env where it has ``bind``.
+the env where it is ``EnvBound``. Every component must implement its kind's Protocol (a class that
+subclasses the Protocol inherits its defaults: ``needs_semantics`` False, ``imagine_batch`` one
+``imagine`` per pose); one that does not is refused with the members it lacks. What composition
+then asks of a component (does it imagine, does it need semantics) it reads from those members.
 """
 
 from __future__ import annotations
@@ -14,10 +17,10 @@ from typing import Any
 
 import numpy as np
 
-from imaginenav.compose.capabilities import bind_to_env, has_semantics, needs_semantics, uses_imagination
 from imaginenav.compose.config import ComponentSpec, RunConfig
 from imaginenav.compose.registry import AGENTS, COMPONENT_KINDS, ENVS
 from imaginenav.core.build import BuildContext
+from imaginenav.core.protocols import Agent, EnvBound, missing_members
 from imaginenav.core.registry import Registry
 
 __all__ = [
@@ -63,12 +66,21 @@ def build_env(config: RunConfig) -> Any:
     return builder(dict(config.env_options), dataset_root=config.dataset_root, split=config.split, sim=config.sim)
 
 
-def build_component(registry: Registry, spec: ComponentSpec, ctx: BuildContext) -> Any:
-    """One component (or agent) from its spec: a registered builder, or a user's ``module:Class``."""
+def build_component(registry: Registry, spec: ComponentSpec, ctx: BuildContext, protocol: type) -> Any:
+    """One component (or agent) from its spec: a registered builder, or a user's ``module:Class``
+    (bound to the env when it is ``EnvBound``); refused unless it implements ``protocol``."""
     if spec.name in registry:
-        return registry.resolve(spec.name)(dict(spec.options), ctx)
-    component = registry.resolve(spec.name)(**spec.options)
-    bind_to_env(component, ctx.env)
+        component = registry.resolve(spec.name)(dict(spec.options), ctx)
+    else:
+        component = registry.resolve(spec.name)(**spec.options)
+        if ctx.env is not None and isinstance(component, EnvBound):
+            component.bind(ctx.env)
+    if not isinstance(component, protocol):
+        raise TypeError(
+            f"{registry.kind} {spec.name!r} ({type(component).__name__}) does not implement {protocol.__name__}: "
+            f"it lacks {', '.join(missing_members(component, protocol))} (subclass imaginenav.core.protocols."
+            f"{protocol.__name__} to inherit its defaults)"
+        )
     return component
 
 
@@ -86,7 +98,7 @@ def _context(config: RunConfig, env: Any, **extra: Any) -> BuildContext:
 def _check_semantics(specs: dict[str, ComponentSpec], parts: dict[str, Any]) -> None:
     """A planner that reads the imagined views' semantic channel needs a synthesizer that makes one."""
     synthesizer, planner = parts.get("synthesizer"), parts.get("planner")
-    if synthesizer is not None and planner is not None and not has_semantics(synthesizer) and needs_semantics(planner):
+    if synthesizer is not None and planner is not None and not synthesizer.has_semantics and planner.needs_semantics:
         raise ValueError(
             f"planner {specs['planner'].name!r} reads the imagined views' semantic channel, which synthesizer "
             f"{specs['synthesizer'].name!r} does not produce; choose the 'vlm' planner or a synthesizer with semantics"
@@ -103,10 +115,11 @@ def build_parts(config: RunConfig, ctx: BuildContext) -> dict[str, Any]:
         if spec is None:
             continue
         specs[kind.name] = spec
-        if kind.name == "synthesizer" and not (config.agent.imagine and uses_imagination(parts.get("proposer"))):
+        proposer = parts.get("proposer")
+        if kind.name == "synthesizer" and not (config.agent.imagine and (proposer is None or proposer.uses_imagination)):
             parts[kind.name] = None
             continue
-        parts[kind.name] = build_component(kind.registry, spec, ctx)
+        parts[kind.name] = build_component(kind.registry, spec, ctx, kind.protocol)
         _check_semantics(specs, parts)
     return parts
 
@@ -127,4 +140,4 @@ def build_agent(config: RunConfig, env: Any, *, target_name: str | None = None) 
     ctx = dataclasses.replace(ctx, parts=parts, target_name=target_name)
     # The ImagineNav agent's options are the run config's typed loop config; other agents take plain options.
     options = _imaginenav_options(config, ctx, parts) if config.agent_name == IMAGINENAV else dict(config.agent_options)
-    return build_component(AGENTS, ComponentSpec(config.agent_name, options), ctx)
+    return build_component(AGENTS, ComponentSpec(config.agent_name, options), ctx, Agent)

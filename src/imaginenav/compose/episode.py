@@ -15,15 +15,15 @@ from pathlib import Path
 from typing import Any
 
 from imaginenav.compose.build import build_agent, build_env, seed_everything
-from imaginenav.compose.capabilities import accepts_goal, checkpoint_path_of, episodes_for_goal, events_of, history_of
 from imaginenav.compose.config import RunConfig
 from imaginenav.core.files import file_sha256
 from imaginenav.core.loop import drive_episode
+from imaginenav.core.protocols import LoadsWeights, RecordsHistory
 from imaginenav.core.provenance import git_revision
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["EpisodeRun", "FolderRun", "run_episode", "run_episode_to_folder", "checkpoint_hashes", "run_demo"]
+__all__ = ["EpisodeRun", "FolderRun", "run_episode", "run_episode_to_folder", "checkpoint_hashes", "agent_records", "run_demo"]
 
 
 @dataclass
@@ -71,14 +71,10 @@ def run_episode(
     if env is None:
         env = make_env(config) if make_env is not None else build_env(config)
     if episode_id is None:
-        episodes = episodes_for_goal(env, goal)
+        episodes = list(env.episodes) if goal is None else list(env.episodes_with_goal(goal))
         episode_id = str(episodes[random.Random(config.seed).randrange(len(episodes))].episode_id)
-    if goal is not None:
-        if not accepts_goal(env):
-            raise ValueError(f"env {config.env!r} cannot change an episode's goal")
-        obs = env.reset(episode_id=episode_id, goal=goal)
-    else:
-        obs = env.reset(episode_id=episode_id)
+    # An env that cannot give this episode the goal raises GoalChangeError, a one-line error.
+    obs = env.reset(episode_id=episode_id) if goal is None else env.reset(episode_id=episode_id, goal=goal)
     if record_images is not None:
         config = dataclasses.replace(config, agent=dataclasses.replace(config.agent, record_images=record_images))
     agent = build_agent(config, env, target_name=env.current_episode.object_category)
@@ -87,13 +83,19 @@ def run_episode(
 
 
 def checkpoint_hashes(agent: Any) -> dict[str, str]:
-    """sha256 of the weights the agent's proposer and controller loaded, by their class name."""
+    """sha256 of the weights files the agent's components loaded (``LoadsWeights``), by class name."""
     out = {}
-    for part in (getattr(agent, "proposer", None), getattr(agent, "controller", None)):
-        path = checkpoint_path_of(part)
-        if path is not None and Path(path).exists():
-            out[type(part).__name__] = file_sha256(path)
+    for part in vars(agent).values():
+        if isinstance(part, LoadsWeights) and Path(part.checkpoint_path).exists():
+            out[type(part).__name__] = file_sha256(part.checkpoint_path)
     return out
+
+
+def agent_records(agent: Any) -> tuple[list[Any], list[dict[str, Any]]]:
+    """The agent's planning cycles and events where it keeps them (``RecordsHistory``), else empty."""
+    if isinstance(agent, RecordsHistory):
+        return list(agent.history), list(agent.events)
+    return [], []
 
 
 def run_episode_to_folder(
@@ -105,6 +107,7 @@ def run_episode_to_folder(
     run = run_episode(config, episode_id=episode_id, goal=goal, record_images=True)
     try:
         metrics = run.metrics
+        history, events = agent_records(run.agent)
         folder = Path(out_dir) if out_dir is not None else Path(config.runs_dir) / config.run_name(str(metrics["episode_id"]))
         record = {
             "config": config.to_dict(),
@@ -116,8 +119,8 @@ def run_episode_to_folder(
         write_episode_folder(
             folder,
             metrics=metrics,
-            history=history_of(run.agent),
-            events=events_of(run.agent),
+            history=history,
+            events=events,
             env=run.env,
             run_record=record,
             target=metrics["object_category"],

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from imaginenav.core.protocols import PointGoalController, Planner, TargetDetector, ViewSynthesizer, WaypointProposer
 from imaginenav.core.registry import Registry
 
 __all__ = [
@@ -123,14 +124,16 @@ class ComponentKind:
     """The registry its names are looked up in."""
     default: str
     """The name chosen when none is given."""
+    protocol: type
+    """The Protocol of :mod:`imaginenav.core.protocols` every component of this kind implements."""
 
 
 COMPONENT_KINDS: tuple[ComponentKind, ...] = (
-    ComponentKind("proposer", PROPOSERS, "where2imagine"),
-    ComponentKind("synthesizer", SYNTHESIZERS, "warp"),
-    ComponentKind("planner", PLANNERS, "semantic"),
-    ComponentKind("detector", DETECTORS, "semantic"),
-    ComponentKind("controller", CONTROLLERS, "geometric"),
+    ComponentKind("proposer", PROPOSERS, "where2imagine", WaypointProposer),
+    ComponentKind("synthesizer", SYNTHESIZERS, "warp", ViewSynthesizer),
+    ComponentKind("planner", PLANNERS, "semantic", Planner),
+    ComponentKind("detector", DETECTORS, "semantic", TargetDetector),
+    ComponentKind("controller", CONTROLLERS, "geometric", PointGoalController),
 )
 """The agent's component kinds, in the order they are built (building may draw on the seeded
 random streams, so the order is part of a run's reproducibility), with their defaults."""

@@ -20,7 +20,8 @@ May import: ``core`` only (geometry, observations, types).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Mapping, Protocol, Sequence, runtime_checkable
+from pathlib import Path
+from typing import Any, Generic, Mapping, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -30,6 +31,8 @@ from imaginenav.core.observations import CameraSpec
 from imaginenav.core.types import CycleRecord, Decision, View
 
 __all__ = [
+    "LoadsWeights",
+    "missing_members",
     "PoseRenderer",
     "EpisodePoseRenderer",
     "Proposal",
@@ -193,3 +196,23 @@ class RecordsHistory(Protocol):
     """One record per planning cycle, in order."""
     events: list[dict[str, Any]]
     """Everything else worth recording (target seen, approach, stop), each with its ``step`` and ``event``."""
+
+
+@runtime_checkable
+class LoadsWeights(Protocol):
+    """A component that loaded a weights file (run records hash it)."""
+
+    checkpoint_path: Path
+    """The weights file it loaded."""
+
+
+def missing_members(obj: Any, protocol: type) -> list[str]:
+    """The members of ``protocol`` (attributes and methods it declares) that ``obj`` lacks, for the
+    error that names them when a component does not implement its kind's Protocol."""
+    names: set[str] = set()
+    for klass in protocol.__mro__:
+        if klass in (object, Protocol, Generic):
+            continue
+        names.update(getattr(klass, "__annotations__", {}))
+        names.update(k for k, v in vars(klass).items() if not k.startswith("_") and (callable(v) or isinstance(v, property)))
+    return sorted(n for n in names if not hasattr(obj, n))

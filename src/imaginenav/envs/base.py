@@ -85,6 +85,11 @@ class NavEnv(Protocol):
         """The episodes ``reset()`` goes through, in order."""
         ...
 
+    def episodes_with_goal(self, goal: str) -> Sequence[EpisodeRef]:
+        """The episodes that ``reset(episode_id=..., goal=goal)`` can start; ``KeyError`` naming
+        the goals there are when there is none."""
+        ...
+
     def reset(self, episode_id: str | None = None, goal: str | None = None) -> dict[str, np.ndarray]:
         """Start the next episode (or ``episode_id``) and return its first observation.
 

@@ -30,6 +30,7 @@ NAV_ENV_MEMBERS = (
     "has_semantics",
     "max_steps",
     "episodes",
+    "episodes_with_goal",
     "reset",
     "step",
     "episode_over",
@@ -123,6 +124,8 @@ def check_nav_env(env: NavEnv, steps: int = 6) -> None:
     episode = env.current_episode
     assert episode.object_category in env.category_table, "episode goal not in the category table"
     assert str(episode.episode_id) in {str(e.episode_id) for e in episodes}, "the episode reset() started is not in episodes"
+    with_goal = {str(e.episode_id) for e in env.episodes_with_goal(episode.object_category)}
+    assert str(episode.episode_id) in with_goal, "episodes_with_goal(its own goal) leaves out the current episode"
     metrics = env.get_metrics()
     for key in METRIC_KEYS:
         assert key in metrics, f"metric {key!r} missing"

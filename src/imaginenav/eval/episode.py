@@ -13,9 +13,8 @@ from pathlib import Path
 from typing import Any
 
 from imaginenav.compose.build import build_env
-from imaginenav.compose.capabilities import events_of, history_of
 from imaginenav.compose.config import RunConfig
-from imaginenav.compose.episode import checkpoint_hashes
+from imaginenav.compose.episode import agent_records, checkpoint_hashes
 from imaginenav.compose.episode import run_episode as run_config_episode
 from imaginenav.eval.jobs import EpisodeJob
 from imaginenav.eval.methods import JobConfig
@@ -48,7 +47,7 @@ def run_episode(job: EpisodeJob) -> dict[str, Any]:
     config = run_config_for(job)
     run = run_config_episode(config, make_env=_env_for, episode_id=job.episode_id)
     metrics, agent = run.metrics, run.agent
-    history = history_of(agent)
+    history, events = agent_records(agent)
     row: dict[str, Any] = dict(metrics)
     row["cycles"] = len(history)
     row.update(_usage(history))
@@ -61,7 +60,7 @@ def run_episode(job: EpisodeJob) -> dict[str, Any]:
             out,
             metrics=metrics,
             history=history,
-            events=events_of(agent),
+            events=events,
             env=run.env,
             run_record={"job": dataclasses.asdict(job), "checkpoints": checkpoint_hashes(agent)},
             target=metrics["object_category"],

@@ -166,6 +166,14 @@ class HabitatNavEnv:
         """The loaded split's episodes, in habitat's order."""
         return [self._episode_spec(ep) for ep in self._env.episodes]
 
+    def episodes_with_goal(self, goal: str) -> list[EpisodeSpec]:
+        """The episodes whose own goal is ``goal`` (habitat's task cannot give an episode another)."""
+        found = [e for e in self.episodes if e.object_category == goal]
+        if not found:
+            have = sorted({e.object_category for e in self.episodes})
+            raise KeyError(f"no episode of this split has the goal {goal!r}; goals: {', '.join(have)}")
+        return found
+
     def reset(self, episode_id: str | None = None, goal: str | None = None) -> dict[str, np.ndarray]:
         """Start habitat's next episode, or the one with ``episode_id``.
 
