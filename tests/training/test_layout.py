@@ -9,10 +9,6 @@ import imaginenav
 
 PACKAGE = Path(imaginenav.__file__).resolve().parent
 
-# Training code still under where2imagine/ (edited on another branch, moved to training/ at merge):
-# the demonstrator, and the two modules that re-export the names it imports from their old paths.
-IN_TRANSIT = {"where2imagine/demonstrator.py", "where2imagine/demos.py", "where2imagine/dataset.py"}
-
 
 def _imports(path: Path) -> set[str]:
     """Every ``imaginenav.*`` module a file imports, at the top or inside a function."""
@@ -27,11 +23,7 @@ def _imports(path: Path) -> set[str]:
 
 
 def _modules(folder: str = "") -> dict[str, set[str]]:
-    return {
-        str(p.relative_to(PACKAGE)): _imports(p)
-        for p in sorted((PACKAGE / folder).rglob("*.py"))
-        if str(p.relative_to(PACKAGE)) not in IN_TRANSIT
-    }
+    return {str(p.relative_to(PACKAGE)): _imports(p) for p in sorted((PACKAGE / folder).rglob("*.py"))}
 
 
 def test_nothing_in_the_runtime_imports_training():

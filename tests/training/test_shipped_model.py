@@ -29,10 +29,10 @@ def test_shipped_model_beats_uniform_proposals_on_held_out_houses(builtin_datase
 
 
 def test_shipped_model_held_out_loss_is_below_the_mean_predictor(builtin_dataset, tmp_path):
-    from imaginenav.training.dataset import PairFilters, build_dataset
+    from imaginenav.training.dataset import PairFilters, build_dataset, builtin_render_fn
     from imaginenav.training.demos import iter_trajectories, read_demonstrations
+    from imaginenav.training.recording import record_demonstrations
     from imaginenav.where2imagine.checkpoint import read_checkpoint_config
-    from imaginenav.where2imagine.demonstrator import builtin_render_fn, record_demonstrations
 
     config = read_checkpoint_config(SHIPPED)
     record_demonstrations(builtin_dataset, "val", tmp_path / "demos", seed=5, progress=False, reference=False)

@@ -1,7 +1,7 @@
 """Occupancy-grid navigation: the one home of mapping from depth, planning and driving on a grid.
 
 The geometric point-goal controller (``controllers.geometric``), the frontier-exploration baseline
-(``agents.fbe``) and the human-like demonstrator (``where2imagine.demonstrator``) all map and drive
+(``agents.fbe``) and the human-like demonstrator (``training.demonstrator``) all map and drive
 with these pieces; where they differ on purpose (a collision's weight, the depth pixel stride, the
 path costs, the order of a goal's checks) the difference is a parameter, not a copy.
 

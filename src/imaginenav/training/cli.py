@@ -55,7 +55,7 @@ PROG = "imaginenav where2imagine"
 
 
 def _demos(config: DemosConfig) -> int:
-    from imaginenav.where2imagine.demonstrator import record_demonstrations
+    from imaginenav.training.recording import record_demonstrations
 
     summary = record_demonstrations(
         config.world,
@@ -79,9 +79,8 @@ def _demos(config: DemosConfig) -> int:
 
 
 def _build(config: BuildConfig) -> int:
-    from imaginenav.training.dataset import PairFilters, build_dataset
+    from imaginenav.training.dataset import PairFilters, build_dataset, builtin_render_fn
     from imaginenav.training.demos import iter_trajectories, read_demonstrations
-    from imaginenav.where2imagine.demonstrator import builtin_render_fn
 
     trajectories = list(iter_trajectories(read_demonstrations(config.demos, config.train_split).episodes))
     split_by_scene = None
@@ -209,9 +208,9 @@ COMMANDS: dict[str, _Command] = {
 def _input_errors() -> tuple[type[BaseException], ...]:
     """The errors that mean bad inputs (one line, exit status 2), not a bug."""
     from imaginenav.core.errors import DatasetError
+    from imaginenav.training.demonstrator import DemonstratorError
     from imaginenav.training.evaluate import EvaluationError
     from imaginenav.where2imagine.checkpoint import CheckpointError
-    from imaginenav.where2imagine.demonstrator import DemonstratorError
 
     # core's DatasetError covers the episode files', the demonstrations' and the pairs dataset's.
     return (DatasetError, DemonstratorError, CheckpointError, EvaluationError, ValueError, FileNotFoundError)

@@ -21,7 +21,8 @@ Filters (:class:`PairFilters`), applied in this order and each counted in the ma
    With habitat's 0.5-5.0 m sensor that is a mean depth under 1.85 m.
 
 Images are rendered through ``render_fn(scene_id, position, yaw) -> View`` (any env adapter's
-``PoseRenderer`` at one heading; :func:`render_fn_from_pose_renderers` adapts a per-scene factory)
+``PoseRenderer`` at one heading; :func:`render_fn_from_pose_renderers` adapts a per-scene factory,
+:func:`builtin_render_fn` does so for the built-in world's houses)
 and resized with :func:`imaginenav.where2imagine.model.resize_rgb`. The split into train / val is
 BY HOUSE (``demos.scene_key``), never by frame.
 
@@ -74,6 +75,7 @@ __all__ = [
     "write_pairs_dataset",
     "read_manifest",
     "render_fn_from_pose_renderers",
+    "builtin_render_fn",
     "PairShards",
     "epoch_order",
 ]
@@ -334,6 +336,13 @@ def render_fn_from_pose_renderers(factory: Callable[[str], Any]) -> RenderFn:
         return current["renderer"].render_pose(position, yaw, (0.0,))[0]
 
     return render
+
+
+def builtin_render_fn(world_root: str | os.PathLike, sensor_size: int = 256) -> RenderFn:
+    """``render(scene_id, position, yaw) -> View`` over the houses of a ``world make`` root (one house loaded at a time)."""
+    from imaginenav.envs.builtin_render import BuiltinPoseRenderer
+
+    return render_fn_from_pose_renderers(lambda scene_id: BuiltinPoseRenderer(world_root, scene_id, sensor_size))
 
 
 def _inputs_hash(trajectories: Sequence[Trajectory], config: Mapping[str, Any]) -> str:

@@ -115,10 +115,9 @@ def _load_trajectories(demos_root: str, split: str):
 def run_sweep(config: SweepConfig) -> dict[str, Any]:
     """Build, train and evaluate each T of ``config.ts``; returns the rows (and writes the table)."""
     from imaginenav.training.config import TrainConfig
-    from imaginenav.training.dataset import PairFilters, build_dataset
+    from imaginenav.training.dataset import PairFilters, build_dataset, builtin_render_fn
     from imaginenav.training.evaluate import compare_proposers
     from imaginenav.training.trainer import train
-    from imaginenav.where2imagine.demonstrator import builtin_render_fn
 
     # '' and a negative distance are how the command line says None.
     config = replace(

@@ -4,10 +4,8 @@
   the one image resize used for training and inference.
 * :mod:`~imaginenav.where2imagine.checkpoint`: safetensors + JSON checkpoints.
 
-The proposer that uses them is :mod:`imaginenav.proposers.where2imagine`; demonstrations, datasets,
-training, evaluation and the T sweep are in :mod:`imaginenav.training`. Imports: ``core`` only
-(and torch, torchvision, safetensors, PIL); never ``proposers`` or ``training``.
-
-(``demonstrator.py`` and the two temporary re-export modules ``demos.py`` and ``dataset.py`` that it
-imports are training code on their way to :mod:`imaginenav.training`.)
+The proposer that uses them is :mod:`imaginenav.proposers.where2imagine`; the demonstrator, the
+demonstrations, datasets, training, evaluation and the T sweep are in :mod:`imaginenav.training`.
+Imports: ``core`` only (and torch, torchvision, safetensors, PIL); never ``proposers`` or
+``training``.
 """

@@ -1,4 +1,4 @@
-"""The human-like demonstrator: Habitat-Web files that read back, success, and not the shortest path."""
+"""The human-like demonstrator and its recording: Habitat-Web files that read back, success, and not the shortest path."""
 
 from __future__ import annotations
 
@@ -8,17 +8,10 @@ import numpy as np
 import pytest
 
 from imaginenav.core.types import Action
-from imaginenav.where2imagine import demonstrator as demo_module
-from imaginenav.where2imagine.demonstrator import (
-    SUMMARY_NAME,
-    DemonstratorError,
-    HumanLikeDemonstrator,
-    episode_rng,
-    record_demonstrations,
-    run_demonstration,
-    turn_fraction,
-)
-from imaginenav.where2imagine.demos import iter_trajectories, read_demonstrations
+from imaginenav.training import recording
+from imaginenav.training.demonstrator import DemonstratorConfig, DemonstratorError, HumanLikeDemonstrator, episode_rng
+from imaginenav.training.demos import iter_trajectories, read_demonstrations
+from imaginenav.training.recording import SUMMARY_NAME, record_demonstrations, run_demonstration, turn_fraction
 
 pytestmark = pytest.mark.gl
 
@@ -50,7 +43,7 @@ def test_demonstrations_are_written_in_habitat_web_layout_and_read_back(builtin_
 
     # The recording is deterministic: the same episode and seed give the trajectory that was read back.
     episode = dataset.episodes[5]
-    env = demo_module._make_env(builtin_dataset, "val", [episode.episode_id], 128)
+    env = recording._make_env(builtin_dataset, "val", [episode.episode_id], 128)
     try:
         run = run_demonstration(env, HumanLikeDemonstrator(env), episode.episode_id, episode_rng(3, episode.scene_id, episode.episode_id))
     finally:
@@ -92,7 +85,7 @@ class _LayoutGuard:
 
 
 def test_exploration_uses_only_its_observations(builtin_dataset):
-    env = demo_module._make_env(builtin_dataset, "val", ["0", "1"], 128)
+    env = recording._make_env(builtin_dataset, "val", ["0", "1"], 128)
     guard = _LayoutGuard(env)
     try:
         demonstrator = HumanLikeDemonstrator(guard)
@@ -108,7 +101,7 @@ def test_exploration_uses_only_its_observations(builtin_dataset):
 
 def test_recording_resumes_from_finished_houses(builtin_dataset, tmp_path, monkeypatch):
     calls = []
-    original = demo_module._record_scene
+    original = recording._record_scene
 
     def crash_on_second_house(job):
         calls.append(job["scene_id"])
@@ -116,12 +109,12 @@ def test_recording_resumes_from_finished_houses(builtin_dataset, tmp_path, monke
             raise KeyboardInterrupt("interrupted")
         return original(job)
 
-    monkeypatch.setattr(demo_module, "_record_scene", crash_on_second_house)
+    monkeypatch.setattr(recording, "_record_scene", crash_on_second_house)
     with pytest.raises(KeyboardInterrupt):
         record_demonstrations(builtin_dataset, "val", tmp_path, num_episodes=6, progress=False, reference=False)
     assert len(list((tmp_path / "val" / "_progress").glob("*.json.gz"))) == 1
     calls.clear()
-    monkeypatch.setattr(demo_module, "_record_scene", lambda job: (calls.append(job["scene_id"]), original(job))[1])
+    monkeypatch.setattr(recording, "_record_scene", lambda job: (calls.append(job["scene_id"]), original(job))[1])
     summary = record_demonstrations(builtin_dataset, "val", tmp_path, num_episodes=6, progress=False, reference=False)
     assert len(calls) == 1, "the finished house is not recorded again"
     assert summary["episodes"] == 6 and "shortest_path" not in summary
@@ -131,17 +124,17 @@ def test_bad_inputs_say_what_is_wrong(builtin_dataset, tmp_path):
     with pytest.raises(DemonstratorError, match="num_episodes"):
         record_demonstrations(builtin_dataset, "val", tmp_path, num_episodes=0, progress=False)
     with pytest.raises(DemonstratorError, match="temperature"):
-        demo_module.DemonstratorConfig(temperature=-1.0)
+        DemonstratorConfig(temperature=-1.0)
     with pytest.raises(DemonstratorError, match="make no map"):
-        demo_module.DemonstratorConfig(grid={"cell_size": 5.0})
+        DemonstratorConfig(grid={"cell_size": 5.0})
 
 
 def test_config_round_trips_through_a_workers_job():
     """A worker rebuilds the config from ``asdict`` (nested mappings for the mapping configs)."""
     from dataclasses import asdict
 
-    config = demo_module.DemonstratorConfig(grid={"pixel_stride": 4}, temperature=0.3)
-    assert demo_module.DemonstratorConfig(**asdict(config)) == config
+    config = DemonstratorConfig(grid={"pixel_stride": 4}, temperature=0.3)
+    assert DemonstratorConfig(**asdict(config)) == config
     assert config.grid.collision_weight == 10_000 and config.costs.inflation_cost == 2.0
 
 
