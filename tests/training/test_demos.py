@@ -24,10 +24,10 @@ from imaginenav.training.demos import (
     iter_trajectories,
     pitch_from_quat,
     read_demonstrations,
-    scene_key,
     trajectory_from_episode,
     write_demonstrations,
 )
+from imaginenav.world.episodes import scene_basename
 
 SQ = math.sqrt(3.0) / 2.0
 
@@ -210,9 +210,9 @@ def test_bad_files_and_actions_give_one_line_errors(tmp_path):
     assert action_id("moveForward") == Action.MOVE_FORWARD and action_id("TURN_RIGHT") == Action.TURN_RIGHT
 
 
-def test_scene_key_and_pitch():
-    assert scene_key("mp3d/17DRP5sb8fy/17DRP5sb8fy.glb") == "17DRP5sb8fy"
-    assert scene_key("hm3d/train/00744-1S7LAXRdDqK/1S7LAXRdDqK.basis.glb") == "1S7LAXRdDqK"
+def test_house_of_habitat_web_scene_ids_and_pitch():
+    assert scene_basename("mp3d/17DRP5sb8fy/17DRP5sb8fy.glb") == "17DRP5sb8fy"
+    assert scene_basename("hm3d/train/00744-1S7LAXRdDqK/1S7LAXRdDqK.basis.glb") == "1S7LAXRdDqK"
     # Pitch does not depend on a yaw composed with it.
     yaw, pitch = 0.7, math.radians(-30)
     qy = np.array(quat_from_yaw(yaw))

@@ -24,7 +24,7 @@ Images are rendered through ``render_fn(scene_id, position, yaw) -> View`` (any 
 ``PoseRenderer`` at one heading; :func:`render_fn_from_pose_renderers` adapts a per-scene factory,
 :func:`builtin_render_fn` does so for the built-in world's houses)
 and resized with :func:`imaginenav.where2imagine.model.resize_rgb`. The split into train / val is
-BY HOUSE (``demos.scene_key``), never by frame.
+BY HOUSE (``world.episodes.scene_basename``), never by frame.
 
 Layout of ``out_dir``::
 
@@ -58,8 +58,9 @@ from imaginenav.core.files import atomic_write_bytes
 from imaginenav.core.geometry import relative_pose
 from imaginenav.core.provenance import git_revision
 from imaginenav.core.types import View
-from imaginenav.training.demos import Trajectory, scene_key
+from imaginenav.training.demos import Trajectory
 from imaginenav.where2imagine.model import resize_rgb
+from imaginenav.world.episode_schema import scene_basename
 
 __all__ = [
     "DATASET_FORMAT",
@@ -168,7 +169,7 @@ def assign_splits(
     """House -> split name: given explicitly, or ``val_fraction`` of the houses drawn with ``seed``."""
     houses = sorted(set(houses))
     if split_by_scene is not None:
-        by_house = {scene_key(k): v for k, v in split_by_scene.items()}
+        by_house = {scene_basename(k): v for k, v in split_by_scene.items()}
         missing = [h for h in houses if h not in by_house]
         if missing:
             raise PairsDatasetError(f"split_by_scene has no split for {len(missing)} houses, e.g. {missing[:3]}")
@@ -386,7 +387,7 @@ def build_dataset(
 ) -> dict[str, Any]:
     """Render, filter and store the pairs of ``trajectories``; returns (and writes) the manifest.
 
-    ``split_by_scene`` maps houses (scene ids or ``scene_key`` names) to split names; without it
+    ``split_by_scene`` maps houses (scene ids or their ``scene_basename``) to split names; without it
     ``val_fraction`` of the houses, drawn with ``seed``, go to ``"val"``. ``source`` says where the
     trajectories came from (recorded). ``progress``: tqdm bars (None: only on a terminal).
     """

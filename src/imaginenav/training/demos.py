@@ -44,6 +44,7 @@ from imaginenav.core.errors import DatasetError
 from imaginenav.core.files import atomic_write_bytes, gzip_bytes, read_json_gz
 from imaginenav.core.geometry import yaw_from_quat
 from imaginenav.core.types import Action
+from imaginenav.world.episode_schema import goals_key, scene_basename
 
 __all__ = [
     "DemoFormatError",
@@ -53,7 +54,6 @@ __all__ = [
     "Trajectory",
     "action_id",
     "action_name",
-    "scene_key",
     "read_demonstrations",
     "read_episode_file",
     "write_demonstrations",
@@ -108,15 +108,6 @@ def action_id(name: str | int) -> int:
 def action_name(action: int) -> str:
     """The task action name habitat's datasets store (``"MOVE_FORWARD"``)."""
     return Action(int(action)).name
-
-
-def scene_key(scene_id: str) -> str:
-    """The house of a scene id: ``"mp3d/17DRP5sb8fy/17DRP5sb8fy.glb"`` -> ``"17DRP5sb8fy"``."""
-    name = os.path.basename(str(scene_id).rstrip("/"))
-    for suffix in (".basis.glb", ".glb", ".ply", ".obj", ".json.gz", ".json"):
-        if name.endswith(suffix):
-            return name[: -len(suffix)]
-    return name
 
 
 def pitch_from_quat(quat: Sequence[float]) -> float:
@@ -229,7 +220,7 @@ class DemoEpisode:
     @property
     def goals_key(self) -> str:
         """habitat's key into ``goals_by_category``: ``"{basename(scene_id)}_{category}"``."""
-        return f"{os.path.basename(self.scene_id)}_{self.object_category}"
+        return goals_key(self.scene_id, self.object_category)
 
 
 @dataclass
@@ -278,7 +269,7 @@ class Trajectory:
 
     @property
     def house(self) -> str:
-        return scene_key(self.scene_id)
+        return scene_basename(self.scene_id)
 
 
 # -- reading --------------------------------------------------------------------------------------
@@ -328,7 +319,7 @@ def read_demonstrations(
 
     The episodes come from the split file itself and from every ``content/{scene}.json.gz`` beside
     it (sorted by name), as habitat's ``ObjectNavDatasetV1`` loads them. ``scenes`` limits the
-    content files read to those houses (``scene_key`` names).
+    content files read to those houses (``world.episodes.scene_basename`` names).
     """
     split_path = _split_file(Path(path), split)
     top = _load_json_gz(split_path)
@@ -336,7 +327,7 @@ def read_demonstrations(
     _merge_top_level(dataset, top)
     dataset.episodes.extend(DemoEpisode.from_json(raw, str(split_path)) for raw in top["episodes"])
 
-    wanted = None if scenes is None else {scene_key(s) for s in scenes}
+    wanted = None if scenes is None else {scene_basename(s) for s in scenes}
     pattern = top.get(CONTENT_SCENES_PATH_FIELD, DEFAULT_CONTENT_SCENES_PATH)
     data_path = split_path.parent
     content_dir = Path(pattern.format(data_path=str(data_path), scene="__scene__")).parent
@@ -344,14 +335,14 @@ def read_demonstrations(
         suffix = pattern.rsplit("{scene}", 1)[-1]
         for content_file in sorted(content_dir.glob(f"*{suffix}")):
             scene = content_file.name[: -len(suffix)] if suffix else content_file.stem
-            if wanted is not None and scene_key(scene) not in wanted:
+            if wanted is not None and scene_basename(scene) not in wanted:
                 continue
             episodes, rest = read_episode_file(content_file)
             _merge_top_level(dataset, rest)
             dataset.episodes.extend(episodes)
             dataset.files.append(str(content_file))
     if wanted is not None:
-        dataset.episodes = [ep for ep in dataset.episodes if scene_key(ep.scene_id) in wanted]
+        dataset.episodes = [ep for ep in dataset.episodes if scene_basename(ep.scene_id) in wanted]
     log.info("read %d demonstration episodes from %d files under %s", len(dataset.episodes), len(dataset.files), data_path)
     return dataset
 
@@ -403,7 +394,7 @@ def write_demonstrations(
         raise DemoFormatError("the two category tables must have the same keys (habitat asserts it)")
     by_scene: dict[str, list[DemoEpisode]] = {}
     for episode in episodes:
-        by_scene.setdefault(scene_key(episode.scene_id), []).append(episode)
+        by_scene.setdefault(scene_basename(episode.scene_id), []).append(episode)
     goals = dict(goals_by_category or {})
     for scene, scene_episodes in by_scene.items():
         keys = {ep.goals_key for ep in scene_episodes}

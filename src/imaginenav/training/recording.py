@@ -395,9 +395,9 @@ def record_demonstrations(
 
 
 def _progress_path(progress_dir: Path, scene_id: str) -> Path:
-    from imaginenav.training.demos import scene_key
+    from imaginenav.world.episodes import scene_basename
 
-    return progress_dir / f"{scene_key(scene_id)}.json.gz"
+    return progress_dir / f"{scene_basename(scene_id)}.json.gz"
 
 
 def _read_progress(progress_dir: Path, scene_id: str) -> dict[str, Any] | None:
