@@ -22,9 +22,9 @@ Filters (:class:`PairFilters`), applied in this order and each counted in the ma
 
 Images are rendered through ``render_fn(scene_id, position, yaw) -> View`` (any env adapter's
 ``PoseRenderer`` at one heading; :func:`render_fn_from_pose_renderers` adapts a per-scene factory,
-:func:`builtin_render_fn` does so for the built-in world's houses)
-and resized with :func:`imaginenav.where2imagine.model.resize_rgb`. The split into train / val is
-BY HOUSE (``world.episodes.scene_basename``), never by frame.
+:func:`builtin_render_fn` the built-in world's ``envs.builtin_render.BuiltinPoseRenderer``) and
+resized with :func:`imaginenav.where2imagine.model.resize_rgb`. The split into train / val is BY
+HOUSE (``world.episodes.scene_basename``), never by frame.
 
 Layout of ``out_dir``::
 

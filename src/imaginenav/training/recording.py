@@ -24,9 +24,12 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from imaginenav.core.body import CAMERA_HEIGHT
+from imaginenav.core.files import atomic_write_bytes, atomic_write_text, gzip_bytes, read_json_gz
 from imaginenav.core.loop import drive_episode
 from imaginenav.core.types import Action
 from imaginenav.training.demonstrator import DemonstratorConfig, DemonstratorError, HumanLikeDemonstrator, episode_rng
+from imaginenav.training.demos import demo_episode, write_demonstrations
+from imaginenav.world.episodes import read_dataset, scene_basename
 
 __all__ = [
     "DemoRun",
@@ -145,7 +148,6 @@ def _make_env(
     """A one-camera built-in env over ``episode_ids``; with ``scene_id`` it reads only that house's file."""
     from imaginenav.envs.builtin import BuiltinEnvConfig, BuiltinNavEnv
     from imaginenav.world.config import SensorConfig, SimConfig
-    from imaginenav.world.episodes import read_dataset, scene_basename
 
     dataset = None
     if scene_id is not None:
@@ -215,8 +217,6 @@ def summarize_runs(runs: Sequence[DemoRun], references: Sequence[Mapping[str, fl
 
 
 def _demo_episode(run: DemoRun, source_info: Mapping[str, Any], camera_height: float, seed: int):
-    from imaginenav.training.demos import demo_episode
-
     info = dict(source_info)
     info["demonstrator"] = {"seed": int(seed), **{k: run.metrics[k] for k in ("success", "spl", "num_steps", "turn_fraction") if k in run.metrics}}
     return demo_episode(
@@ -254,9 +254,6 @@ def record_demonstrations(
     Returns the summary, also written to ``out_root/{split}/demonstrations_summary.json``.
     """
     from tqdm.auto import tqdm
-
-    from imaginenav.world.episodes import read_dataset
-    from imaginenav.training.demos import write_demonstrations
 
     t0 = time.perf_counter()
     if num_episodes is not None and num_episodes < 1:
@@ -375,7 +372,7 @@ def record_demonstrations(
             "per_house": per_house,
         }
     )
-    (split_dir / SUMMARY_NAME).write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    atomic_write_text(split_dir / SUMMARY_NAME, json.dumps(summary, indent=2) + "\n")
     # The split is written in full; the per-house progress files are no longer needed.
     for path in progress_dir.glob("*.json.gz"):
         path.unlink()
@@ -395,30 +392,19 @@ def record_demonstrations(
 
 
 def _progress_path(progress_dir: Path, scene_id: str) -> Path:
-    from imaginenav.world.episodes import scene_basename
-
     return progress_dir / f"{scene_basename(scene_id)}.json.gz"
 
 
 def _read_progress(progress_dir: Path, scene_id: str) -> dict[str, Any] | None:
-    import gzip
-
     path = _progress_path(progress_dir, scene_id)
     if not path.is_file():
         return None
     try:
-        with gzip.open(path, "rt", encoding="utf-8") as handle:
-            return json.load(handle)
+        return read_json_gz(path)
     except (OSError, EOFError, ValueError):
         log.warning("ignoring an unreadable progress file %s (the house is recorded again)", path)
         return None
 
 
 def _write_progress(progress_dir: Path, result: Mapping[str, Any]) -> None:
-    import gzip
-
-    path = _progress_path(progress_dir, result["scene_id"])
-    tmp = path.with_name(path.name + ".tmp")
-    with gzip.open(tmp, "wt", encoding="utf-8") as handle:
-        json.dump(result, handle)
-    os.replace(tmp, path)
+    atomic_write_bytes(_progress_path(progress_dir, result["scene_id"]), gzip_bytes(json.dumps(result).encode("utf-8")))
