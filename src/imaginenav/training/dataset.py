@@ -21,9 +21,10 @@ Filters (:class:`PairFilters`), applied in this order and each counted in the ma
    With habitat's 0.5-5.0 m sensor that is a mean depth under 1.85 m.
 
 Images are rendered through ``render_fn(scene_id, position, yaw) -> View`` (any env adapter's
-``PoseRenderer`` at one heading; :func:`render_fn_from_pose_renderers` adapts a per-scene factory)
-and resized with :func:`imaginenav.where2imagine.model.resize_rgb`. The split into train / val is
-BY HOUSE (``demos.scene_key``), never by frame.
+``PoseRenderer`` at one heading; :func:`render_fn_from_pose_renderers` adapts a per-scene factory,
+:func:`builtin_render_fn` the built-in world's ``envs.builtin_render.BuiltinPoseRenderer``) and
+resized with :func:`imaginenav.where2imagine.model.resize_rgb`. The split into train / val is BY
+HOUSE (``world.episodes.scene_basename``), never by frame.
 
 Layout of ``out_dir``::
 
@@ -57,8 +58,9 @@ from imaginenav.core.files import atomic_write_bytes
 from imaginenav.core.geometry import relative_pose
 from imaginenav.core.provenance import git_revision
 from imaginenav.core.types import View
-from imaginenav.training.demos import Trajectory, scene_key
+from imaginenav.training.demos import Trajectory
 from imaginenav.where2imagine.model import resize_rgb
+from imaginenav.world.episode_schema import scene_basename
 
 __all__ = [
     "DATASET_FORMAT",
@@ -74,6 +76,7 @@ __all__ = [
     "write_pairs_dataset",
     "read_manifest",
     "render_fn_from_pose_renderers",
+    "builtin_render_fn",
     "PairShards",
     "epoch_order",
 ]
@@ -166,7 +169,7 @@ def assign_splits(
     """House -> split name: given explicitly, or ``val_fraction`` of the houses drawn with ``seed``."""
     houses = sorted(set(houses))
     if split_by_scene is not None:
-        by_house = {scene_key(k): v for k, v in split_by_scene.items()}
+        by_house = {scene_basename(k): v for k, v in split_by_scene.items()}
         missing = [h for h in houses if h not in by_house]
         if missing:
             raise PairsDatasetError(f"split_by_scene has no split for {len(missing)} houses, e.g. {missing[:3]}")
@@ -336,6 +339,13 @@ def render_fn_from_pose_renderers(factory: Callable[[str], Any]) -> RenderFn:
     return render
 
 
+def builtin_render_fn(world_root: str | os.PathLike, sensor_size: int = 256) -> RenderFn:
+    """``render(scene_id, position, yaw) -> View`` over the houses of a ``world make`` root (one house loaded at a time)."""
+    from imaginenav.envs.builtin_render import BuiltinPoseRenderer
+
+    return render_fn_from_pose_renderers(lambda scene_id: BuiltinPoseRenderer(world_root, scene_id, sensor_size))
+
+
 def _inputs_hash(trajectories: Sequence[Trajectory], config: Mapping[str, Any]) -> str:
     digest = hashlib.sha256(json.dumps(config, sort_keys=True).encode("utf-8"))
     for traj in trajectories:
@@ -377,7 +387,7 @@ def build_dataset(
 ) -> dict[str, Any]:
     """Render, filter and store the pairs of ``trajectories``; returns (and writes) the manifest.
 
-    ``split_by_scene`` maps houses (scene ids or ``scene_key`` names) to split names; without it
+    ``split_by_scene`` maps houses (scene ids or their ``scene_basename``) to split names; without it
     ``val_fraction`` of the houses, drawn with ``seed``, go to ``"val"``. ``source`` says where the
     trajectories came from (recorded). ``progress``: tqdm bars (None: only on a terminal).
     """
