@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from imaginenav.core.categories import SemanticsRequiredError, UnknownTargetError
 from imaginenav.core.protocols import TargetDetector
 from imaginenav.core.types import Intrinsics, View
 from imaginenav.detectors.semantic import SemanticDetector
-from imaginenav.planners.semantic import SemanticsRequiredError, UnknownTargetError
 
 TABLE = {"chair": 3, "sofa": 4}
 

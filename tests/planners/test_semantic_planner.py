@@ -5,16 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from imaginenav.core.categories import SemanticsRequiredError, UnknownTargetError
 from imaginenav.core.errors import PlannerInputError
 from imaginenav.core.geometry import RelativePose
 from imaginenav.core.protocols import Option, Planner
 from imaginenav.core.types import Intrinsics, View
 from imaginenav.planners.random_planner import RandomPlanner
-from imaginenav.planners.semantic import (
-    SemanticPlanner,
-    SemanticsRequiredError,
-    UnknownTargetError,
-)
+from imaginenav.planners.semantic import SemanticPlanner
 
 TABLE = {"chair": 1, "bed": 2, "tv_monitor": 5}
 INTR = Intrinsics.from_hfov(64, 64, 79.0)

@@ -19,9 +19,9 @@ import numpy as np
 from scipy import ndimage
 
 from imaginenav.core.build import BuildContext
+from imaginenav.core.categories import SemanticsRequiredError, resolve_category_id
 from imaginenav.core.protocols import Detection, TargetDetector
 from imaginenav.core.types import View
-from imaginenav.planners.semantic import SemanticsRequiredError, resolve_category_id
 
 __all__ = ["SemanticDetector"]
 

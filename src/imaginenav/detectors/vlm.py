@@ -20,8 +20,8 @@ from typing import Any, Mapping, Sequence
 from imaginenav.core.build import BuildContext
 from imaginenav.core.protocols import Detection, TargetDetector
 from imaginenav.core.types import View
-from imaginenav.planners.vlm import goal_display_name, render_template, vlm_component_config
 from imaginenav.vlm.client import ExchangeLog, VLMClient, VLMConfig, VLMRequestError, load_prompt
+from imaginenav.vlm.components import goal_display_name, render_template, vlm_component_config
 from imaginenav.vlm.parsing import ParsedDetection, ReplyParseError, parse_detection_reply
 from imaginenav.vlm.stitch import stitch_options
 

@@ -15,37 +15,29 @@ mean the run cannot measure what it is meant to.
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
-import string
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from imaginenav.core.build import BuildContext, config_of
+from imaginenav.core.build import BuildContext
 from imaginenav.core.errors import PlannerInputError
 from imaginenav.core.protocols import Option, Planner
 from imaginenav.core.types import Decision, View
 from imaginenav.vlm.client import ExchangeLog, VLMClient, VLMConfig, VLMRequestError, load_prompt
+from imaginenav.vlm.components import goal_display_name, render_template, vlm_component_config
 from imaginenav.vlm.parsing import ReplyParseError, parse_choice_reply
 from imaginenav.vlm.stitch import format_pose_label, pose_numbers, stitch_options
 
 __all__ = [
     "VLMPlannerConfig",
     "VLMPlanner",
-    "PromptTemplateError",
     "free_space_ahead",
-    "render_template",
-    "goal_display_name",
 ]
 
 logger = logging.getLogger(__name__)
-
-
-class PromptTemplateError(ValueError):
-    """A prompt template with a placeholder the planner does not fill."""
 
 
 @dataclass
@@ -71,23 +63,6 @@ class VLMPlannerConfig:
     Just below the horizon a camera at 0.88 m sees the floor 1.5 m and more ahead when it is free."""
     free_space_columns: tuple[float, float] = (1.0 / 3.0, 2.0 / 3.0)
     """Fallback: columns (fractions of the width) of that band, the centre third."""
-
-
-def goal_display_name(target: str) -> str:
-    """A category id as words for the prompt: ``"tv_monitor"`` -> ``"tv monitor"``."""
-    return " ".join(target.replace("_", " ").split())
-
-
-def render_template(template: str, name: str, **values: Any) -> str:
-    """Fill ``$placeholders`` (string.Template: the JSON braces in a prompt need no escaping)."""
-    try:
-        return string.Template(template).substitute(values)
-    except KeyError as exc:
-        raise PromptTemplateError(
-            f"prompt template {name!r} uses ${exc.args[0]}, which is not one of {sorted(values)}"
-        ) from None
-    except ValueError as exc:
-        raise PromptTemplateError(f"prompt template {name!r} is malformed ({exc}); write a literal $ as $$") from None
 
 
 def free_space_ahead(
@@ -223,15 +198,6 @@ class VLMPlanner(Planner):
 
 
 # -- building from options (compose registry entry) --
-def vlm_component_config(config_cls: type[Any], options: Mapping[str, Any]) -> Any:
-    """``config_cls(vlm=VLMConfig(...), ...)`` from flat options: the component's own fields, the
-    rest for the client (``model``, ``base_url``, ...)."""
-    own_fields = {f.name for f in dataclasses.fields(config_cls)} - {"vlm"}
-    own = {k: v for k, v in options.items() if k in own_fields}
-    client = {k: v for k, v in options.items() if k not in own_fields}
-    return config_cls(vlm=config_of(VLMConfig, client), **own)
-
-
 def build_vlm_planner(options: Mapping[str, Any], ctx: BuildContext) -> VLMPlanner:
     """The ``vlm`` planner: ``options`` are :class:`VLMPlannerConfig` and :class:`VLMConfig` fields."""
     return VLMPlanner(vlm_component_config(VLMPlannerConfig, options))

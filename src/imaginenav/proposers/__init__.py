@@ -12,4 +12,6 @@ Every proposer pulls a waypoint that lies in or beyond an obstacle back to the f
 view's depth shows (:func:`~imaginenav.proposers.common.pull_back_to_free`); each
 ``core.protocols.Proposal`` it returns says whether it was moved (both from
 :class:`~imaginenav.proposers.common.PullBackProposer`).
+
+May import: ``core`` and ``where2imagine`` (the model and its checkpoint; torch lazily).
 """
