@@ -53,8 +53,12 @@ def cpu_bound_episode(job: EpisodeJob) -> dict:
         for _ in range(50):
             a = np.tanh(a @ a.T / 128.0)
     success = bool(rng.random() < 0.5)
-    return {"success": success, "spl": float(rng.uniform(0.3, 1.0)) if success else 0.0,
-            "num_steps": int(rng.integers(20, 500)), "checksum": float(a.sum())}
+    return {
+        "success": success,
+        "spl": float(rng.uniform(0.3, 1.0)) if success else 0.0,
+        "num_steps": int(rng.integers(20, 500)),
+        "checksum": float(a.sum()),
+    }
 
 
 def real_episode(job: EpisodeJob) -> dict:
@@ -77,8 +81,17 @@ def make_real_dataset(root: Path, *, split: str, houses: int, seed: int) -> Path
     return root
 
 
-def make_jobs(n: int, *, real: bool, work: int, run_seed: int, dataset_root: Path | None = None,
-              split: str = "val", method: str = "uniform-warp", max_steps: int = 0) -> list[EpisodeJob]:
+def make_jobs(
+    n: int,
+    *,
+    real: bool,
+    work: int,
+    run_seed: int,
+    dataset_root: Path | None = None,
+    split: str = "val",
+    method: str = "uniform-warp",
+    max_steps: int = 0,
+) -> list[EpisodeJob]:
     """``n`` jobs for the stand-in, or the first ``n`` episodes of ``split`` for ``method``."""
     if real:
         from imaginenav.eval.methods import resolve_methods
@@ -93,18 +106,23 @@ def make_jobs(n: int, *, real: bool, work: int, run_seed: int, dataset_root: Pat
         if max_steps:
             config["max_steps"] = int(max_steps)
         return build_jobs({method: config}, episode_ids, split=split, run_seed=run_seed)
-    return build_jobs({"cpu_bound": {"work": work}}, [f"bench-{i}" for i in range(n)], split="bench",
-                      run_seed=run_seed)
+    return build_jobs({"cpu_bound": {"work": work}}, [f"bench-{i}" for i in range(n)], split="bench", run_seed=run_seed)
 
 
-def episodes_per_hour(jobs: list[EpisodeJob], run_episode_fn, workers: int,
-                      threads_per_worker: int) -> tuple[float, list[dict]]:
+def episodes_per_hour(jobs: list[EpisodeJob], run_episode_fn, workers: int, threads_per_worker: int) -> tuple[float, list[dict]]:
     """Run the jobs into a fresh results file; episodes per hour of wall time (pool start included),
     and the result rows."""
     with tempfile.TemporaryDirectory(prefix="eval_scaling_") as tmp:
         t0 = time.perf_counter()
-        rows = run_jobs(jobs, run_episode_fn, Path(tmp) / "results.jsonl", workers=workers,
-                        threads_per_worker=threads_per_worker, in_process=False, progress=False)
+        rows = run_jobs(
+            jobs,
+            run_episode_fn,
+            Path(tmp) / "results.jsonl",
+            workers=workers,
+            threads_per_worker=threads_per_worker,
+            in_process=False,
+            progress=False,
+        )
         elapsed = time.perf_counter() - t0
     errors = [r for r in rows if r.get("status") == "error"]
     if errors:
@@ -116,8 +134,9 @@ def episodes_per_hour(jobs: list[EpisodeJob], run_episode_fn, workers: int,
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--episodes", type=int, default=None, help="episodes per measurement (default: 8 stand-in, 16 real)")
-    parser.add_argument("--fn", choices=("dummy", "real"), default="dummy",
-                        help=f"episode function: the CPU-bound stand-in, or {REAL_EPISODE_FN}")
+    parser.add_argument(
+        "--fn", choices=("dummy", "real"), default="dummy", help=f"episode function: the CPU-bound stand-in, or {REAL_EPISODE_FN}"
+    )
     parser.add_argument("--work", type=int, default=20, help="stand-in work blocks per episode")
     parser.add_argument("--threads-per-worker", type=int, default=1)
     parser.add_argument("--seed", type=int, default=0)
@@ -135,30 +154,54 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="eval_scaling_data_") as tmp:
         dataset_root = None
         if real:
-            dataset_root = Path(args.dataset) if args.dataset else make_real_dataset(
-                Path(tmp) / "houses", split=args.split, houses=args.houses, seed=args.seed)
-        jobs = make_jobs(n, real=real, work=args.work, run_seed=args.seed, dataset_root=dataset_root,
-                         split=args.split, method=args.method, max_steps=args.max_steps)
+            dataset_root = (
+                Path(args.dataset)
+                if args.dataset
+                else make_real_dataset(Path(tmp) / "houses", split=args.split, houses=args.houses, seed=args.seed)
+            )
+        jobs = make_jobs(
+            n,
+            real=real,
+            work=args.work,
+            run_seed=args.seed,
+            dataset_root=dataset_root,
+            split=args.split,
+            method=args.method,
+            max_steps=args.max_steps,
+        )
         run_episode_fn = real_episode if real else cpu_bound_episode
         eph_1, rows_1 = episodes_per_hour(jobs, run_episode_fn, 1, args.threads_per_worker)
         eph_2, rows_2 = episodes_per_hour(jobs, run_episode_fn, 2, args.threads_per_worker)
     load_after = os.getloadavg()
 
-    result = {"episodes_per_hour_1": round(eph_1, 1), "episodes_per_hour_2": round(eph_2, 1),
-              "speedup": round(eph_2 / eph_1, 3), "target_speedup": TARGET_SPEEDUP,
-              "meets_target": eph_2 / eph_1 >= TARGET_SPEEDUP, "episodes": len(jobs), "fn": args.fn,
-              "threads_per_worker": args.threads_per_worker,
-              "load_average_before": [round(v, 2) for v in load_before],
-              "load_average_after": [round(v, 2) for v in load_after], "cpu_count": os.cpu_count()}
+    result = {
+        "episodes_per_hour_1": round(eph_1, 1),
+        "episodes_per_hour_2": round(eph_2, 1),
+        "speedup": round(eph_2 / eph_1, 3),
+        "target_speedup": TARGET_SPEEDUP,
+        "meets_target": eph_2 / eph_1 >= TARGET_SPEEDUP,
+        "episodes": len(jobs),
+        "fn": args.fn,
+        "threads_per_worker": args.threads_per_worker,
+        "load_average_before": [round(v, 2) for v in load_before],
+        "load_average_after": [round(v, 2) for v in load_after],
+        "cpu_count": os.cpu_count(),
+    }
     if real:
         steps_1 = [int(r.get("num_steps", 0)) for r in rows_1]
-        result.update({"method": args.method, "max_steps": args.max_steps or None, "num_steps_1": steps_1,
-                       "num_steps_2": [int(r.get("num_steps", 0)) for r in rows_2],
-                       "success_1": [bool(r.get("success")) for r in rows_1],
-                       "episode_wall_s_1": [r.get("wall_time_s") for r in rows_1],
-                       "episode_wall_s_2": [r.get("wall_time_s") for r in rows_2],
-                       "episode_cpu_s_1": [r.get("cpu_time_s") for r in rows_1],
-                       "episode_cpu_s_2": [r.get("cpu_time_s") for r in rows_2]})
+        result.update(
+            {
+                "method": args.method,
+                "max_steps": args.max_steps or None,
+                "num_steps_1": steps_1,
+                "num_steps_2": [int(r.get("num_steps", 0)) for r in rows_2],
+                "success_1": [bool(r.get("success")) for r in rows_1],
+                "episode_wall_s_1": [r.get("wall_time_s") for r in rows_1],
+                "episode_wall_s_2": [r.get("wall_time_s") for r in rows_2],
+                "episode_cpu_s_1": [r.get("cpu_time_s") for r in rows_1],
+                "episode_cpu_s_2": [r.get("cpu_time_s") for r in rows_2],
+            }
+        )
         cpu_1 = sum(r["cpu_time_s"] for r in rows_1)
         cpu_2 = sum(r["cpu_time_s"] for r in rows_2)
         # CPU per episode should not change with the worker count; if it holds while the wall time
@@ -167,10 +210,14 @@ def main() -> None:
         result["cpu_s_per_episode_2"] = round(cpu_2 / len(rows_2), 3)
         result["cpu_share_2"] = round(sum(r["cpu_time_s"] / r["wall_time_s"] for r in rows_2) / len(rows_2), 3)
         result["cpu_share_1"] = round(sum(r["cpu_time_s"] / r["wall_time_s"] for r in rows_1) / len(rows_1), 3)
-        print(f"{args.method} on {len(jobs)} built-in episodes (cut at {args.max_steps or 'the env limit of'} steps), "
-              f"{args.threads_per_worker} thread(s) per worker; steps per episode {steps_1}")
-    print(f"1 worker: {eph_1:.1f} episodes/h; 2 workers: {eph_2:.1f} episodes/h; speedup {eph_2 / eph_1:.2f} "
-          f"(target {TARGET_SPEEDUP}); load average {result['load_average_before']} -> {result['load_average_after']}")
+        print(
+            f"{args.method} on {len(jobs)} built-in episodes (cut at {args.max_steps or 'the env limit of'} steps), "
+            f"{args.threads_per_worker} thread(s) per worker; steps per episode {steps_1}"
+        )
+    print(
+        f"1 worker: {eph_1:.1f} episodes/h; 2 workers: {eph_2:.1f} episodes/h; speedup {eph_2 / eph_1:.2f} "
+        f"(target {TARGET_SPEEDUP}); load average {result['load_average_before']} -> {result['load_average_after']}"
+    )
     print(json.dumps(result))
 
 

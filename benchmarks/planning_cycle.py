@@ -46,8 +46,14 @@ from pathlib import Path
 
 logger = logging.getLogger("planning_cycle")
 
-THREAD_ENV_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "LP_NUM_THREADS",
-                   "NUMEXPR_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
+THREAD_ENV_VARS = (
+    "OMP_NUM_THREADS",
+    "MKL_NUM_THREADS",
+    "OPENBLAS_NUM_THREADS",
+    "LP_NUM_THREADS",
+    "NUMEXPR_NUM_THREADS",
+    "VECLIB_MAXIMUM_THREADS",
+)
 TARGET_TOTAL_MS = 200.0
 """The issue's target for proposals + imagination + planner on 2 cores."""
 STAGES = ("panorama", "detector", "proposals", "imagination", "planner", "control")
@@ -63,8 +69,11 @@ def _fresh_checkpoint(folder: Path, input_size: int, backbone: str = "resnet18")
 
     torch.manual_seed(0)
     model = Where2ImagineNet(backbone, input_size)
-    return save_checkpoint(model, folder / f"where2imagine_fresh_{backbone}_{input_size}",
-                           extra={"note": "untrained, for benchmarks/planning_cycle.py"})
+    return save_checkpoint(
+        model,
+        folder / f"where2imagine_fresh_{backbone}_{input_size}",
+        extra={"note": "untrained, for benchmarks/planning_cycle.py"},
+    )
 
 
 def _median_ms(samples: list[float]) -> float:
@@ -77,11 +86,11 @@ def run(args: argparse.Namespace, tmp: Path) -> dict:
 
     torch.set_num_threads(args.threads)
     from imaginenav.agents.imaginenav import body_pose_of
+    from imaginenav.compose.build import build_agent, build_env, seed_everything
+    from imaginenav.compose.config import ComponentSpec, RunConfig
     from imaginenav.core.observations import views_from_observations
     from imaginenav.core.protocols import Option
     from imaginenav.core.types import Action
-    from imaginenav.compose.build import build_agent, build_env, seed_everything
-    from imaginenav.compose.config import ComponentSpec, RunConfig
     from imaginenav.proposers.where2imagine import Where2ImagineProposer, default_checkpoint_path
     from imaginenav.where2imagine.model import DEFAULT_INPUT_SIZE
 
@@ -90,22 +99,31 @@ def run(args: argparse.Namespace, tmp: Path) -> dict:
         from imaginenav.world.dataset import make_dataset
 
         dataset = str(tmp / "houses")
-        make_dataset(Path(dataset), split=args.split, num_houses=args.houses, episodes_per_house=3, seed=args.seed,
-                     progress=False)
+        make_dataset(
+            Path(dataset), split=args.split, num_houses=args.houses, episodes_per_house=3, seed=args.seed, progress=False
+        )
 
     checkpoint = Path(args.checkpoint) if args.checkpoint else default_checkpoint_path()
     if checkpoint.is_file():
         proposer_note = f"trained checkpoint {checkpoint}"
     else:
-        proposer_note = (f"no Where2Imagine checkpoint at {checkpoint}: a freshly initialised resnet18 at "
-                         f"{DEFAULT_INPUT_SIZE} px (untrained; same compute, meaningless waypoints)")
+        proposer_note = (
+            f"no Where2Imagine checkpoint at {checkpoint}: a freshly initialised resnet18 at "
+            f"{DEFAULT_INPUT_SIZE} px (untrained; same compute, meaningless waypoints)"
+        )
         checkpoint = _fresh_checkpoint(tmp, DEFAULT_INPUT_SIZE)
     logger.info("proposer: %s", proposer_note)
 
-    config = RunConfig(dataset_root=dataset, split=args.split, seed=args.seed,
-                       proposer=ComponentSpec("where2imagine", {"checkpoint": str(checkpoint)}),
-                       synthesizer=ComponentSpec("warp"), planner=ComponentSpec("semantic"),
-                       detector=ComponentSpec("semantic"), controller=ComponentSpec("geometric"))
+    config = RunConfig(
+        dataset_root=dataset,
+        split=args.split,
+        seed=args.seed,
+        proposer=ComponentSpec("where2imagine", {"checkpoint": str(checkpoint)}),
+        synthesizer=ComponentSpec("warp"),
+        planner=ComponentSpec("semantic"),
+        detector=ComponentSpec("semantic"),
+        controller=ComponentSpec("geometric"),
+    )
     seed_everything(args.seed)
     env = build_env(config)
     spec = env.camera_spec
@@ -135,8 +153,10 @@ def run(args: argparse.Namespace, tmp: Path) -> dict:
         t3 = time.perf_counter()
         imagined = synthesizer.imagine_batch(views, poses)
         t4 = time.perf_counter()
-        options = [Option(view=image, pose=body_pose_of(view, pose), label=str(i + 1))
-                   for i, (view, pose, image) in enumerate(zip(views, poses, imagined))]
+        options = [
+            Option(view=image, pose=body_pose_of(view, pose), label=str(i + 1))
+            for i, (view, pose, image) in enumerate(zip(views, poses, imagined))
+        ]
         t5 = time.perf_counter()
         decision = planner.choose(target, options)
         t6 = time.perf_counter()
@@ -162,8 +182,10 @@ def run(args: argparse.Namespace, tmp: Path) -> dict:
 
     # The proposer alone at several input sizes, on the same panoramas; the sizes take turns in
     # each repeat, so that a change in the machine's load hits them alike.
-    sized = {size: Where2ImagineProposer(checkpoint=_fresh_checkpoint(tmp, size), camera_height=spec.camera_height)
-             for size in args.sizes}
+    sized = {
+        size: Where2ImagineProposer(checkpoint=_fresh_checkpoint(tmp, size), camera_height=spec.camera_height)
+        for size in args.sizes
+    }
     for one in sized.values():
         for views in panoramas[:2]:  # warm-up
             one.propose(views)
@@ -179,8 +201,9 @@ def run(args: argparse.Namespace, tmp: Path) -> dict:
             t2 = time.perf_counter()
             forward[size].append(t1 - t0)
             propose[size].append(t2 - t1)
-    by_size = {str(size): {"predict_ms": _median_ms(forward[size]), "propose_ms": _median_ms(propose[size])}
-               for size in args.sizes}
+    by_size = {
+        str(size): {"predict_ms": _median_ms(forward[size]), "propose_ms": _median_ms(propose[size])} for size in args.sizes
+    }
 
     return {
         "stage_ms": stage_ms,
@@ -194,8 +217,13 @@ def run(args: argparse.Namespace, tmp: Path) -> dict:
         "proposer_input_size": int(proposer.input_size),
         "proposer": proposer_note,
         "proposer_fresh": not proposer_note.startswith("trained"),
-        "components": {"proposer": "where2imagine", "synthesizer": "warp", "planner": "semantic",
-                       "detector": "semantic", "controller": "geometric"},
+        "components": {
+            "proposer": "where2imagine",
+            "synthesizer": "warp",
+            "planner": "semantic",
+            "detector": "semantic",
+            "controller": "geometric",
+        },
         "views_per_panorama": num_views,
         "view_shape": view_shape,
         "cycles": args.cycles,
@@ -236,13 +264,17 @@ def main(argv: list[str] | None = None) -> int:
     result["cpu_count"] = os.cpu_count()
 
     print(f"proposer: {result['proposer']}")
-    print(f"one planning cycle, {result['views_per_panorama']} views of {result['view_shape'][1]}x"
-          f"{result['view_shape'][0]}, {args.threads} thread(s), median of {args.cycles}:")
+    print(
+        f"one planning cycle, {result['views_per_panorama']} views of {result['view_shape'][1]}x"
+        f"{result['view_shape'][0]}, {args.threads} thread(s), median of {args.cycles}:"
+    )
     for stage in STAGES:
         mark = " *" if stage in TOTAL_STAGES else ""
         print(f"  {stage:<12} {result['stage_ms'][stage]:8.1f} ms  (p90 {result['stage_p90_ms'][stage]:7.1f}){mark}")
-    print(f"  total (*)    {result['total_ms']:8.1f} ms   target {TARGET_TOTAL_MS:.0f} ms: "
-          f"{'met' if result['meets_target'] else 'NOT met'}")
+    print(
+        f"  total (*)    {result['total_ms']:8.1f} ms   target {TARGET_TOTAL_MS:.0f} ms: "
+        f"{'met' if result['meets_target'] else 'NOT met'}"
+    )
     print("proposer by input size (predict = network only, propose = with resize and pull-back):")
     for size, row in result["proposer_by_input_size_ms"].items():
         print(f"  {size:>4} px   predict {row['predict_ms']:7.1f} ms   propose {row['propose_ms']:7.1f} ms")

@@ -35,8 +35,14 @@ import sys
 
 # One thread for every library that reads these, before numpy or a GL library is imported (the
 # child processes inherit them; the parent does no timed work).
-THREAD_ENV_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "LP_NUM_THREADS",
-                   "NUMEXPR_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
+THREAD_ENV_VARS = (
+    "OMP_NUM_THREADS",
+    "MKL_NUM_THREADS",
+    "OPENBLAS_NUM_THREADS",
+    "LP_NUM_THREADS",
+    "NUMEXPR_NUM_THREADS",
+    "VECLIB_MAXIMUM_THREADS",
+)
 for _name in THREAD_ENV_VARS:
     os.environ[_name] = "1"
 
@@ -250,8 +256,22 @@ class BenchmarkError(RuntimeError):
 
 
 def _run_child(kind: str, size: int, steps: int, seed: int, dataset: str, split: str) -> dict:
-    cmd = [sys.executable, os.path.abspath(__file__), "--worker", kind, "--size", str(size), "--steps", str(steps),
-           "--seed", str(seed), "--dataset", dataset, "--split", split]
+    cmd = [
+        sys.executable,
+        os.path.abspath(__file__),
+        "--worker",
+        kind,
+        "--size",
+        str(size),
+        "--steps",
+        str(steps),
+        "--seed",
+        str(seed),
+        "--dataset",
+        dataset,
+        "--split",
+        split,
+    ]
     proc = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ), timeout=900)
     lines = [line for line in proc.stdout.splitlines() if line.startswith("{")]
     if proc.returncode != 0 or not lines:
@@ -296,8 +316,7 @@ def main(argv: list[str] | None = None) -> int:
                 for kind in order:
                     result = _run_child(kind, size, args.steps, args.seed + round_index, dataset, args.split)
                     runs[(kind, size)].append(result)
-                    logger.info("round %d %s %dpx: %.1f steps/s", round_index, kind, size,
-                                result["steps"] / result["seconds"])
+                    logger.info("round %d %s %dpx: %.1f steps/s", round_index, kind, size, result["steps"] / result["seconds"])
     load_after = os.getloadavg()
 
     def rate(kind: str, size: int) -> float:
@@ -313,12 +332,18 @@ def main(argv: list[str] | None = None) -> int:
     triangles = first_ours["triangles"]
     mean_triangles = sum(triangles) / len(triangles)
     result: dict = {
-        "ours_steps_per_s": {}, "miniworld_steps_per_s": {}, "ratio": {},
-        "ours_per_round": {}, "miniworld_per_round": {},
-        "ours_breakdown_ms_per_step": {}, "miniworld_breakdown_ms_per_step": {},
+        "ours_steps_per_s": {},
+        "miniworld_steps_per_s": {},
+        "ratio": {},
+        "ours_per_round": {},
+        "miniworld_per_round": {},
+        "ours_breakdown_ms_per_step": {},
+        "miniworld_breakdown_ms_per_step": {},
     }
-    print(f"built-in houses: {len(triangles)} ({', '.join(first_ours['houses'])}), "
-          f"mean {mean_triangles:.0f} triangles (min {min(triangles)}, max {max(triangles)})")
+    print(
+        f"built-in houses: {len(triangles)} ({', '.join(first_ours['houses'])}), "
+        f"mean {mean_triangles:.0f} triangles (min {min(triangles)}, max {max(triangles)})"
+    )
     print(f"{'size':>6} {'ours steps/s':>13} {'miniworld steps/s':>18} {'ratio':>7}")
     for size in args.sizes:
         ours, mw = rate("ours", size), rate("miniworld", size)
@@ -333,20 +358,22 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{size:>6} {ours:>13.1f} {mw:>18.1f} {ours / mw:>7.2f}")
         print(f"       ours ms/step: {result['ours_breakdown_ms_per_step'][key]}")
         print(f"       miniworld ms/step: {result['miniworld_breakdown_ms_per_step'][key]}")
-    result.update({
-        "mean_triangles": round(mean_triangles, 1),
-        "triangles": triangles,
-        "houses": first_ours["houses"],
-        "steps_per_measurement": args.steps,
-        "rounds": args.rounds,
-        "threads": 1,
-        "miniworld_env": MINIWORLD_ENV_ID,
-        "miniworld_gl_renderer": runs[("miniworld", args.sizes[0])][0]["gl_renderer"],
-        "target_ratio_256": TARGET_RATIO_256,
-        "load_average_before": [round(v, 2) for v in load_before],
-        "load_average_after": [round(v, 2) for v in load_after],
-        "cpu_count": os.cpu_count(),
-    })
+    result.update(
+        {
+            "mean_triangles": round(mean_triangles, 1),
+            "triangles": triangles,
+            "houses": first_ours["houses"],
+            "steps_per_measurement": args.steps,
+            "rounds": args.rounds,
+            "threads": 1,
+            "miniworld_env": MINIWORLD_ENV_ID,
+            "miniworld_gl_renderer": runs[("miniworld", args.sizes[0])][0]["gl_renderer"],
+            "target_ratio_256": TARGET_RATIO_256,
+            "load_average_before": [round(v, 2) for v in load_before],
+            "load_average_after": [round(v, 2) for v in load_after],
+            "cpu_count": os.cpu_count(),
+        }
+    )
     if "256" in result["ratio"]:
         result["meets_target_256"] = result["ratio"]["256"] >= TARGET_RATIO_256
     print(json.dumps(result))

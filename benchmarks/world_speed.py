@@ -34,8 +34,14 @@ from __future__ import annotations
 import os
 
 # One thread for every library that reads these, before numpy or a GL library is imported.
-THREAD_ENV_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "LP_NUM_THREADS",
-                   "NUMEXPR_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
+THREAD_ENV_VARS = (
+    "OMP_NUM_THREADS",
+    "MKL_NUM_THREADS",
+    "OPENBLAS_NUM_THREADS",
+    "LP_NUM_THREADS",
+    "NUMEXPR_NUM_THREADS",
+    "VECLIB_MAXIMUM_THREADS",
+)
 for _name in THREAD_ENV_VARS:
     os.environ.setdefault(_name, "1")
 
@@ -65,7 +71,9 @@ budget their docstrings stated)."""
 # ---------------------------------------------------------------------------------------------------
 
 
-def box_house_mesh(rooms: tuple[int, int] = (3, 3), room_size: float = 4.0, objects_per_room: int = 24, seed: int = 0) -> SceneMesh:
+def box_house_mesh(
+    rooms: tuple[int, int] = (3, 3), room_size: float = 4.0, objects_per_room: int = 24, seed: int = 0
+) -> SceneMesh:
     """A benchmark house made of boxes: a grid of rooms with doorways, and table-like objects of
     five boxes each along the walls (about 13.5k triangles with the defaults)."""
     rng = np.random.default_rng(seed)
@@ -79,7 +87,11 @@ def box_house_mesh(rooms: tuple[int, int] = (3, 3), room_size: float = 4.0, obje
             for j in range(count_along):
                 lo, hi = j * room_size, (j + 1) * room_size
                 inner = 0 < i < count_across
-                pieces = [(lo, (lo + hi - door) / 2, height / 2, height), ((lo + hi + door) / 2, hi, height / 2, height)] if inner else [(lo, hi, height / 2, height)]
+                pieces = (
+                    [(lo, (lo + hi - door) / 2, height / 2, height), ((lo + hi + door) / 2, hi, height / 2, height)]
+                    if inner
+                    else [(lo, hi, height / 2, height)]
+                )
                 if inner:
                     pieces.append(((lo + hi - door) / 2, (lo + hi + door) / 2, height - 0.3, 0.6))  # lintel
                 material = Material.TILE if axis == 1 and inner else Material.PAINT
@@ -130,7 +142,9 @@ def walled_floor_15m() -> Scene:
     for k in range(300):
         x, z = rng.uniform(0.5, 14.5, 2)
         w, d, h = rng.uniform(0.2, 0.8, 3)
-        b.add_box((x, h / 2, z), (w, h, d), (0.5, 0.5, 0.5), category=cats["box"], instance=k + 1, yaw=float(rng.uniform(0, math.pi)))
+        b.add_box(
+            (x, h / 2, z), (w, h, d), (0.5, 0.5, 0.5), category=cats["box"], instance=k + 1, yaw=float(rng.uniform(0, math.pi))
+        )
     return Scene("walled_floor_15m", b.build(), [], [], [], dict(cats))
 
 
@@ -176,8 +190,12 @@ def bench_house(houses: int) -> dict[str, Any]:
         scene, dt = _timed(generate_house, seed)
         seconds.append(dt)
         triangles.append(scene.mesh.num_triangles)
-    return {"house_mean_s": round(statistics.fmean(seconds), 4), "house_max_s": round(max(seconds), 4),
-            "house_triangles_mean": round(statistics.fmean(triangles), 1), "houses": houses}
+    return {
+        "house_mean_s": round(statistics.fmean(seconds), 4),
+        "house_max_s": round(max(seconds), 4),
+        "house_triangles_mean": round(statistics.fmean(triangles), 1),
+        "houses": houses,
+    }
 
 
 def bench_navgrid(repeats: int) -> dict[str, Any]:
@@ -204,8 +222,11 @@ def bench_viewpoints() -> dict[str, Any]:
         for k, obj in enumerate(goals):
             dt = _timed(object_view_points, scene, grid, obj.instance_id)[1] * 1000.0
             (first_of_house if k == 0 else per_object).append(dt)
-    return {"view_points_ms_per_object": round(statistics.fmean(per_object), 2),
-            "view_points_ms_first_of_house": [round(v, 2) for v in first_of_house], "view_point_objects": len(per_object) + len(first_of_house)}
+    return {
+        "view_points_ms_per_object": round(statistics.fmean(per_object), 2),
+        "view_points_ms_first_of_house": [round(v, 2) for v in first_of_house],
+        "view_point_objects": len(per_object) + len(first_of_house),
+    }
 
 
 def bench_topdown(repeats: int) -> dict[str, Any]:
@@ -223,13 +244,22 @@ def bench_topdown(repeats: int) -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="world_speed_") as tmp:
         draw_topdown(house, Path(tmp) / "warm.png")
         for k in range(repeats):
-            seconds.append(_timed(
-                draw_topdown, house, Path(tmp) / f"full_{k}.png", navigable=nav, grid_origin=(x0, z0), grid_cell=cell,
-                view_points={"bed": np.array([[centre[0], 0.0, centre[1]], [centre[0] + 0.3, 0.0, centre[1]]])},
-                trajectory=np.array([centre, centre + 1.0, centre + [2.0, 0.5]]),
-                waypoints=[(*(centre + [0.5, -0.5]), False), (*(centre + [1.0, 1.0]), True)], start=centre,
-                goal_category="bed", title="episode 3",
-            )[1])
+            seconds.append(
+                _timed(
+                    draw_topdown,
+                    house,
+                    Path(tmp) / f"full_{k}.png",
+                    navigable=nav,
+                    grid_origin=(x0, z0),
+                    grid_cell=cell,
+                    view_points={"bed": np.array([[centre[0], 0.0, centre[1]], [centre[0] + 0.3, 0.0, centre[1]]])},
+                    trajectory=np.array([centre, centre + 1.0, centre + [2.0, 0.5]]),
+                    waypoints=[(*(centre + [0.5, -0.5]), False), (*(centre + [1.0, 1.0]), True)],
+                    start=centre,
+                    goal_category="bed",
+                    title="episode 3",
+                )[1]
+            )
     return {"topdown_s": round(statistics.median(seconds), 4)}
 
 
@@ -253,36 +283,46 @@ def main(argv: Sequence[str] | None = None) -> int:
     result: dict[str, Any] = {}
     if "house" in args.only:
         result.update(bench_house(args.houses))
-        print(f"house generation: {result['house_mean_s'] * 1000:.0f} ms a house on average over {args.houses} "
-              f"(max {result['house_max_s'] * 1000:.0f} ms), {result['house_triangles_mean']:.0f} triangles on average")
+        print(
+            f"house generation: {result['house_mean_s'] * 1000:.0f} ms a house on average over {args.houses} "
+            f"(max {result['house_max_s'] * 1000:.0f} ms), {result['house_triangles_mean']:.0f} triangles on average"
+        )
     if "navgrid" in args.only:
         result.update(bench_navgrid(args.repeats))
-        print(f"nav grid: {result['navgrid_15m_s'] * 1000:.0f} ms on the 15 m walled floor; houses 0-2: "
-              f"{', '.join(f'{s * 1000:.0f}' for s in result['navgrid_house_s'])} ms")
+        print(
+            f"nav grid: {result['navgrid_15m_s'] * 1000:.0f} ms on the 15 m walled floor; houses 0-2: "
+            f"{', '.join(f'{s * 1000:.0f}' for s in result['navgrid_house_s'])} ms"
+        )
     if "viewpoints" in args.only:
         result.update(bench_viewpoints())
-        print(f"view points: {result['view_points_ms_per_object']:.1f} ms an object "
-              f"({result['view_point_objects']} goal objects; first of each house "
-              f"{', '.join(f'{v:.0f}' for v in result['view_points_ms_first_of_house'])} ms)")
+        print(
+            f"view points: {result['view_points_ms_per_object']:.1f} ms an object "
+            f"({result['view_point_objects']} goal objects; first of each house "
+            f"{', '.join(f'{v:.0f}' for v in result['view_points_ms_first_of_house'])} ms)"
+        )
     if "topdown" in args.only:
         result.update(bench_topdown(args.repeats))
         print(f"top-down picture with overlays: {result['topdown_s'] * 1000:.0f} ms")
     if "render" in args.only:
         result.update(bench_render(args.frames, args.size, args.seed))
-        print(f"renderer: {result['render_triangles']} triangles, {args.size}x{args.size} rgb+depth+ids: "
-              f"{result['render_fps']:.0f} frames/s")
+        print(
+            f"renderer: {result['render_triangles']} triangles, {args.size}x{args.size} rgb+depth+ids: "
+            f"{result['render_fps']:.0f} frames/s"
+        )
     load_after = os.getloadavg()
     over = [k for k, budget in BUDGETS.items() if k in result and result[k] > budget]
     if over:
         print(f"over budget: {', '.join(f'{k} {result[k]} > {BUDGETS[k]}' for k in over)} (check the load average)")
-    result.update({
-        "budgets": {k: v for k, v in BUDGETS.items() if k in result},
-        "over_budget": over,
-        "threads": os.environ.get("LP_NUM_THREADS"),
-        "cpu_count": os.cpu_count(),
-        "load_average_before": [round(v, 2) for v in load_before],
-        "load_average_after": [round(v, 2) for v in load_after],
-    })
+    result.update(
+        {
+            "budgets": {k: v for k, v in BUDGETS.items() if k in result},
+            "over_budget": over,
+            "threads": os.environ.get("LP_NUM_THREADS"),
+            "cpu_count": os.cpu_count(),
+            "load_average_before": [round(v, 2) for v in load_before],
+            "load_average_after": [round(v, 2) for v in load_after],
+        }
+    )
     print(json.dumps(result))
     return 0
 

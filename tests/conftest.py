@@ -55,10 +55,18 @@ def build_two_room_house():
         builder.add_box((x, (y0 + height) / 2, (z0 + z1) / 2), (thick, height - y0, z1 - z0), color, Material.PAINT, 0, wall_id)
 
     rooms_x = (t["room_1_x"], t["room_2_x"])
-    for (x0, x1), floor_color, wall_color in zip(rooms_x, ((0.62, 0.48, 0.33), (0.70, 0.56, 0.40)), ((0.85, 0.82, 0.74), (0.60, 0.68, 0.72))):
+    for (x0, x1), floor_color, wall_color in zip(
+        rooms_x, ((0.62, 0.48, 0.33), (0.70, 0.56, 0.40)), ((0.85, 0.82, 0.74), (0.60, 0.68, 0.72))
+    ):
         builder.add_box(((x0 + x1) / 2, -0.025, 2.0), (x1 - x0, 0.05, 4.0), floor_color, Material.WOOD, 0, CATEGORIES["floor"])
-        builder.add_box(((x0 + x1) / 2, height + 0.025, 2.0), (x1 - x0, 0.05, 4.0), (0.95, 0.95, 0.94), Material.PAINT, 0,
-                        CATEGORIES["ceiling"])
+        builder.add_box(
+            ((x0 + x1) / 2, height + 0.025, 2.0),
+            (x1 - x0, 0.05, 4.0),
+            (0.95, 0.95, 0.94),
+            Material.PAINT,
+            0,
+            CATEGORIES["ceiling"],
+        )
         wall_along_x(0.0, x0, x1, wall_color)
         wall_along_x(4.0, x0, x1, wall_color)
     wall_along_z(0.0, 0.0, 4.0, (0.85, 0.82, 0.74))
@@ -85,7 +93,9 @@ def build_two_room_house():
         Room("room_1", "bedroom", t["room_2_x"][0], 0.0, t["room_2_x"][1], 4.0),
     ]
     doors = [Door(4.0, (door_lo + door_hi) / 2, door_hi - door_lo, "z", ("room_0", "room_1"))]
-    return Scene(t["scene_id"], builder.build(), objects, rooms, doors, dict(CATEGORIES), seed=None, meta={"built_by": "tests/conftest.py"})
+    return Scene(
+        t["scene_id"], builder.build(), objects, rooms, doors, dict(CATEGORIES), seed=None, meta={"built_by": "tests/conftest.py"}
+    )
 
 
 @pytest.fixture(scope="session")
@@ -114,7 +124,11 @@ def two_room_dataset(tmp_path_factory):
         scene_path=f"scenes/{scene.scene_id}.glb",
         episode_categories=["bed"],
     )
-    deep = [e for e in made.episodes if e.object_category == "bed" and e.start_position[0] < 2.0 and not e.info["goal_visible_from_start"]]
+    deep = [
+        e
+        for e in made.episodes
+        if e.object_category == "bed" and e.start_position[0] < 2.0 and not e.info["goal_visible_from_start"]
+    ]
     assert deep, "no bed episode starts deep in room 1 out of sight of the bed"
     episode = max(deep, key=lambda e: e.info["geodesic_distance"])
     one = ObjectNavDataset(

@@ -80,7 +80,9 @@ def test_world_make_error_from_the_console_script(tmp_path):
     blocker.write_text("")
     proc = subprocess.run(
         [sys.executable, "-m", "imaginenav.cli", "world", "make", "--houses", "1", "--out", str(blocker / "ds")],
-        capture_output=True, text=True, timeout=120,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     _assert_one_line_error(proc.returncode, proc.stderr)
     assert proc.stdout == ""
@@ -115,7 +117,18 @@ def test_run_with_a_goal_the_dataset_lacks_lists_what_it_has(builtin_dataset, tm
 
 def test_run_one_episode_with_a_goal_its_house_lacks_lists_what_it_has(builtin_dataset, tmp_path, capsys):
     rc = main(
-        ["run", "--dataset", str(builtin_dataset), "--episode", "0", "--goal", "unicorn", "--out", str(tmp_path / "run"), *RUN_FAST]
+        [
+            "run",
+            "--dataset",
+            str(builtin_dataset),
+            "--episode",
+            "0",
+            "--goal",
+            "unicorn",
+            "--out",
+            str(tmp_path / "run"),
+            *RUN_FAST,
+        ]
     )
     line = _assert_one_line_error(rc, capsys.readouterr().err)
     assert "unicorn" in line and "bed" in line
@@ -129,10 +142,22 @@ def test_run_with_a_user_planner_writes_its_folder(two_room_dataset, tmp_path, c
     planner = f"{__name__}:CountingSemanticPlanner"
     out = tmp_path / "run"
     BUILT_PLANNERS.clear()
-    rc = main([
-        "run", "--dataset", str(root), "--episode", str(episode.episode_id), "--planner", planner,
-        "--planner-opt", "tag=mine", "--out", str(out), *RUN_FAST,
-    ])
+    rc = main(
+        [
+            "run",
+            "--dataset",
+            str(root),
+            "--episode",
+            str(episode.episode_id),
+            "--planner",
+            planner,
+            "--planner-opt",
+            "tag=mine",
+            "--out",
+            str(out),
+            *RUN_FAST,
+        ]
+    )
     assert rc == 0
     stdout = capsys.readouterr().out
     assert f"episode {episode.episode_id} (bed)" in stdout and f"{out}/index.html" in stdout

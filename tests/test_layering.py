@@ -31,12 +31,38 @@ ALLOWED: dict[str, set[str]] = {
     # follows the built-in world's ground-truth grid.
     "agents": {"core", "mapping", "world", "controllers"},
     "runs": {"core", "world", "envs", "vlm"},
-    "compose": {"core", "mapping", "world", "envs", "vlm", "where2imagine", "proposers", "synthesizers",
-                "planners", "detectors", "controllers", "agents", "runs"},
-    "eval": {"core", "mapping", "world", "envs", "vlm", "where2imagine", "proposers", "synthesizers", "planners",
-             "detectors", "controllers", "agents", "runs", "compose"},
-    "training": {"core", "mapping", "world", "envs", "where2imagine", "proposers", "agents", "controllers",
-                 "compose"},
+    "compose": {
+        "core",
+        "mapping",
+        "world",
+        "envs",
+        "vlm",
+        "where2imagine",
+        "proposers",
+        "synthesizers",
+        "planners",
+        "detectors",
+        "controllers",
+        "agents",
+        "runs",
+    },
+    "eval": {
+        "core",
+        "mapping",
+        "world",
+        "envs",
+        "vlm",
+        "where2imagine",
+        "proposers",
+        "synthesizers",
+        "planners",
+        "detectors",
+        "controllers",
+        "agents",
+        "runs",
+        "compose",
+    },
+    "training": {"core", "mapping", "world", "envs", "where2imagine", "proposers", "agents", "controllers", "compose"},
 }
 """Package -> the packages it may import (besides itself). ``cli.py`` may import anything."""
 
@@ -88,7 +114,9 @@ def test_imports_point_down(path: Path) -> None:
             continue
         if target not in ALLOWED[own]:
             bad.append(f"line {line}: {own} imports {module}")
-        private = [n for n in names if n.startswith("_")] + ([module] if any(p.startswith("_") and p != "__init__" for p in module.split(".")) else [])
+        private = [n for n in names if n.startswith("_")] + (
+            [module] if any(p.startswith("_") and p != "__init__" for p in module.split(".")) else []
+        )
         if private:
             bad.append(f"line {line}: private name(s) {private} of {module}")
     assert not bad, f"{rel}: " + "; ".join(bad)

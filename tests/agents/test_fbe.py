@@ -225,7 +225,9 @@ def test_semantic_detector_target_approached_and_stop() -> None:
     chair = (0.5, 0.4, 0.9, 0.8)  # in room B, behind the wall between the rooms: not in view from room A's middle
     world.add_box(*chair, category=CHAIR_ID)
     detector = SemanticDetector(category_table={"chair": CHAIR_ID})
-    agent = FrontierExplorationAgent(FBEAgentConfig(grid=MapGridConfig(pixel_stride=1)), world.spec, detector=detector, category_names={CHAIR_ID: "chair"})
+    agent = FrontierExplorationAgent(
+        FBEAgentConfig(grid=MapGridConfig(pixel_stride=1)), world.spec, detector=detector, category_names={CHAIR_ID: "chair"}
+    )
     actions = run(world, agent, limit=300)
     assert actions[-1] == Action.STOP and agent.status == "stopped"
     kinds = [e["event"] for e in agent.events]
@@ -354,7 +356,9 @@ def test_semantic_detector_finds_the_target_in_a_builtin_house(builtin_dataset) 
 def test_config_composes_mapping_and_approach_settings_from_options() -> None:
     """Options (eval's ``agent_options``) name nested fields as mappings; FBE's own defaults stay."""
     assert FBEAgentConfig().grid == MapGridConfig(pixel_stride=4, collision_weight=10_000)
-    config = FBEAgentConfig(**{"grid": {"cell_size": 0.1}, "steering": {"lookahead": 0.7}, "approach": {"approach_distance": 1.0}})
+    config = FBEAgentConfig(
+        **{"grid": {"cell_size": 0.1}, "steering": {"lookahead": 0.7}, "approach": {"approach_distance": 1.0}}
+    )
     assert config.grid == MapGridConfig(cell_size=0.1, pixel_stride=4)
     assert config.steering.lookahead == 0.7 and config.steering.reach_distance == 0.3
     assert config.approach.approach_distance == 1.0 and config.approach.record_images is False

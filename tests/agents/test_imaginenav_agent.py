@@ -154,8 +154,15 @@ def test_run_folder_survives_a_cycle_that_turned_around(tmp_path):
         index=0,
         step=0,
         pose={"dx": 0.0, "dy": 0.0, "theta": 0.0},
-        proposals=[{"view": i, "camera_frame": {"dx": 0.0, "dy": 0.2, "theta": 0.0},
-                    "body_frame": {"dx": 0.0, "dy": 0.2, "theta": 0.0}, "pulled_back": True} for i in range(6)],
+        proposals=[
+            {
+                "view": i,
+                "camera_frame": {"dx": 0.0, "dy": 0.2, "theta": 0.0},
+                "body_frame": {"dx": 0.0, "dy": 0.2, "theta": 0.0},
+                "pulled_back": True,
+            }
+            for i in range(6)
+        ],
         decision={"choice": None, "reason": "no option leads anywhere: turning around", "fallback": True, "usage": {}},
         controller={"status": "turned_around", "steps": 6},
         views=[view] * 6,
@@ -165,9 +172,14 @@ def test_run_folder_survives_a_cycle_that_turned_around(tmp_path):
     assert (folder / "index.html").exists() and (folder / "cycles" / "cycle_000.png").exists()
     assert "turning around" in (folder / "index.html").read_text()
 
-
     # A choice among offered views: the page says which view it was and which of the planner's options.
-    record.decision = {"choice": 3, "offered": [2, 3, 4], "reason": "option 2 looks the most open", "fallback": False, "usage": {}}
+    record.decision = {
+        "choice": 3,
+        "offered": [2, 3, 4],
+        "reason": "option 2 looks the most open",
+        "fallback": False,
+        "usage": {},
+    }
     page = (write_episode_folder(tmp_path / "run2", metrics={}, history=[record], events=[]) / "index.html").read_text()
     assert "chose view 4 of the offered views [3, 4, 5] (the planner's option 2)" in page
 
@@ -241,8 +253,14 @@ def test_a_waypoint_the_controller_cannot_step_toward_is_not_offered_again():
             return None
 
     agent = ImagineNavAgent(
-        ImagineNavAgentConfig(imagine=False), spec, proposer=TwoMetres(), synthesizer=None, planner=FirstOption(),
-        detector=NoDetection(), controller=GivesUpAtOnce(), target_name="bed",
+        ImagineNavAgentConfig(imagine=False),
+        spec,
+        proposer=TwoMetres(),
+        synthesizer=None,
+        planner=FirstOption(),
+        detector=NoDetection(),
+        controller=GivesUpAtOnce(),
+        target_name="bed",
     )
     obs = {"gps": _np.zeros(2, _np.float32), "compass": _np.zeros(1, _np.float32), "objectgoal": _np.array([1])}
     for k in range(6):
@@ -323,8 +341,14 @@ def test_agent_uses_the_declared_capabilities_of_its_components():
 
     synthesizer, planner = Tinting(), Last()
     agent = ImagineNavAgent(
-        ImagineNavAgentConfig(), spec, proposer=EveryOtherPulledBack(), synthesizer=synthesizer, planner=planner,
-        detector=NoDetection(), controller=OneStepThenReached(), target_name="bed",
+        ImagineNavAgentConfig(),
+        spec,
+        proposer=EveryOtherPulledBack(),
+        synthesizer=synthesizer,
+        planner=planner,
+        detector=NoDetection(),
+        controller=OneStepThenReached(),
+        target_name="bed",
     )
     assert isinstance(agent, RecordsHistory) and isinstance(synthesizer, ViewSynthesizer)
     agent.reset()
@@ -346,6 +370,11 @@ def test_agent_that_imagines_needs_a_synthesizer():
 
     with pytest.raises(ValueError, match="no synthesizer"):
         ImagineNavAgent(
-            ImagineNavAgentConfig(imagine=True), CameraSpec(Intrinsics.from_hfov(16, 16, 79.0)), proposer=None,
-            synthesizer=None, planner=None, detector=None, controller=None,
+            ImagineNavAgentConfig(imagine=True),
+            CameraSpec(Intrinsics.from_hfov(16, 16, 79.0)),
+            proposer=None,
+            synthesizer=None,
+            planner=None,
+            detector=None,
+            controller=None,
         )

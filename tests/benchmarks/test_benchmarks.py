@@ -50,8 +50,9 @@ def test_random_walk_is_seeded():
 
 def test_real_jobs_carry_the_method_the_dataset_and_the_step_cap(builtin_dataset):
     eval_scaling = _load("eval_scaling")
-    jobs = eval_scaling.make_jobs(3, real=True, work=0, run_seed=0, dataset_root=builtin_dataset, split="val",
-                                  method="uniform-warp", max_steps=7)
+    jobs = eval_scaling.make_jobs(
+        3, real=True, work=0, run_seed=0, dataset_root=builtin_dataset, split="val", method="uniform-warp", max_steps=7
+    )
     assert [j.episode_id for j in jobs] == ["0", "1", "2"]
     assert {j.method for j in jobs} == {"uniform-warp"}
     assert all(j.config["max_steps"] == 7 and j.config["dataset_root"] == str(builtin_dataset) for j in jobs)

@@ -120,13 +120,15 @@ def run_sub_goals(dataset_root: Path, split: str, counts: dict[str, int], seed: 
         built = scenes.get(scene_id)
         base = next(e for e in source.episodes if e.scene_id == scene_id)
         for sub in draw_sub_goals(built.scene, built.grid, scene_id, np.random.default_rng(seed + k), counts):
-            episodes.append(dataclasses.replace(
-                base,
-                episode_id=f"sub{len(episodes)}",
-                start_position=[float(v) for v in sub.start],
-                start_rotation=quat_from_yaw(sub.yaw),
-                info={},
-            ))
+            episodes.append(
+                dataclasses.replace(
+                    base,
+                    episode_id=f"sub{len(episodes)}",
+                    start_position=[float(v) for v in sub.start],
+                    start_rotation=quat_from_yaw(sub.yaw),
+                    info={},
+                )
+            )
             goals.append(sub)
     dataset = ObjectNavDataset(
         episodes=episodes,
@@ -147,10 +149,17 @@ def run_sub_goals(dataset_root: Path, split: str, counts: dict[str, int], seed: 
                 steps += 1
                 assert steps <= 200, "the controller never stopped"
             error = float(np.hypot(*(env.agent_state.position - sub.goal_world)[[0, 2]]))
-            results.append({
-                "kind": sub.kind, "scene": sub.scene_id, "status": controller.status, "steps": steps,
-                "budget": controller.budget, "error": error, "reason": controller.give_up_reason,
-            })
+            results.append(
+                {
+                    "kind": sub.kind,
+                    "scene": sub.scene_id,
+                    "status": controller.status,
+                    "steps": steps,
+                    "budget": controller.budget,
+                    "error": error,
+                    "reason": controller.give_up_reason,
+                }
+            )
     finally:
         env.close()
     return results

@@ -55,8 +55,26 @@ def test_defaults_round_trip_to_the_dataclass() -> None:
 
 
 def test_flags_are_typed_and_converted() -> None:
-    args = _parser().parse_args(["--steps", "3", "--rate", "0.1", "--flip", "--loss", "l1", "--size", "2", "3",
-                                 "--headings", "0", "90", "180", "--out", "o"])
+    args = _parser().parse_args(
+        [
+            "--steps",
+            "3",
+            "--rate",
+            "0.1",
+            "--flip",
+            "--loss",
+            "l1",
+            "--size",
+            "2",
+            "3",
+            "--headings",
+            "0",
+            "90",
+            "180",
+            "--out",
+            "o",
+        ]
+    )
     cfg = dataclass_from_args(_Config, args)
     assert cfg.steps == 3 and cfg.rate == 0.1 and cfg.flip is True and cfg.loss == "l1"
     assert cfg.size == (2, 3) and isinstance(cfg.size, tuple)
@@ -95,8 +113,12 @@ def test_yaml_config_and_one_line_errors(tmp_path, capsys: pytest.CaptureFixture
     good.write_text("loss: l1\nheadings: [0, 30]\n")
     cfg = dataclass_from_args(_Config, _parser().parse_args(["--config", str(good)]))
     assert cfg.loss == "l1" and cfg.headings == (0.0, 30.0)
-    for text, expected in (("loss: huber\n", "not one of"), ("steps: [1, 2]\n", "expected one value"),
-                           ("- a\n", "one mapping"), ("a: [\n", "not valid YAML")):
+    for text, expected in (
+        ("loss: huber\n", "not one of"),
+        ("steps: [1, 2]\n", "expected one value"),
+        ("- a\n", "one mapping"),
+        ("a: [\n", "not valid YAML"),
+    ):
         good.write_text(text)
         with pytest.raises(SystemExit):
             _parser().parse_args(["--config", str(good)])

@@ -105,6 +105,10 @@ def test_env_bound_and_records_history():
     recorder = Recorder()
     assert isinstance(recorder, RecordsHistory) and not isinstance(Bound(), RecordsHistory)
     assert recorder.history[0].to_dict() == {
-        "index": 0, "step": 0, "pose": {"dx": 0.0, "dy": 0.0, "theta": 0.0},
-        "proposals": [], "decision": {}, "controller": {},
+        "index": 0,
+        "step": 0,
+        "pose": {"dx": 0.0, "dy": 0.0, "theta": 0.0},
+        "proposals": [],
+        "decision": {},
+        "controller": {},
     }

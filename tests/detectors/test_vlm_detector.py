@@ -35,8 +35,15 @@ def make_detector(server, key_env):
     """``make_detector(tile=None, **vlm_overrides)``: a VLMDetector on the scripted server."""
 
     def make(tile=None, **vlm_overrides) -> VLMDetector:
-        settings = dict(base_url=server.url, model="test-vlm", api_key_env=key_env, timeout_s=2.0, max_retries=1,
-                        backoff_base_s=0.01, backoff_max_s=0.02)
+        settings = dict(
+            base_url=server.url,
+            model="test-vlm",
+            api_key_env=key_env,
+            timeout_s=2.0,
+            max_retries=1,
+            backoff_base_s=0.01,
+            backoff_max_s=0.02,
+        )
         settings.update(vlm_overrides)
         return VLMDetector(VLMDetectorConfig(vlm=VLMConfig(**settings), tile=tile))
 

@@ -55,15 +55,45 @@ def test_bootstrap_is_seeded_order_free_and_handles_edge_cases():
 def _results():
     rows = []
     for i in range(10):
-        rows.append({"method": "a", "episode_id": f"e{i}", "status": "ok", "success": i < 3, "spl": 0.5 if i < 3 else 0.0,
-                     "soft_spl": 0.6, "distance_to_goal": 1.0 * i, "num_steps": 100 + i,
-                     "object_category": "chair" if i % 2 else "bed"})
-        rows.append({"method": "b", "episode_id": f"e{i}", "status": "ok", "success": True, "spl": 1.0,
-                     "soft_spl": 1.0, "distance_to_goal": 0.0, "num_steps": 50,
-                     "object_category": "chair" if i % 2 else "bed"})
+        rows.append(
+            {
+                "method": "a",
+                "episode_id": f"e{i}",
+                "status": "ok",
+                "success": i < 3,
+                "spl": 0.5 if i < 3 else 0.0,
+                "soft_spl": 0.6,
+                "distance_to_goal": 1.0 * i,
+                "num_steps": 100 + i,
+                "object_category": "chair" if i % 2 else "bed",
+            }
+        )
+        rows.append(
+            {
+                "method": "b",
+                "episode_id": f"e{i}",
+                "status": "ok",
+                "success": True,
+                "spl": 1.0,
+                "soft_spl": 1.0,
+                "distance_to_goal": 0.0,
+                "num_steps": 50,
+                "object_category": "chair" if i % 2 else "bed",
+            }
+        )
     rows.append({"method": "a", "episode_id": "e10", "status": "error", "error": "boom"})
-    rows.append({"method": "b", "episode_id": "e10", "status": "ok", "success": 1, "spl": 1.0,
-                 "distance_to_goal": float("inf"), "num_steps": 50, "object_category": "bed"})
+    rows.append(
+        {
+            "method": "b",
+            "episode_id": "e10",
+            "status": "ok",
+            "success": 1,
+            "spl": 1.0,
+            "distance_to_goal": float("inf"),
+            "num_steps": 50,
+            "object_category": "bed",
+        }
+    )
     return rows
 
 

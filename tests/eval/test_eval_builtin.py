@@ -14,10 +14,27 @@ pytestmark = pytest.mark.gl
 def _args(dataset, out, *extra):
     parser = argparse.ArgumentParser()
     add_eval_arguments(parser)
-    return eval_options_from_args(parser.parse_args(
-        ["--dataset", str(dataset), "--methods", "uniform-warp,random", "--episodes", "2", "--resolution", "64", "64",
-         "--max-steps", "30", "--out", str(out), "--no-progress", *extra]
-    ))
+    return eval_options_from_args(
+        parser.parse_args(
+            [
+                "--dataset",
+                str(dataset),
+                "--methods",
+                "uniform-warp,random",
+                "--episodes",
+                "2",
+                "--resolution",
+                "64",
+                "64",
+                "--max-steps",
+                "30",
+                "--out",
+                str(out),
+                "--no-progress",
+                *extra,
+            ]
+        )
+    )
 
 
 def _rows(path):

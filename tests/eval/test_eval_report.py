@@ -24,9 +24,19 @@ def _results():
     for m, p in (("random", 0.2), ("imagine<nav>", 0.6)):
         for i in range(12):
             ok = (i / 12) < p
-            rows.append({"method": m, "episode_id": f"ep-{i}", "status": "ok", "success": ok,
-                         "spl": 0.7 if ok else 0.0, "soft_spl": 0.5, "distance_to_goal": 0.1 if ok else 3.0,
-                         "num_steps": 120, "object_category": ("chair", "bed", "toilet")[i % 3]})
+            rows.append(
+                {
+                    "method": m,
+                    "episode_id": f"ep-{i}",
+                    "status": "ok",
+                    "success": ok,
+                    "spl": 0.7 if ok else 0.0,
+                    "soft_spl": 0.5,
+                    "distance_to_goal": 0.1 if ok else 3.0,
+                    "num_steps": 120,
+                    "object_category": ("chair", "bed", "toilet")[i % 3],
+                }
+            )
     rows.append({"method": "random", "episode_id": "ep-12", "status": "error", "error": "RuntimeError: boom"})
     return rows
 
@@ -38,8 +48,11 @@ def test_report_writes_html_with_tables_plots_and_linked_thumbnails(tmp_path):
     png_only = tmp_path / "runs" / "random" / "ep-1"
     png_only.mkdir(parents=True)
     Image.fromarray(np.zeros((50, 50, 3), np.uint8)).save(png_only / "whatever.png")
-    links = {("random", "ep-0"): "runs/random/ep-0", ("random", "ep-1"): "runs/random/ep-1/whatever.png",
-             ("random", "ep-2"): "runs/random/missing"}
+    links = {
+        ("random", "ep-0"): "runs/random/ep-0",
+        ("random", "ep-1"): "runs/random/ep-1/whatever.png",
+        ("random", "ep-2"): "runs/random/missing",
+    }
 
     path = write_report(tmp_path, _results(), title="Val <check>", episode_links=links)
     text = path.read_text()

@@ -41,8 +41,10 @@ def _file_keys(path):
 
 def test_episode_seed_is_stable_across_processes_and_distinct():
     here = [derive_episode_seed(3, m, f"ep-{i}") for m in ("a", "b") for i in range(50)]
-    code = ("from imaginenav.eval.jobs import derive_episode_seed as d;"
-            "print([d(3, m, f'ep-{i}') for m in ('a', 'b') for i in range(50)])")
+    code = (
+        "from imaginenav.eval.jobs import derive_episode_seed as d;"
+        "print([d(3, m, f'ep-{i}') for m in ('a', 'b') for i in range(50)])"
+    )
     env = dict(os.environ, PYTHONHASHSEED="123")  # hash() would change with this; sha256 must not
     other = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
     assert json.loads(other.stdout) == here
@@ -73,8 +75,7 @@ def test_results_do_not_depend_on_worker_count(tmp_path):
 def test_pool_workers_run_one_thread_each_and_parent_env_is_restored(tmp_path, monkeypatch):
     monkeypatch.setenv("OMP_NUM_THREADS", "7")
     monkeypatch.delenv("LP_NUM_THREADS", raising=False)
-    rows = run_jobs(make_jobs(2), "dummy_episode:thread_env_episode", tmp_path / "r.jsonl", workers=2,
-                    progress=False)
+    rows = run_jobs(make_jobs(2), "dummy_episode:thread_env_episode", tmp_path / "r.jsonl", workers=2, progress=False)
     assert all(set(r["env"].values()) == {"1"} for r in rows)
     assert os.getpid() not in {r["pid"] for r in rows}
     assert os.environ["OMP_NUM_THREADS"] == "7" and "LP_NUM_THREADS" not in os.environ
@@ -82,8 +83,13 @@ def test_pool_workers_run_one_thread_each_and_parent_env_is_restored(tmp_path, m
 
 def _run_and_kill(results: Path, n: int, workers: int, kill_after_lines: int, kill_group: bool):
     env = dict(os.environ, DUMMY_EPISODE_DELAY_S="0.25")
-    proc = subprocess.Popen([sys.executable, str(HERE / "dummy_episode.py"), str(results), str(n), str(workers)],
-                            env=env, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        [sys.executable, str(HERE / "dummy_episode.py"), str(results), str(n), str(workers)],
+        env=env,
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
     try:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
@@ -183,11 +189,9 @@ def test_failed_episode_recorded_as_error_and_retried_next_run(tmp_path):
 
 
 def test_non_dict_result_is_an_error_row(tmp_path):
-    rows = run_jobs(make_jobs(1, methods=("m",)), "dummy_episode:not_a_dict_episode", tmp_path / "r.jsonl",
-                    progress=False)
+    rows = run_jobs(make_jobs(1, methods=("m",)), "dummy_episode:not_a_dict_episode", tmp_path / "r.jsonl", progress=False)
     assert rows[0]["status"] == "error" and "expected a dict" in rows[0]["error"]
-    rows = run_jobs(make_jobs(1, methods=("m",)), "dummy_episode:reserved_key_episode", tmp_path / "r2.jsonl",
-                    progress=False)
+    rows = run_jobs(make_jobs(1, methods=("m",)), "dummy_episode:reserved_key_episode", tmp_path / "r2.jsonl", progress=False)
     assert rows[0]["status"] == "error" and "'status'='timeout'" in rows[0]["error"]
 
 

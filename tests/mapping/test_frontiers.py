@@ -69,18 +69,36 @@ def test_frontier_goals_are_reachable_and_not_blacklisted() -> None:
     passable &= window.free
     position = grid.centre(np.array([10]), np.array([2]))[0]
     candidates = frontier_goal_candidates(
-        grid, window, (10, 2), cost, passable,
-        goal_radius=0.15, position=position, reach_distance=0.1, blacklist=[], blacklist_radius=0.2,
+        grid,
+        window,
+        (10, 2),
+        cost,
+        passable,
+        goal_radius=0.15,
+        position=position,
+        reach_distance=0.1,
+        blacklist=[],
+        blacklist_radius=0.2,
     )
     assert candidates.start == 10 * 20 + 2 and len(candidates.rows) > 0
     assert np.isfinite(candidates.distances[candidates.rows, candidates.cols]).all()
     assert (candidates.cols >= 9 - 3).all()  # within 0.15 m (3 cells) of the frontier column
-    assert window.frontier[candidates.nearest_rows[candidates.rows, candidates.cols], candidates.nearest_cols[candidates.rows, candidates.cols]].all()
+    assert window.frontier[
+        candidates.nearest_rows[candidates.rows, candidates.cols], candidates.nearest_cols[candidates.rows, candidates.cols]
+    ].all()
     np.testing.assert_allclose(candidates.centres, grid.centre(candidates.rows, candidates.cols))
     black = candidates.centres[0]
     fewer = frontier_goal_candidates(
-        grid, window, (10, 2), cost, passable,
-        goal_radius=0.15, position=position, reach_distance=0.1, blacklist=[black], blacklist_radius=0.2,
+        grid,
+        window,
+        (10, 2),
+        cost,
+        passable,
+        goal_radius=0.15,
+        position=position,
+        reach_distance=0.1,
+        blacklist=[black],
+        blacklist_radius=0.2,
     )
     assert len(fewer.rows) < len(candidates.rows)
     assert (np.linalg.norm(fewer.centres - black, axis=1) > 0.2).all()

@@ -31,7 +31,11 @@ def test_grid_graph_on_a_rectangular_grid() -> None:
     assert graph.shape == (15, 15)
     distances = dijkstra(graph, indices=0)
     assert distances[2 * 5 + 4] == pytest.approx(2 * 0.1 * math.sqrt(2) + 2 * 0.1)
-    assert graph[0, 1] == pytest.approx(0.1) and graph[0, 5] == pytest.approx(0.1) and graph[0, 6] == pytest.approx(0.1 * math.sqrt(2))
+    assert (
+        graph[0, 1] == pytest.approx(0.1)
+        and graph[0, 5] == pytest.approx(0.1)
+        and graph[0, 6] == pytest.approx(0.1 * math.sqrt(2))
+    )
     cost[0, 1] = 3.0
     passable[1, :4] = False  # a wall across all but the last column
     graph = grid_graph(cost, passable, 0.1)

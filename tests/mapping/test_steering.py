@@ -102,6 +102,8 @@ def test_forward_step_blocked_and_collision_points() -> None:
     assert points.shape == (9, 2)
     np.testing.assert_allclose(points[:, 1], RADIUS + 0.05)
     np.testing.assert_allclose(points[[0, -1], 0], [-RADIUS, RADIUS])
-    narrow = collision_points(np.zeros(2), math.pi / 2, agent_radius=RADIUS, cell_size=0.05, gap_cells=0.5, width_fraction=0.5, count=3)
+    narrow = collision_points(
+        np.zeros(2), math.pi / 2, agent_radius=RADIUS, cell_size=0.05, gap_cells=0.5, width_fraction=0.5, count=3
+    )
     np.testing.assert_allclose(narrow[:, 0], -(RADIUS + 0.025))  # facing left: ahead is -right
     np.testing.assert_allclose(np.sort(narrow[:, 1]), [-RADIUS / 2, 0.0, RADIUS / 2], atol=1e-12)

@@ -68,8 +68,10 @@ def options():
 
 
 def test_request_carries_model_goal_options_one_stitched_image_and_answer_format(server, options, make_planner, fake_key):
-    server.reply('{"Reason": "a bedroom door is visible", "Choice": 3}', usage={
-        "prompt_tokens": 3000, "completion_tokens": 40, "total_tokens": 3040})
+    server.reply(
+        '{"Reason": "a bedroom door is visible", "Choice": 3}',
+        usage={"prompt_tokens": 3000, "completion_tokens": 40, "total_tokens": 3040},
+    )
     planner = make_planner()
     assert isinstance(planner, Planner) and planner.needs_semantics is False  # it reads pixels only
     decision = planner.choose("bed", options)
@@ -113,7 +115,7 @@ def test_reply_in_code_fence(server, options, make_planner):
 
 def test_reply_with_prose_and_think_block_around_json(server, options, make_planner):
     server.reply(
-        '<think>Option 2 {maybe}? No.</think>I looked at all six views. '
+        "<think>Option 2 {maybe}? No.</think>I looked at all six views. "
         '{"reason": "the sofa {grey} is in view 1", "choice": "Option 1"} Hope this helps!'
     )
     decision = make_planner().choose("sofa", options)
@@ -201,9 +203,18 @@ def test_garbage_response_body_and_refused_connection_fall_back(server, options,
     dead = http.server.ThreadingHTTPServer(("127.0.0.1", 0), http.server.BaseHTTPRequestHandler)
     port = dead.server_address[1]
     dead.server_close()
-    planner = VLMPlanner(VLMPlannerConfig(vlm=VLMConfig(
-        base_url=f"http://127.0.0.1:{port}/v1", api_key_env=key_env, max_retries=1,
-        backoff_base_s=0.01, backoff_max_s=0.02, timeout_s=1.0)))
+    planner = VLMPlanner(
+        VLMPlannerConfig(
+            vlm=VLMConfig(
+                base_url=f"http://127.0.0.1:{port}/v1",
+                api_key_env=key_env,
+                max_retries=1,
+                backoff_base_s=0.01,
+                backoff_max_s=0.02,
+                timeout_s=1.0,
+            )
+        )
+    )
     decision = planner.choose("bed", options)
     assert decision.fallback and "connection" in decision.reason
 
@@ -218,8 +229,7 @@ def test_key_never_logged_or_recorded(server, options, caplog, make_planner, fak
     assert decisions[0].fallback and not decisions[1].fallback
     assert "401" in decisions[0].raw["errors"][0]
     assert caplog.records, "expected the run to log something"
-    texts = [caplog.text, repr(planner), str(planner.client), repr(planner.client), repr(planner.config),
-             str(planner.config.vlm)]
+    texts = [caplog.text, repr(planner), str(planner.client), repr(planner.client), repr(planner.config), str(planner.config.vlm)]
     texts += [repr(d) for d in decisions] + [json.dumps(d.raw) + json.dumps(d.usage) + d.reason for d in decisions]
     for text in texts:
         assert fake_key not in text

@@ -30,7 +30,13 @@ def _panorama(wall_at=(1,)):
         depth = np.full((48, 48), 1.2 if k in wall_at else 5.0, dtype=np.float32)
         rgb = np.full((48, 64, 3), 40 * k, dtype=np.uint8)  # not square: the proposer resizes
         views.append(
-            View(rgb=rgb, depth=depth, intrinsics=INTR, camera_to_world=camera_to_world([0, 0, 0], offset, 0.0, 0.88), heading_offset=offset)
+            View(
+                rgb=rgb,
+                depth=depth,
+                intrinsics=INTR,
+                camera_to_world=camera_to_world([0, 0, 0], offset, 0.0, 0.88),
+                heading_offset=offset,
+            )
         )
     return views
 

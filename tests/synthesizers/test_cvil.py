@@ -186,9 +186,7 @@ def test_missing_checkout_names_what_to_install(tmp_path):
 
 def test_failing_script_is_one_clear_error(tmp_path):
     root = _fake_checkout(tmp_path, "photoconsistent")
-    (root / "src" / "scripts" / "sample-trajectory.py").write_text(
-        "import sys\nprint('boom', file=sys.stderr)\nsys.exit(3)\n"
-    )
+    (root / "src" / "scripts" / "sample-trajectory.py").write_text("import sys\nprint('boom', file=sys.stderr)\nsys.exit(3)\n")
     synth = CVILDiffusionSynthesizer(root, python=sys.executable)
     with pytest.raises(CVILSamplingError, match=r"failed \(exit 3\): boom"):
         synth.imagine(_view(0), RelativePose(0.0, 1.0))

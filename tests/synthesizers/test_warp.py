@@ -28,12 +28,8 @@ def _shade(points: np.ndarray, surface: np.ndarray) -> np.ndarray:
     rgb = np.zeros((points.shape[0], 3))
     floor, wall, ceiling, box = (surface == k for k in range(4))
     flat = 0 * x
-    rgb[floor] = np.stack(
-        [128 + 90 * np.sin(two_pi * x / 0.9), 128 + 90 * np.sin(two_pi * z / 0.9), 60 + flat], 1
-    )[floor]
-    rgb[wall] = np.stack(
-        [128 + 90 * np.sin(two_pi * (x + z) / 1.1), 100 + flat, 128 + 90 * np.cos(two_pi * y / 0.8)], 1
-    )[wall]
+    rgb[floor] = np.stack([128 + 90 * np.sin(two_pi * x / 0.9), 128 + 90 * np.sin(two_pi * z / 0.9), 60 + flat], 1)[floor]
+    rgb[wall] = np.stack([128 + 90 * np.sin(two_pi * (x + z) / 1.1), 100 + flat, 128 + 90 * np.cos(two_pi * y / 0.8)], 1)[wall]
     rgb[ceiling] = 220
     rgb[box] = np.stack([220 + flat, 60 + 150 * y / 0.9, 90 + 60 * np.sin(two_pi * (x + z) / 0.6)], 1)[box]
     return np.clip(rgb, 0, 255)

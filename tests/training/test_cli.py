@@ -82,8 +82,25 @@ def test_pipeline_end_to_end_at_a_tiny_size(builtin_dataset, tmp_path, capsys):
     assert (
         main(
             [
-                "build", "--demos", str(demos), "--world", str(builtin_dataset), "--train-split", "val", "--val-split", "",
-                "--val-fraction", "0.5", "--T", "4", "--image-size", "32", "--render-size", "64", "--out", str(pairs),
+                "build",
+                "--demos",
+                str(demos),
+                "--world",
+                str(builtin_dataset),
+                "--train-split",
+                "val",
+                "--val-split",
+                "",
+                "--val-fraction",
+                "0.5",
+                "--T",
+                "4",
+                "--image-size",
+                "32",
+                "--render-size",
+                "64",
+                "--out",
+                str(pairs),
                 "--no-progress",
             ]
         )
@@ -91,15 +108,49 @@ def test_pipeline_end_to_end_at_a_tiny_size(builtin_dataset, tmp_path, capsys):
     )
     manifest = json.loads((pairs / "manifest.json").read_text())
     assert manifest["T"] == 4 and manifest["splits"]["train"]["count"] > 0 and manifest["splits"]["val"]["count"] > 0
-    assert main(["train", "--data-dir", str(pairs), "--out-dir", str(run), "--input-size", "32", "--max-steps", "2",
-                 "--batch-size", "8", "--num-workers", "0", "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "--data-dir",
+                str(pairs),
+                "--out-dir",
+                str(run),
+                "--input-size",
+                "32",
+                "--max-steps",
+                "2",
+                "--batch-size",
+                "8",
+                "--num-workers",
+                "0",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     model = run / "where2imagine_t4.safetensors"
     assert model.is_file()
     assert (
         main(
             [
-                "evaluate", "--checkpoint", str(model), "--world", str(builtin_dataset), "--split", "val",
-                "--data-dir", str(pairs), "--poses", "2", "--figures", "1", "--sensor-size", "64", "--out", str(run / "eval"),
+                "evaluate",
+                "--checkpoint",
+                str(model),
+                "--world",
+                str(builtin_dataset),
+                "--split",
+                "val",
+                "--data-dir",
+                str(pairs),
+                "--poses",
+                "2",
+                "--figures",
+                "1",
+                "--sensor-size",
+                "64",
+                "--out",
+                str(run / "eval"),
             ]
         )
         == 0
@@ -111,9 +162,34 @@ def test_pipeline_end_to_end_at_a_tiny_size(builtin_dataset, tmp_path, capsys):
     assert (run / "eval" / "figure7_0.png").is_file()
 
     sweep = tmp_path / "sweep"
-    args = ["sweep", "--demos", str(demos), "--world", str(builtin_dataset), "--out", str(sweep), "--ts", "3", "5",
-            "--train-split", "val", "--val-split", "", "--eval-split", "val", "--image-size", "32", "--render-size", "64",
-            "--max-steps", "2", "--batch-size", "8", "--poses", "2"]
+    args = [
+        "sweep",
+        "--demos",
+        str(demos),
+        "--world",
+        str(builtin_dataset),
+        "--out",
+        str(sweep),
+        "--ts",
+        "3",
+        "5",
+        "--train-split",
+        "val",
+        "--val-split",
+        "",
+        "--eval-split",
+        "val",
+        "--image-size",
+        "32",
+        "--render-size",
+        "64",
+        "--max-steps",
+        "2",
+        "--batch-size",
+        "8",
+        "--poses",
+        "2",
+    ]
     assert main(args) == 0
     rows = (sweep / "sweep.csv").read_text().splitlines()
     assert rows[0].startswith("T,train_pairs,val_pairs,held_out_loss,mean_predictor_loss,navigable_fraction")

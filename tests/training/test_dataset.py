@@ -134,14 +134,16 @@ def test_filters_remove_what_they_should_and_nothing_else(tmp_path):
     )
     assert strict["splits"]["train"]["count"] == 12 - 4
     strict_data = PairShards(tmp_path / "strict", "train")
-    assert set(zip(strict_data.episode_ids.tolist(), strict_data.frame_idx.tolist())) == set(expected) - {("C", t) for t in (1, 4, 5, 6)}
+    assert set(zip(strict_data.episode_ids.tolist(), strict_data.frame_idx.tolist())) == set(expected) - {
+        ("C", t) for t in (1, 4, 5, 6)
+    }
 
 
 def test_split_is_by_house_and_manifest_records_how(tmp_path):
-    trajectories = [
-        _walk(f"{h}-{k}", f"house{h}", [F] * 5, start=(float(h), 0.0, 0.0)) for h in range(5) for k in range(2)
-    ]
-    manifest = build_dataset(trajectories, FakeRenderer(), tmp_path / "ds", T=3, image_size=8, val_fraction=0.4, seed=3, source="unit test")
+    trajectories = [_walk(f"{h}-{k}", f"house{h}", [F] * 5, start=(float(h), 0.0, 0.0)) for h in range(5) for k in range(2)]
+    manifest = build_dataset(
+        trajectories, FakeRenderer(), tmp_path / "ds", T=3, image_size=8, val_fraction=0.4, seed=3, source="unit test"
+    )
     train_houses = set(manifest["splits"]["train"]["houses"])
     val_houses = set(manifest["splits"]["val"]["houses"])
     assert len(val_houses) == 2 and not train_houses & val_houses and len(train_houses | val_houses) == 5
@@ -187,7 +189,9 @@ def test_interrupted_build_resumes_without_redoing_shards(tmp_path):
 
 def test_lazy_shards_match_in_memory_and_epoch_order_is_seeded(tmp_path):
     trajectories = [_walk(f"E{k}", "house9", [F] * 8, start=(float(k), 0.0, 0.0)) for k in range(3)]
-    build_dataset(trajectories, FakeRenderer(), tmp_path / "ds", T=2, image_size=8, split_by_scene={"house9": "train"}, shard_size=5)
+    build_dataset(
+        trajectories, FakeRenderer(), tmp_path / "ds", T=2, image_size=8, split_by_scene={"house9": "train"}, shard_size=5
+    )
     memory = PairShards(tmp_path / "ds", "train", in_memory=True)
     lazy = PairShards(tmp_path / "ds", "train", in_memory=False)
     assert len(memory) == len(lazy) == 21 and len(lazy.shard_files) == 5
@@ -226,5 +230,12 @@ def test_pose_renderer_adapter_loads_each_house_once(tmp_path):
 
     # Houses interleaved in the input: the builder groups them, so each scene loads once.
     trajectories = [_walk(f"{h}{k}", h, [F] * 4, start=(float(k), 0.0, 0.0)) for k in range(2) for h in ("hA", "hB")]
-    build_dataset(trajectories, render_fn_from_pose_renderers(factory), tmp_path / "ds", T=2, image_size=8, split_by_scene={"hA": "train", "hB": "train"})
+    build_dataset(
+        trajectories,
+        render_fn_from_pose_renderers(factory),
+        tmp_path / "ds",
+        T=2,
+        image_size=8,
+        split_by_scene={"hA": "train", "hB": "train"},
+    )
     assert made == ["mp3d/hA/hA.glb", "mp3d/hB/hB.glb"] and closed == ["mp3d/hA/hA.glb"]

@@ -45,7 +45,9 @@ def test_demonstrations_are_written_in_habitat_web_layout_and_read_back(builtin_
     episode = dataset.episodes[5]
     env = recording._make_env(builtin_dataset, "val", [episode.episode_id], 128)
     try:
-        run = run_demonstration(env, HumanLikeDemonstrator(env), episode.episode_id, episode_rng(3, episode.scene_id, episode.episode_id))
+        run = run_demonstration(
+            env, HumanLikeDemonstrator(env), episode.episode_id, episode_rng(3, episode.scene_id, episode.episode_id)
+        )
     finally:
         env.close()
     trajectory = next(t for t in iter_trajectories(dataset.episodes) if t.episode_id == episode.episode_id)

@@ -94,8 +94,7 @@ def habitat_web_split(tmp_path):
     }
     _write_gz(tmp_path / "train" / "train.json.gz", {"episodes": [], **tables})
     straight = [
-        {"action": "STOP" if i == 0 else "MOVE_FORWARD", "agent_state": _state((0.0, 0.0, -0.25 * i), 0.0)}
-        for i in range(6)
+        {"action": "STOP" if i == 0 else "MOVE_FORWARD", "agent_state": _state((0.0, 0.0, -0.25 * i), 0.0)} for i in range(6)
     ]
     goal = {"object_id": 7, "object_category": "chair", "position": [0, 0, -3], "view_points": []}
     _write_gz(
@@ -220,7 +219,12 @@ def test_house_of_habitat_web_scene_ids_and_pitch():
     # Hamilton product qy * qp in [x, y, z, w] order.
     x1, y1, z1, w1 = qy
     x2, y2, z2, w2 = qp
-    q = [w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2, w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2, w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2]
+    q = [
+        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+    ]
     assert pitch_from_quat(q) == pytest.approx(pitch)
     assert pitch_from_quat(qp) == pytest.approx(pitch)
 

@@ -17,7 +17,9 @@ if not SHIPPED.exists():  # pragma: no cover - the package ships it
 
 
 def test_shipped_model_beats_uniform_proposals_on_held_out_houses(builtin_dataset, tmp_path):
-    result = compare_proposers(builtin_dataset, "val", SHIPPED, num_poses=16, seed=0, out_dir=tmp_path, num_figures=1, sensor_size=256)
+    result = compare_proposers(
+        builtin_dataset, "val", SHIPPED, num_poses=16, seed=0, out_dir=tmp_path, num_figures=1, sensor_size=256
+    )
     rows = {r["proposer"]: r for r in result["rows"]}
     learned, uniform = rows["where2imagine"], rows["uniform 2 m"]
     assert learned["navigable_fraction"] > uniform["navigable_fraction"]

@@ -50,8 +50,9 @@ def test_put_get_roundtrip_and_counters(tmp_path):
     cache = VLMCache(tmp_path)
     key = key_with()
     assert cache.get(key) is None
-    reply = CachedReply(text='{"Choice": 2} – ünïcode', usage={"prompt_tokens": 5, "completion_tokens": 2, "total_tokens": 7},
-                        model="gpt-4o-mini")
+    reply = CachedReply(
+        text='{"Choice": 2} – ünïcode', usage={"prompt_tokens": 5, "completion_tokens": 2, "total_tokens": 7}, model="gpt-4o-mini"
+    )
     path = cache.put(key, reply)
     assert path.parent.name == key[:2] and path.name == f"{key}.json"
     assert cache.get(key) == reply
@@ -103,8 +104,12 @@ def _writer(directory: str, worker: int, count: int) -> None:
         shared = index % 2 == 0
         name = f"shared-{index}" if shared else f"w{worker}-{index}"
         key = key_with(messages=[name])
-        cache.put(key, CachedReply(text=f"reply to {name}" * 20, usage={"prompt_tokens": index, "completion_tokens": 1,
-                                                                         "total_tokens": index + 1}))
+        cache.put(
+            key,
+            CachedReply(
+                text=f"reply to {name}" * 20, usage={"prompt_tokens": index, "completion_tokens": 1, "total_tokens": index + 1}
+            ),
+        )
 
 
 def test_two_processes_writing_at_once_lose_and_corrupt_nothing(tmp_path):

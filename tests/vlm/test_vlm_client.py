@@ -34,8 +34,13 @@ def make_client(server, key_env):
 
     def make(cache: VLMCache | None = None, **overrides) -> VLMClient:
         settings = dict(
-            base_url=server.url, model="test-vlm", api_key_env=key_env, timeout_s=2.0, max_retries=2,
-            backoff_base_s=0.01, backoff_max_s=0.05,
+            base_url=server.url,
+            model="test-vlm",
+            api_key_env=key_env,
+            timeout_s=2.0,
+            max_retries=2,
+            backoff_base_s=0.01,
+            backoff_max_s=0.05,
         )
         settings.update(overrides)
         return VLMClient(VLMConfig(**settings), cache=cache)
@@ -131,8 +136,19 @@ def test_timeout_is_retried_then_raised(server, make_client):
 
 
 def test_missing_content_and_usage_are_tolerated(server, make_client):
-    server.add(Reply(body=json.dumps({"id": "x", "object": "chat.completion", "created": 0, "model": "m",
-        "choices": [{"index": 0, "message": {"role": "assistant", "content": None}, "finish_reason": "stop"}]})))
+    server.add(
+        Reply(
+            body=json.dumps(
+                {
+                    "id": "x",
+                    "object": "chat.completion",
+                    "created": 0,
+                    "model": "m",
+                    "choices": [{"index": 0, "message": {"role": "assistant", "content": None}, "finish_reason": "stop"}],
+                }
+            )
+        )
+    )
     reply = make_client().chat("q")
     assert reply.text == "" and reply.usage == {"prompt_tokens": 0, "completion_tokens": 0, "total_tokens": 0}
 

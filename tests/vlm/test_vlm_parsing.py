@@ -53,7 +53,7 @@ def test_choice_replies_that_parse(text, choice, reason):
         ("{'Reason': 'r', 'Choice': 3}", "no valid JSON"),  # Python literal: not JSON, and never eval'd
         ('{"Choice": __import__("os").getcwd()}', "no valid JSON"),
         ("", "no JSON object"),
-        ("<think>{\"Choice\": 2}", "no JSON object"),  # cut off while thinking: the thought is no answer
+        ('<think>{"Choice": 2}', "no JSON object"),  # cut off while thinking: the thought is no answer
     ],
 )
 def test_choice_replies_that_fail_with_a_reason(text, message):

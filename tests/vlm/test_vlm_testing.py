@@ -30,8 +30,14 @@ def chat_body(text: str = "hi", model: str = "m") -> dict:
 
 def test_script_entries_answer_in_order_then_when_exhausted():
     echo = lambda body: f"you said {body['messages'][0]['content']}"  # noqa: E731
-    script = ["first", 429, Reply("slow", delay_s=0.2, usage={"prompt_tokens": 7, "completion_tokens": 3, "total_tokens": 10}),
-              Reply(status=503, error="overloaded", headers={"Retry-After": "2"}), Reply(body="not json", status=200), echo]
+    script = [
+        "first",
+        429,
+        Reply("slow", delay_s=0.2, usage={"prompt_tokens": 7, "completion_tokens": 3, "total_tokens": 10}),
+        Reply(status=503, error="overloaded", headers={"Retry-After": "2"}),
+        Reply(body="not json", status=200),
+        echo,
+    ]
     with ScriptedChatServer(replies=script, when_exhausted="again") as server:
         assert server.url.startswith("http://127.0.0.1:") and server.url.endswith("/v1")
         status, body, _ = post(server.url, chat_body(model="my-model"))
@@ -73,7 +79,7 @@ def test_bad_entries_are_refused_up_front_and_a_failing_function_answers_500():
     with pytest.raises(TypeError, match="not bool"):
         server.add(True)
     with pytest.raises(RuntimeError, match="not started"):
-        server.url
+        _ = server.url
     with server.add(lambda body: body["no such key"]):
         status, body, _ = post(server.url, chat_body())
         assert status == 500 and "script function failed" in body["error"]["message"]
@@ -92,4 +98,4 @@ def test_vlm_client_round_trip_and_reading_back_what_it_sent():
     with pytest.raises(ValueError, match="not a base64 image data URL"):
         decode_data_url("https://example.com/a.png")
     with pytest.raises(RuntimeError, match="not started"):
-        server.url  # closed on leaving the block
+        _ = server.url  # closed on leaving the block

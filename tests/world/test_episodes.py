@@ -9,9 +9,9 @@ import pytest
 
 from imaginenav.world.episodes import (
     DatasetFormatError,
-    EpisodeGenerationConfig,
     DatasetNotFoundError,
     DatasetWriteError,
+    EpisodeGenerationConfig,
     ObjectNavDataset,
     UnknownGoalError,
     build_goals_by_category,
@@ -38,7 +38,12 @@ def apartment(scene_id="flat_a") -> Scene:
     each end room and a bed in the middle."""
     b = MeshBuilder()
     _box(b, (0, -0.05, 0), (12, 0, 4), CATS["floor"])
-    for lo, hi in [((-T, 0, -T), (12 + T, 2.5, 0)), ((-T, 0, 4), (12 + T, 2.5, 4 + T)), ((-T, 0, 0), (0, 2.5, 4)), ((12, 0, 0), (12 + T, 2.5, 4))]:
+    for lo, hi in [
+        ((-T, 0, -T), (12 + T, 2.5, 0)),
+        ((-T, 0, 4), (12 + T, 2.5, 4 + T)),
+        ((-T, 0, 0), (0, 2.5, 4)),
+        ((12, 0, 0), (12 + T, 2.5, 4)),
+    ]:
         _box(b, lo, hi, CATS["wall"])
     for x in (4.0, 8.0):
         _box(b, (x, 0, 0), (x + 0.1, 2.5, 0.3), CATS["wall"])  # doorway at z in [0.3, 1.2]
@@ -59,7 +64,9 @@ def apartment(scene_id="flat_a") -> Scene:
 def world():
     scene = apartment()
     grid = NavGrid.from_scene(scene)
-    dataset = generate_scene_dataset(scene, grid, num_episodes=12, rng=np.random.default_rng(7), scene_path="builtin/flat_a/flat_a.glb")
+    dataset = generate_scene_dataset(
+        scene, grid, num_episodes=12, rng=np.random.default_rng(7), scene_path="builtin/flat_a/flat_a.glb"
+    )
     return scene, grid, dataset
 
 
@@ -106,18 +113,49 @@ def test_write_then_read_is_equal_and_bytes_are_deterministic(world, tmp_path):
     assert back == dataset
     # The split file is habitat's: no episodes, the category maps.
     top = json.loads(gzip.decompress((tmp_path / "a/val/val.json.gz").read_bytes()))
-    assert top == {"episodes": [], "category_to_task_category_id": dataset.category_to_task_category_id,
-                   "category_to_scene_annotation_category_id": dataset.category_to_scene_annotation_category_id}
+    assert top == {
+        "episodes": [],
+        "category_to_task_category_id": dataset.category_to_task_category_id,
+        "category_to_scene_annotation_category_id": dataset.category_to_scene_annotation_category_id,
+    }
     content = json.loads(gzip.decompress(files[0].read_bytes()))
-    assert list(content) == ["episodes", "category_to_task_category_id", "category_to_scene_annotation_category_id", "goals_by_category"]
+    assert list(content) == [
+        "episodes",
+        "category_to_task_category_id",
+        "category_to_scene_annotation_category_id",
+        "goals_by_category",
+    ]
     ep = content["episodes"][0]
-    assert list(ep) == ["episode_id", "scene_id", "scene_dataset_config", "additional_obj_config_paths", "start_position",
-                        "start_rotation", "info", "goals", "start_room", "shortest_paths", "object_category"]
+    assert list(ep) == [
+        "episode_id",
+        "scene_id",
+        "scene_dataset_config",
+        "additional_obj_config_paths",
+        "start_position",
+        "start_rotation",
+        "info",
+        "goals",
+        "start_room",
+        "shortest_paths",
+        "object_category",
+    ]
     assert ep["goals"] == []
     goal = content["goals_by_category"]["flat_a.glb_chair"][0]
-    assert list(goal) == ["position", "radius", "object_id", "object_name", "object_name_id", "object_category", "room_id", "room_name", "view_points"]
+    assert list(goal) == [
+        "position",
+        "radius",
+        "object_id",
+        "object_name",
+        "object_name_id",
+        "object_category",
+        "room_id",
+        "room_name",
+        "view_points",
+    ]
     # Same inputs, same bytes: again from the same seed, and written elsewhere.
-    again = generate_scene_dataset(scene, grid, num_episodes=12, rng=np.random.default_rng(7), scene_path="builtin/flat_a/flat_a.glb")
+    again = generate_scene_dataset(
+        scene, grid, num_episodes=12, rng=np.random.default_rng(7), scene_path="builtin/flat_a/flat_a.glb"
+    )
     write_dataset(again, tmp_path / "b", "val")
     for name in ("val/val.json.gz", "val/content/flat_a.json.gz"):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
@@ -129,7 +167,9 @@ def test_write_then_read_is_equal_and_bytes_are_deterministic(world, tmp_path):
 def test_two_scenes_go_to_two_content_files(world, tmp_path):
     _, _, dataset = world
     scene_b = apartment("flat_b")
-    other = generate_scene_dataset(scene_b, NavGrid.from_scene(scene_b), num_episodes=3, rng=np.random.default_rng(1), scene_path="builtin/flat_b/flat_b.glb")
+    other = generate_scene_dataset(
+        scene_b, NavGrid.from_scene(scene_b), num_episodes=3, rng=np.random.default_rng(1), scene_path="builtin/flat_b/flat_b.glb"
+    )
     merged = ObjectNavDataset()
     merged.extend(dataset)
     merged.extend(other)
@@ -230,7 +270,12 @@ def test_visible_starts_are_capped():
     """In one open room every start sees the goal: the cap leaves at most the allowed fraction."""
     b = MeshBuilder()
     _box(b, (0, -0.05, 0), (8, 0, 8), CATS["floor"])
-    for lo, hi in [((-T, 0, -T), (8 + T, 2.5, 0)), ((-T, 0, 8), (8 + T, 2.5, 8 + T)), ((-T, 0, 0), (0, 2.5, 8)), ((8, 0, 0), (8 + T, 2.5, 8))]:
+    for lo, hi in [
+        ((-T, 0, -T), (8 + T, 2.5, 0)),
+        ((-T, 0, 8), (8 + T, 2.5, 8 + T)),
+        ((-T, 0, 0), (0, 2.5, 8)),
+        ((8, 0, 0), (8 + T, 2.5, 8)),
+    ]:
         _box(b, lo, hi, CATS["wall"])
     _box(b, (3.8, 0, 3.8), (4.2, 0.8, 4.2), CATS["chair"], 1)
     scene = Scene("open", b.build(), [ObjectAnnotation(1, "chair", "", [4.0, 0.4, 4.0], [0.4, 0.8, 0.4])], [], [], dict(CATS))
@@ -275,8 +320,13 @@ def test_house_episodes_are_solvable_by_the_follower():
                 positions.append(position)
             else:
                 yaw += math.radians(30) * (1 if action == Action.TURN_LEFT else -1)
-        record = {"positions": positions, "called_stop": called_stop, "start_distance": grid.field_value(field, positions[0]),
-                  "final_distance": grid.field_value(field, position), "shortest_path_length": ep.info["geodesic_distance"]}
+        record = {
+            "positions": positions,
+            "called_stop": called_stop,
+            "start_distance": grid.field_value(field, positions[0]),
+            "final_distance": grid.field_value(field, position),
+            "shortest_path_length": ep.info["geodesic_distance"],
+        }
         result = metrics.episode_metrics(record)
         assert result["success"] == 1.0, ep.episode_id
         assert result["spl"] > 0.75

@@ -42,8 +42,23 @@ def _overlap(a, b, tol=0.0):
 
 def test_category_table_is_fixed_and_complete():
     assert set(GOAL_CATEGORIES_HM3D) == {"chair", "bed", "plant", "toilet", "tv_monitor", "sofa"}
-    for name in (*GOAL_CATEGORIES_HM3D, "table", "cabinet", "shelf", "sink", "bathtub", "counter", "fridge", "lamp",
-                 "rug", "desk", "nightstand", "wardrobe", "stove", *STRUCTURE_CATEGORIES):
+    for name in (
+        *GOAL_CATEGORIES_HM3D,
+        "table",
+        "cabinet",
+        "shelf",
+        "sink",
+        "bathtub",
+        "counter",
+        "fridge",
+        "lamp",
+        "rug",
+        "desk",
+        "nightstand",
+        "wardrobe",
+        "stove",
+        *STRUCTURE_CATEGORIES,
+    ):
         assert name in CATEGORIES, name
     ids = list(CATEGORIES.values())
     assert min(ids) == 1 and len(set(ids)) == len(ids)
@@ -86,7 +101,7 @@ def test_room_count_extent_and_tiling(houses):
         for i, a in enumerate(s.rooms):
             assert a.room_type in ROOM_TYPES
             assert min(a.xmax - a.xmin, a.zmax - a.zmin) >= (1.25 if a.room_type == "hallway" else 2.3)
-            for b in s.rooms[i + 1:]:
+            for b in s.rooms[i + 1 :]:
                 assert not _overlap((a.xmin, a.zmin, a.xmax, a.zmax), (b.xmin, b.zmin, b.xmax, b.zmax), 1e-6)
         types = [r.room_type for r in s.rooms]
         assert types.count("living_room") == 1 and "bedroom" in types and "bathroom" in types
@@ -134,7 +149,8 @@ def test_windows_on_exterior_walls(houses):
         x0, z0, x1, z1 = s.meta["footprint"]
         for w in s.meta["windows"]:
             on_boundary = (w["axis"] == "x" and min(abs(w["z"] - z0), abs(w["z"] - z1)) < 1e-6) or (
-                w["axis"] == "z" and min(abs(w["x"] - x0), abs(w["x"] - x1)) < 1e-6)
+                w["axis"] == "z" and min(abs(w["x"] - x0), abs(w["x"] - x1)) < 1e-6
+            )
             assert on_boundary and w["sill"] < w["top"] <= s.meta["wall_height"]
     assert sum(len(houses[seed].meta["windows"]) for seed in SEEDS) >= 2 * len(SEEDS)
 
@@ -147,8 +163,14 @@ def test_objects_follow_room_priors(houses):
         for o in s.objects:
             assert o.category in CATEGORY_ROOMS, o.category
             assert room_type[o.room] in CATEGORY_ROOMS[o.category], (seed, o.category, room_type[o.room])
-        for cat, allowed in (("toilet", {"bathroom"}), ("bed", {"bedroom"}), ("sofa", {"living_room"}),
-                             ("bathtub", {"bathroom"}), ("stove", {"kitchen"}), ("fridge", {"kitchen"})):
+        for cat, allowed in (
+            ("toilet", {"bathroom"}),
+            ("bed", {"bedroom"}),
+            ("sofa", {"living_room"}),
+            ("bathtub", {"bathroom"}),
+            ("stove", {"kitchen"}),
+            ("fridge", {"kitchen"}),
+        ):
             assert all(room_type[o.room] in allowed for o in s.objects_of(cat))
         goal_counts.append(len(set(s.object_categories()) & set(GOAL_CATEGORIES_HM3D)))
         # Every bathroom has a toilet, every living room a sofa; most bedrooms have a bed.
@@ -175,9 +197,13 @@ def test_tv_faces_into_the_room_and_things_stand_on_supports(houses):
                 # Stands on something: its footprint lies within a lower object's footprint whose top it touches.
                 supports = [p for p in s.objects if p is not o and abs(p.center[1] + p.size[1] / 2 - bottom) < 0.02]
                 fp = _footprint(o)
-                assert any(_footprint(p)[0] - 1e-3 <= fp[0] and fp[2] <= _footprint(p)[2] + 1e-3
-                           and _footprint(p)[1] - 1e-3 <= fp[1] and fp[3] <= _footprint(p)[3] + 1e-3 for p in supports), (
-                    seed, o.category)
+                assert any(
+                    _footprint(p)[0] - 1e-3 <= fp[0]
+                    and fp[2] <= _footprint(p)[2] + 1e-3
+                    and _footprint(p)[1] - 1e-3 <= fp[1]
+                    and fp[3] <= _footprint(p)[3] + 1e-3
+                    for p in supports
+                ), (seed, o.category)
         rooms = {r.room_id: r for r in s.rooms}
         for tv in s.objects_of("tv_monitor"):
             r = rooms[tv.room]
@@ -242,7 +268,7 @@ def _walkable_grid(scene, cell=0.05, radius=0.18, band=(0.05, 0.88)):
     for tri in tris[keep]:
         j0, j1 = np.floor((tri[:, 0].min() - x0) / cell), np.floor((tri[:, 0].max() - x0) / cell)
         i0, i1 = np.floor((tri[:, 2].min() - z0) / cell), np.floor((tri[:, 2].max() - z0) / cell)
-        occupied[max(int(i0), 0):int(i1) + 1, max(int(j0), 0):int(j1) + 1] = True
+        occupied[max(int(i0), 0) : int(i1) + 1, max(int(j0), 0) : int(j1) + 1] = True
     distance = ndimage.distance_transform_edt(~occupied) * cell
     free = distance > radius + cell / 2
     return free, (x0, z0)
@@ -303,8 +329,14 @@ def test_mesh_ids_match_annotations(houses):
 
 
 def test_floor_materials_by_room_type(houses):
-    expected = {"living_room": Material.WOOD, "bedroom": Material.WOOD, "office": Material.WOOD,
-                "dining_room": Material.WOOD, "bathroom": Material.TILE, "kitchen": Material.TILE}
+    expected = {
+        "living_room": Material.WOOD,
+        "bedroom": Material.WOOD,
+        "office": Material.WOOD,
+        "dining_room": Material.WOOD,
+        "bathroom": Material.TILE,
+        "kitchen": Material.TILE,
+    }
     for seed in SEEDS[:8]:
         s = houses[seed]
         cat = s.mesh.triangle_category()
@@ -335,13 +367,14 @@ def test_config_validation():
 @pytest.mark.parametrize("category", sorted(FURNITURE_BUILDERS))
 def test_furniture_stays_in_its_footprint(category):
     rng = np.random.default_rng(0)
-    variants = [None] + [k[len(category) + 1:] for k in SIZE_RANGES if k.startswith(category + "_")]
+    variants = [None] + [k[len(category) + 1 :] for k in SIZE_RANGES if k.startswith(category + "_")]
     for variant in variants:
         for yaw in (0.0, math.pi / 2, math.pi, -math.pi / 2, 0.7):
             w, d, h = sample_size(category, rng, variant)
             builder = MeshBuilder()
-            centre, size = build_object(category, builder, (1.0, -2.0), yaw, 7, CATEGORIES[category], rng,
-                                        width=w, depth=d, height=h, base=0.3)
+            centre, size = build_object(
+                category, builder, (1.0, -2.0), yaw, 7, CATEGORIES[category], rng, width=w, depth=d, height=h, base=0.3
+            )
             mesh = builder.build()
             assert 10 <= mesh.num_triangles <= 400, (category, mesh.num_triangles)
             assert (mesh.instance == 7).all() and (mesh.category == CATEGORIES[category]).all()

@@ -80,9 +80,14 @@ def test_small_hand_built_scene_round_trips(tmp_path):
     b.add_cylinder((2, 0, 0), 0.3, 1.0, (0.9, 0.8, 0.7), Material.METAL, instance=0, category=22, segments=7)
     b.add_box((0, 2.5, 0), (0.2, 0.2, 0.2), (0.123456, 0.654321, 0.5), Material.GLASS, instance=3, category=7)
     scene = Scene(
-        "tiny", b.build(), [ObjectAnnotation(3, "table", "r", [0.0, 0.5, 0.0], [1.0, 1.0, 1.0], 0.25)],
-        [Room("r", "office", -1.0, -1.0, 3.0, 1.0)], [Door(0.5, 1.0, 0.9, "x", ("r", "s"))],
-        {"table": 7, "wall": 22}, seed=None, meta={"note": [1, 2.5, "x"]},
+        "tiny",
+        b.build(),
+        [ObjectAnnotation(3, "table", "r", [0.0, 0.5, 0.0], [1.0, 1.0, 1.0], 0.25)],
+        [Room("r", "office", -1.0, -1.0, 3.0, 1.0)],
+        [Door(0.5, 1.0, 0.9, "x", ("r", "s"))],
+        {"table": 7, "wall": 22},
+        seed=None,
+        meta={"note": [1, 2.5, "x"]},
     )
     path = export_scene(scene, tmp_path / "nested" / "dir")
     _assert_same(scene, load_scene(path))

@@ -32,7 +32,13 @@ def test_success_needs_stop_and_distance():
 
 def test_episode_metrics_from_a_record():
     positions = [[0, 0, 0], [0, 0, -1], [0, 0, -2], [1, 0, -2]]
-    record = {"positions": positions, "called_stop": True, "start_distance": 3.0, "final_distance": 0.05, "shortest_path_length": 1.5}
+    record = {
+        "positions": positions,
+        "called_stop": True,
+        "start_distance": 3.0,
+        "final_distance": 0.05,
+        "shortest_path_length": 1.5,
+    }
     out = metrics.episode_metrics(record)
     assert out["path_length"] == pytest.approx(3.0)
     assert out["success"] == 1.0 and out["spl"] == pytest.approx(0.5)

@@ -121,7 +121,15 @@ def test_components_snap_and_sampling():
     b = MeshBuilder()
     _floor(b, 0, 0, 3, 3)
     _floor(b, 4, 0, 5, 1)  # a small separate island
-    for x0, z0, x1, z1 in [(-T, -T, 5 + T, 0), (-T, 3, 3 + T, 3 + T), (-T, 0, 0, 3), (3, 0, 3 + T, 3), (4 - T, 0, 4, 1 + T), (5, 0, 5 + T, 1 + T), (4, 1, 5, 1 + T)]:
+    for x0, z0, x1, z1 in [
+        (-T, -T, 5 + T, 0),
+        (-T, 3, 3 + T, 3 + T),
+        (-T, 0, 0, 3),
+        (3, 0, 3 + T, 3),
+        (4 - T, 0, 4, 1 + T),
+        (5, 0, 5 + T, 1 + T),
+        (4, 1, 5, 1 + T),
+    ]:
         _wall(b, x0, z0, x1, z1)
     grid = NavGrid.from_scene(Scene("two", b.build(), [], [], [], dict(CATS)))
     assert grid.num_components == 2
@@ -185,7 +193,10 @@ def test_rays_clear_stop_mask():
 
 def test_follower_reaches_the_goal_set_along_the_l_corridor():
     grid = NavGrid.from_scene(l_corridor())
-    goal_cells = np.argwhere(grid.navigable & (np.linalg.norm(grid.cell_to_world(np.indices(grid.shape).transpose(1, 2, 0))[..., [0, 2]] - [5.4, 5.4], axis=-1) < 0.3))
+    goal_cells = np.argwhere(
+        grid.navigable
+        & (np.linalg.norm(grid.cell_to_world(np.indices(grid.shape).transpose(1, 2, 0))[..., [0, 2]] - [5.4, 5.4], axis=-1) < 0.3)
+    )
     field = grid.distance_field(goal_cells)
     follower = ShortestPathFollower(grid, goal_radius=0.1)
     action, end, positions = _walk(grid, follower, field, np.array([0.6, 0.0, 0.6]), yaw=math.pi / 2)
@@ -232,7 +243,9 @@ def test_build_on_a_15m_house():
     for k in range(300):
         x, z = rng.uniform(0.5, 14.5, 2)
         w, d, h = rng.uniform(0.2, 0.8, 3)
-        b.add_box((x, h / 2, z), (w, h, d), (0.5, 0.5, 0.5), category=CATS["box"], instance=k + 1, yaw=float(rng.uniform(0, math.pi)))
+        b.add_box(
+            (x, h / 2, z), (w, h, d), (0.5, 0.5, 0.5), category=CATS["box"], instance=k + 1, yaw=float(rng.uniform(0, math.pi))
+        )
     scene = Scene("big", b.build(), [], [], [], dict(CATS))
     grid = NavGrid.from_scene(scene)
     assert grid.shape[0] >= 300 and grid.navigable.sum() > 10000

@@ -164,7 +164,9 @@ def test_culling_gives_the_same_images_as_drawing_everything():
     mesh = box_house_mesh(rooms=(2, 2), objects_per_room=10, seed=3)
     rng = np.random.default_rng(0)
     poses = [
-        camera_to_world([rng.uniform(0.5, 7.5), 0.0, rng.uniform(0.5, 7.5)], rng.uniform(-np.pi, np.pi), rng.uniform(-0.4, 0.4), CAMERA_HEIGHT)
+        camera_to_world(
+            [rng.uniform(0.5, 7.5), 0.0, rng.uniform(0.5, 7.5)], rng.uniform(-np.pi, np.pi), rng.uniform(-0.4, 0.4), CAMERA_HEIGHT
+        )
         for _ in range(8)
     ]
     sensor = SensorConfig(width=128, height=96)

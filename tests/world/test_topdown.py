@@ -39,16 +39,25 @@ def test_overlays_change_the_picture(house, tmp_path):
     room = house.rooms[0]
     centre = np.array([(room.xmin + room.xmax) / 2, (room.zmin + room.zmax) / 2])
     out = draw_topdown(
-        house, tmp_path / "full.png", navigable=nav, grid_origin=(x0, z0), grid_cell=cell,
+        house,
+        tmp_path / "full.png",
+        navigable=nav,
+        grid_origin=(x0, z0),
+        grid_cell=cell,
         view_points={"bed": np.array([[centre[0], 0.0, centre[1]], [centre[0] + 0.3, 0.0, centre[1]]])},
         trajectory=np.array([centre, centre + 1.0, centre + [2.0, 0.5]]),
-        waypoints=[(*(centre + [0.5, -0.5]), False), (*(centre + [1.0, 1.0]), True)], start=centre, goal_category="bed",
+        waypoints=[(*(centre + [0.5, -0.5]), False), (*(centre + [1.0, 1.0]), True)],
+        start=centre,
+        goal_category="bed",
         title="episode 3",
     )
     full = _pixels(out)
     assert full.shape == plain.shape and (full != plain).any(axis=2).mean() > 0.02
+
     # The start star is yellow: some strongly yellow pixels exist only with the overlays.
-    yellow = lambda im: ((im[..., 0] > 230) & (im[..., 1] > 180) & (im[..., 2] < 60)).sum()
+    def yellow(im):
+        return ((im[..., 0] > 230) & (im[..., 1] > 180) & (im[..., 2] < 60)).sum()
+
     assert yellow(full) > yellow(plain) + 20
 
 

@@ -36,8 +36,9 @@ import dataclasses
 import logging
 import math
 import time
+from collections.abc import Generator, Mapping
 from dataclasses import dataclass, field
-from typing import Any, Generator, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -459,8 +460,15 @@ class FrontierExplorationAgent:
             camera_spec=self.camera_spec,
         )
         return approach_target(
-            obs, target, detections, views,
-            config=settings, camera_spec=self.camera_spec, detector=self.detector, controller=controller, log=self._log,
+            obs,
+            target,
+            detections,
+            views,
+            config=settings,
+            camera_spec=self.camera_spec,
+            detector=self.detector,
+            controller=controller,
+            log=self._log,
         )
 
     def _continue_approach(self, obs: Mapping[str, Any], first: bool = False) -> int:

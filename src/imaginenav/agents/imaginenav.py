@@ -18,8 +18,9 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Callable, Generator, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Callable, Generator, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -186,7 +187,12 @@ class ImagineNavAgent:
             self.history.append(record)
             self._visited.append((here.dx, here.dy))
             if not offered:
-                record.decision = {"choice": None, "reason": "no option leads anywhere: turning around", "fallback": True, "usage": {}}
+                record.decision = {
+                    "choice": None,
+                    "reason": "no option leads anywhere: turning around",
+                    "fallback": True,
+                    "usage": {},
+                }
                 steps_before = self._steps
                 obs = yield from _turn_by(obs, math.pi, cfg.turn_angle_deg)
                 record.controller = {"status": "turned_around", "steps": self._steps - steps_before}
@@ -199,7 +205,12 @@ class ImagineNavAgent:
             logger.info(
                 # The planner numbers the offered views 1..n; the log names views by their place in the panorama.
                 "cycle %d step %d: chose view %d of the offered views %s (the planner's option %d: %s)%s%s",
-                cycle, self._steps, chosen_index + 1, [i + 1 for i in offered], decision.choice + 1, decision.reason[:120],
+                cycle,
+                self._steps,
+                chosen_index + 1,
+                [i + 1 for i in offered],
+                decision.choice + 1,
+                decision.reason[:120],
                 " [fallback]" if decision.fallback else "",
                 f"; waypoints {pulled} pulled back to free space" if pulled else "",
             )
@@ -292,9 +303,15 @@ class ImagineNavAgent:
     def _approach(self, obs, target: str, detections, views):
         return (
             yield from approach_target(
-                obs, target, detections, views,
-                config=self.config, camera_spec=self.camera_spec, detector=self.detector,
-                controller=self.controller, log=self._log,
+                obs,
+                target,
+                detections,
+                views,
+                config=self.config,
+                camera_spec=self.camera_spec,
+                detector=self.detector,
+                controller=self.controller,
+                log=self._log,
             )
         )
 

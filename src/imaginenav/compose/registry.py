@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from imaginenav.core.protocols import PointGoalController, Planner, TargetDetector, ViewSynthesizer, WaypointProposer
+from imaginenav.core.protocols import Planner, PointGoalController, TargetDetector, ViewSynthesizer, WaypointProposer
 from imaginenav.core.registry import Registry
 
 __all__ = [

@@ -28,8 +28,9 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -100,9 +101,7 @@ class GeometricController:
 
     name = "geometric"
 
-    def __init__(
-        self, config: GeometricControllerConfig | None = None, camera_spec: CameraSpec | None = None
-    ) -> None:
+    def __init__(self, config: GeometricControllerConfig | None = None, camera_spec: CameraSpec | None = None) -> None:
         self.config = config or GeometricControllerConfig()
         if self.config.goal_region >= self.config.steering.reach_distance:
             raise ValueError("GeometricControllerConfig.goal_region must be below steering.reach_distance")
@@ -147,9 +146,7 @@ class GeometricController:
         if self.status != "running":
             return None
         if self.camera_spec is None:
-            raise ControllerInputError(
-                "GeometricController needs a CameraSpec: pass camera_spec= or call set_camera_spec()"
-            )
+            raise ControllerInputError("GeometricController needs a CameraSpec: pass camera_spec= or call set_camera_spec()")
         missing = [key for key in ("gps", "compass") if key not in obs]
         if missing:
             raise ControllerInputError(f"observation lacks {missing}: the geometric controller tracks its goal by odometry")

@@ -30,9 +30,10 @@ import math
 import pickle
 import types
 from collections import OrderedDict
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 import torch
@@ -154,9 +155,7 @@ class ResNetEncoder(nn.Module):
         normalize_visual_inputs: bool = False,
     ):
         super().__init__()
-        self.running_mean_and_var: nn.Module = (
-            RunningMeanAndVar(in_channels) if normalize_visual_inputs else nn.Sequential()
-        )
+        self.running_mean_and_var: nn.Module = RunningMeanAndVar(in_channels) if normalize_visual_inputs else nn.Sequential()
         self.backbone = ResNet(in_channels, baseplanes, ngroups)
         # habitat-baselines sizes the compression layer from the pooled input and the backbone's stride.
         final_h = int(math.ceil((input_hw[0] // 2) * self.backbone.final_spatial_compress))
@@ -356,7 +355,7 @@ class _TolerantUnpickler(pickle.Unpickler):
 _tolerant_pickle = types.SimpleNamespace(Unpickler=_TolerantUnpickler, load=pickle.load, __name__="tolerant_pickle")
 
 
-def _strip_prefixes(state: Mapping[str, Any]) -> "OrderedDict[str, torch.Tensor]":
+def _strip_prefixes(state: Mapping[str, Any]) -> OrderedDict[str, torch.Tensor]:
     out: OrderedDict[str, torch.Tensor] = OrderedDict()
     for key, value in state.items():
         if not isinstance(value, torch.Tensor):
@@ -368,7 +367,7 @@ def _strip_prefixes(state: Mapping[str, Any]) -> "OrderedDict[str, torch.Tensor]
     return out
 
 
-def load_pointnav_state_dict(path: str | Path) -> "OrderedDict[str, torch.Tensor]":
+def load_pointnav_state_dict(path: str | Path) -> OrderedDict[str, torch.Tensor]:
     """The policy's tensors from a habitat-baselines checkpoint (or a bare state dict) at ``path``."""
     path = Path(path)
     if not path.is_file():
@@ -421,9 +420,7 @@ def _infer_architecture(state: Mapping[str, torch.Tensor]) -> dict[str, Any]:
     }
 
 
-def policy_from_state_dict(
-    state: Mapping[str, torch.Tensor], input_hw: tuple[int, int] = (224, 224)
-) -> PointNavResNetPolicy:
+def policy_from_state_dict(state: Mapping[str, torch.Tensor], input_hw: tuple[int, int] = (224, 224)) -> PointNavResNetPolicy:
     """Build the policy the state dict describes and load it (the critic may be absent)."""
     arch = _infer_architecture(state)
     if arch["in_channels"] != 1:

@@ -162,7 +162,9 @@ def add_dataclass_arguments(
     return added
 
 
-def dataclass_from_args(cls: type[T], namespace: argparse.Namespace | Mapping[str, Any], *, prefix: str = "", base: T | None = None) -> T:
+def dataclass_from_args(
+    cls: type[T], namespace: argparse.Namespace | Mapping[str, Any], *, prefix: str = "", base: T | None = None
+) -> T:
     """An instance of ``cls`` from parsed flags: the fields present in ``namespace`` (under
     ``prefix``), the others from ``base`` (default: ``cls()``'s defaults). Sequences are converted to
     the field's container type (a tuple field gets a tuple)."""
@@ -200,7 +202,9 @@ def load_config_file(path: str | Path) -> dict[str, Any]:
             data = json.loads(text)
     except Exception as exc:  # yaml.YAMLError or json.JSONDecodeError: both name the position
         problem = " ".join(str(exc).split())
-        raise FlagsError(f"{path}: not valid {'YAML' if path.suffix.lower() in ('.yaml', '.yml') else 'JSON'} ({problem})") from exc
+        raise FlagsError(
+            f"{path}: not valid {'YAML' if path.suffix.lower() in ('.yaml', '.yml') else 'JSON'} ({problem})"
+        ) from exc
     if data is None:
         return {}
     if not isinstance(data, dict):
@@ -211,7 +215,9 @@ def load_config_file(path: str | Path) -> dict[str, Any]:
 def _convert(action: argparse.Action, key: str, value: Any, source: Path) -> Any:
     """A config-file value as the flag would have parsed it."""
     where = f"{source}: {key!r}"
-    if isinstance(action, argparse.BooleanOptionalAction) or isinstance(action, (argparse._StoreTrueAction, argparse._StoreFalseAction)):
+    if isinstance(action, argparse.BooleanOptionalAction) or isinstance(
+        action, (argparse._StoreTrueAction, argparse._StoreFalseAction)
+    ):
         if isinstance(value, bool):
             return value
         try:
@@ -253,7 +259,9 @@ def add_config_argument(parser: argparse.ArgumentParser) -> None:
     """``--config FILE``: set this parser's flags from a YAML/JSON file (flags after it win)."""
 
     class _ConfigFileAction(argparse.Action):
-        def __call__(self, p: argparse.ArgumentParser, namespace: argparse.Namespace, values: Any, option_string: str | None = None) -> None:
+        def __call__(
+            self, p: argparse.ArgumentParser, namespace: argparse.Namespace, values: Any, option_string: str | None = None
+        ) -> None:
             source = Path(str(values))
             try:
                 data = load_config_file(source)

@@ -26,11 +26,10 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Union
 
 import numpy as np
 
-Vector = Union[Sequence[float], np.ndarray]
+Vector = Sequence[float] | np.ndarray
 """A point or quaternion as a list, tuple or numpy array."""
 
 __all__ = [
@@ -83,7 +82,7 @@ class RelativePose:
         return {"dx": float(self.dx), "dy": float(self.dy), "theta": float(self.theta)}
 
     @staticmethod
-    def along(bearing: float, distance: float, theta: float | None = None) -> "RelativePose":
+    def along(bearing: float, distance: float, theta: float | None = None) -> RelativePose:
         """The pose ``distance`` metres along ``bearing`` (CCW from ahead), facing that way by default."""
         return RelativePose(
             dx=-distance * math.sin(bearing),
@@ -117,9 +116,7 @@ def relative_pose(from_position: Vector, from_yaw: float, to_position: Vector, t
     """Pose of ``to`` in the agent frame of ``from`` (both world positions and headings)."""
     delta = np.asarray(to_position, dtype=float) - np.asarray(from_position, dtype=float)
     forward, right = heading_vectors(from_yaw)
-    return RelativePose(
-        dx=float(delta @ right), dy=float(delta @ forward), theta=wrap_angle(to_yaw - from_yaw)
-    )
+    return RelativePose(dx=float(delta @ right), dy=float(delta @ forward), theta=wrap_angle(to_yaw - from_yaw))
 
 
 def apply_relative_pose(position: Vector, yaw: float, rel: RelativePose) -> tuple[np.ndarray, float]:

@@ -30,8 +30,9 @@ observation into ``View`` objects whose ``camera_to_world`` is in that frame.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 

@@ -19,9 +19,10 @@ May import: ``core`` only (geometry, observations, types).
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Generic, Mapping, Protocol, Sequence, runtime_checkable
+from typing import Any, Generic, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike

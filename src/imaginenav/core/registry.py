@@ -7,8 +7,9 @@ not registered but looks like ``"package.module:Class"`` is imported as a user's
 from __future__ import annotations
 
 import importlib
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 __all__ = ["Registry", "UnknownComponentError", "MissingDependencyError", "load_object"]
 

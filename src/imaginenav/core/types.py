@@ -38,7 +38,7 @@ class Intrinsics:
     cy: float
 
     @staticmethod
-    def from_hfov(width: int, height: int, hfov_deg: float) -> "Intrinsics":
+    def from_hfov(width: int, height: int, hfov_deg: float) -> Intrinsics:
         """Intrinsics of a camera with horizontal field of view ``hfov_deg`` (degrees)."""
         fx = (width / 2.0) / math.tan(math.radians(hfov_deg) / 2.0)
         return Intrinsics(width, height, fx, fx, width / 2.0, height / 2.0)
@@ -100,7 +100,7 @@ class View:
     def width(self) -> int:
         return int(self.rgb.shape[1])
 
-    def with_(self, **changes: Any) -> "View":
+    def with_(self, **changes: Any) -> View:
         return replace(self, **changes)
 
 

@@ -14,8 +14,9 @@ no detection, and the problem is kept in :attr:`VLMDetector.last_record`.
 from __future__ import annotations
 
 import logging
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 from imaginenav.core.build import BuildContext
 from imaginenav.core.protocols import Detection, TargetDetector
@@ -123,15 +124,18 @@ class VLMDetector(TargetDetector):
         image = self.stitch(views)
         exchange = ExchangeLog()
         system = self.config.system_prompt
-        record = DetectionRecord(target=target, detections=[], replies=exchange.replies, errors=exchange.errors,
-                                 usage=exchange.usage)
+        record = DetectionRecord(
+            target=target, detections=[], replies=exchange.replies, errors=exchange.errors, usage=exchange.usage
+        )
         try:
             reply = self.client.chat(prompt, [image], system=system)
             exchange.add(reply)
             parsed, problem = self._parse(reply.text, len(views), width, height, exchange, 1)
             if parsed is None and self.config.reask:
                 correction = render_template(
-                    self._correction, self.config.correction_template, problem=problem,
+                    self._correction,
+                    self.config.correction_template,
+                    problem=problem,
                     **self._values(target, views, width, height),
                 )
                 reply = self.client.chat(prompt, [image], system=system, followups=[(reply.text, correction)])

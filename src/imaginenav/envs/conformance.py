@@ -60,7 +60,9 @@ def _check_obs(env: NavEnv, obs: dict[str, np.ndarray]) -> None:
         for name in ("semantic", "category"):
             sem = obs.get(camera_key(name, k))
             if sem is not None:
-                assert sem.shape == (h, w, 1) and np.issubdtype(sem.dtype, np.integer), f"{camera_key(name, k)}: {sem.shape} {sem.dtype}"
+                assert sem.shape == (h, w, 1) and np.issubdtype(sem.dtype, np.integer), (
+                    f"{camera_key(name, k)}: {sem.shape} {sem.dtype}"
+                )
     assert obs["gps"].shape == (2,) and obs["gps"].dtype == np.float32, "gps must be (2,) float32"
     assert obs["compass"].shape == (1,) and obs["compass"].dtype == np.float32, "compass must be (1,) float32"
     assert -math.pi - 1e-5 <= float(obs["compass"][0]) <= math.pi + 1e-5, "compass outside [-pi, pi]"
@@ -68,29 +70,35 @@ def _check_obs(env: NavEnv, obs: dict[str, np.ndarray]) -> None:
     assert int(obs["objectgoal"][0]) in set(env.category_table.values()), "objectgoal id not in the category table"
 
 
-def check_scene_introspection(
-    env: SceneIntrospection, episode: EpisodeSpec, obs: dict[str, np.ndarray], num_steps: int
-) -> None:
+def check_scene_introspection(env: SceneIntrospection, episode: EpisodeSpec, obs: dict[str, np.ndarray], num_steps: int) -> None:
     """Check ``env``'s ``SceneIntrospection`` members against its current ``episode``, ``num_steps``
     steps in, ``obs`` the last observation."""
     traj = np.asarray(env.trajectory, dtype=float)
-    assert traj.shape == (num_steps + 1, 3), f"trajectory is {traj.shape}, not ({num_steps + 1}, 3): the start and one position per step"
+    assert traj.shape == (num_steps + 1, 3), (
+        f"trajectory is {traj.shape}, not ({num_steps + 1}, 3): the start and one position per step"
+    )
     assert np.allclose(traj[0], 0.0, atol=1e-4), "trajectory does not start at the episode frame's origin"
     gps_position = episode_position(agent_pose(obs))
     assert np.allclose(traj[-1][[0, 2]], gps_position[[0, 2]], atol=1e-3), "trajectory's last position is not where gps says"
     world, yaw = env.episode_to_world_pose([0.0, 0.0, 0.0], 0.0)
     assert np.allclose(world, episode.start_position, atol=1e-4), "episode_to_world_pose of the origin is not the start position"
-    assert abs(wrap_angle(yaw - yaw_from_quat(episode.start_rotation))) < 1e-4, "episode_to_world_pose of heading 0 is not the start heading"
+    assert abs(wrap_angle(yaw - yaw_from_quat(episode.start_rotation))) < 1e-4, (
+        "episode_to_world_pose of heading 0 is not the start heading"
+    )
     top = env.top_down_map()
     assert isinstance(top, TopDownMap), f"top_down_map() returned {type(top).__name__}, not a TopDownMap"
     nav = np.asarray(top.navigable)
-    assert nav.ndim == 2 and nav.dtype == bool and nav.any(), "top_down_map().navigable must be a 2-D bool grid with navigable cells"
+    assert nav.ndim == 2 and nav.dtype == bool and nav.any(), (
+        "top_down_map().navigable must be a 2-D bool grid with navigable cells"
+    )
     assert top.cell > 0, "top_down_map().cell must be positive"
     col = (float(episode.start_position[0]) - top.origin[0]) / top.cell
     row = (float(episode.start_position[2]) - top.origin[1]) / top.cell
     assert 0 <= col < nav.shape[1] and 0 <= row < nav.shape[0], "the start position lies outside the top-down map"
     points = np.asarray(env.goal_view_points(episode.object_category))
-    assert points.ndim == 2 and points.shape[1] == 3 and len(points), "goal_view_points must be (N, 3), N > 0, for the episode's goal"
+    assert points.ndim == 2 and points.shape[1] == 3 and len(points), (
+        "goal_view_points must be (N, 3), N > 0, for the episode's goal"
+    )
 
 
 def _check_goal_override(env: NavEnv, episode_id: str) -> None:

@@ -50,14 +50,20 @@ PAPER_COLUMNS: tuple[str, ...] = ("method", "SR", "SPL", "SoftSPL", "DTG", "Step
 """The main table: Method | SR | SPL, then SoftSPL, distance to goal, steps and episode count."""
 CATEGORY_COLUMNS: tuple[str, ...] = ("method", "object_category", "SR", "SPL", "N")
 """The per-category table."""
-COLUMN_LABELS = {"method": "Method", "object_category": "Category", "N": "N", "errors": "Errors",
-                 **{m.column: m.label for m in METRICS}}
+COLUMN_LABELS = {
+    "method": "Method",
+    "object_category": "Category",
+    "N": "N",
+    "errors": "Errors",
+    **{m.column: m.label for m in METRICS},
+}
 
 _BOOT_CHUNK_ELEMENTS = 4_000_000  # resample indices per chunk: bounds memory for large N
 
 
-def bootstrap_ci(values: Sequence[float] | np.ndarray, *, n_boot: int = 2000, alpha: float = 0.05,
-                 seed: int = 0) -> tuple[float, float, float]:
+def bootstrap_ci(
+    values: Sequence[float] | np.ndarray, *, n_boot: int = 2000, alpha: float = 0.05, seed: int = 0
+) -> tuple[float, float, float]:
     """Mean and percentile-bootstrap ``(1 - alpha)`` interval: ``(mean, lo, hi)``.
 
     Resamples of the mean are drawn in vectorised chunks. The values are sorted first, so that the
@@ -95,8 +101,9 @@ def _finite_number(value: Any) -> float | None:
     return None
 
 
-def aggregate(results: Iterable[dict], by: Sequence[str] = ("method",), *, n_boot: int = 2000,
-              alpha: float = 0.05, seed: int = 0) -> list[dict]:
+def aggregate(
+    results: Iterable[dict], by: Sequence[str] = ("method",), *, n_boot: int = 2000, alpha: float = 0.05, seed: int = 0
+) -> list[dict]:
     """One row per group of ``by`` keys (in first-seen order) with every metric and its interval.
 
     A row missing a ``by`` key falls in the group ``None``; a metric missing (or not finite, e.g. an
@@ -149,13 +156,14 @@ def format_cell(row: dict, column: str, decimals: int = 1, ci: bool = True) -> s
     return str(value)
 
 
-def to_markdown(rows: Sequence[dict], columns: Sequence[str] = PAPER_COLUMNS, *, decimals: int = 1,
-                ci: bool = True) -> str:
+def to_markdown(rows: Sequence[dict], columns: Sequence[str] = PAPER_COLUMNS, *, decimals: int = 1, ci: bool = True) -> str:
     """A GitHub-markdown table; metric cells read ``mean [lo, hi]`` (SR/SPL in percent)."""
     columns = list(columns)
     header = [COLUMN_LABELS.get(c, c) for c in columns]
-    lines = ["| " + " | ".join(header) + " |",
-             "|" + "|".join("---" if c in ("method", "object_category") else "---:" for c in columns) + "|"]
+    lines = [
+        "| " + " | ".join(header) + " |",
+        "|" + "|".join("---" if c in ("method", "object_category") else "---:" for c in columns) + "|",
+    ]
     for row in rows:
         cells = [format_cell(row, c, decimals, ci).replace("|", "\\|") for c in columns]
         lines.append("| " + " | ".join(cells) + " |")

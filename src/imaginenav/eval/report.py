@@ -118,12 +118,16 @@ def plot_categories(rows: Sequence[dict], path: Path) -> bytes:
 
 
 def _html_table(rows: Sequence[dict], columns: Sequence[str]) -> str:
-    head = "".join(f'<th class="{"l" if c in ("method", "object_category") else ""}">'
-                   f"{html.escape(COLUMN_LABELS.get(c, c))}</th>" for c in columns)
+    head = "".join(
+        f'<th class="{"l" if c in ("method", "object_category") else ""}">{html.escape(COLUMN_LABELS.get(c, c))}</th>'
+        for c in columns
+    )
     body = []
     for row in rows:
-        cells = "".join(f'<td class="{"l" if c in ("method", "object_category") else ""}">'
-                        f"{html.escape(format_cell(row, c, 1, True))}</td>" for c in columns)
+        cells = "".join(
+            f'<td class="{"l" if c in ("method", "object_category") else ""}">{html.escape(format_cell(row, c, 1, True))}</td>'
+            for c in columns
+        )
         body.append(f"<tr>{cells}</tr>")
     return f"<table><tr>{head}</tr>{''.join(body)}</table>"
 
@@ -168,11 +172,12 @@ def _fmt(value: Any, digits: int = 2) -> str:
     return str(value)
 
 
-def _episode_rows(out_dir: Path, results: Sequence[dict], links: Mapping[tuple[str, str], str],
-                  thumbnail_px: int) -> str:
-    head = ("<tr><th>Trajectory</th><th class='l'>Method</th><th class='l'>Episode</th>"
-            "<th class='l'>Category</th><th>Success</th><th>SPL</th><th>DTG (m)</th><th>Steps</th>"
-            "<th class='l'>Status</th></tr>")
+def _episode_rows(out_dir: Path, results: Sequence[dict], links: Mapping[tuple[str, str], str], thumbnail_px: int) -> str:
+    head = (
+        "<tr><th>Trajectory</th><th class='l'>Method</th><th class='l'>Episode</th>"
+        "<th class='l'>Category</th><th>Success</th><th>SPL</th><th>DTG (m)</th><th>Steps</th>"
+        "<th class='l'>Status</th></tr>"
+    )
     body = []
     missing_links = 0
     for row in results:
@@ -190,22 +195,27 @@ def _episode_rows(out_dir: Path, results: Sequence[dict], links: Mapping[tuple[s
         success = row.get("success")
         cls = "err" if error else ("fail" if success is not None and not success else "")
         status = f"error: {row.get('error', '')}" if error else "ok"
-        shown = {k: row.get(k) for k in ("method", "episode_id", "object_category", "success", "spl",
-                                         "distance_to_goal", "num_steps")}
+        shown = {
+            k: row.get(k) for k in ("method", "episode_id", "object_category", "success", "spl", "distance_to_goal", "num_steps")
+        }
         if success is not None:
             shown["success"] = bool(success)
         cells = [thumb] + [html.escape(_fmt(v)) for v in shown.values()] + [html.escape(status)]
         classes = ["", "l", "l", "l", "", "", "", "", "l"]
-        body.append(f'<tr class="{cls}">' + "".join(f'<td class="{c}">{v}</td>' for c, v in zip(classes, cells))
-                    + "</tr>")
+        body.append(f'<tr class="{cls}">' + "".join(f'<td class="{c}">{v}</td>' for c, v in zip(classes, cells)) + "</tr>")
     if links and missing_links:
         logger.info("%d episodes have no link to a run folder", missing_links)
     return f"<table>{head}{''.join(body)}</table>"
 
 
-def write_report(out_dir: str | os.PathLike, results: Sequence[dict], *, title: str,
-                 episode_links: Mapping[tuple[str, str], str | os.PathLike] | None = None,
-                 thumbnail_px: int = 160) -> Path:
+def write_report(
+    out_dir: str | os.PathLike,
+    results: Sequence[dict],
+    *,
+    title: str,
+    episode_links: Mapping[tuple[str, str], str | os.PathLike] | None = None,
+    thumbnail_px: int = 160,
+) -> Path:
     """Write ``out_dir/report.html`` (and its plot PNGs); return the page's path.
 
     Args:
@@ -228,11 +238,14 @@ def write_report(out_dir: str | os.PathLike, results: Sequence[dict], *, title: 
     with_category = [r for r in results if r.get("object_category") is not None]
     by_category = aggregate_by_category(with_category) if with_category else []
 
-    parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
-             f"<style>{_STYLE}</style></head><body><h1>{html.escape(title)}</h1>"]
+    parts = [
+        f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
+        f"<style>{_STYLE}</style></head><body><h1>{html.escape(title)}</h1>"
+    ]
     n_error = sum(r.get("status") == "error" for r in results)
-    parts.append(f"<p>{len(results)} episodes, {n_error} with errors (left out of the metrics). "
-                 "Intervals: 95% percentile bootstrap.</p>")
+    parts.append(
+        f"<p>{len(results)} episodes, {n_error} with errors (left out of the metrics). Intervals: 95% percentile bootstrap.</p>"
+    )
     parts.append("<h2>Results by method</h2>" + _html_table(by_method, PAPER_COLUMNS + ("errors",)))
     method_png = plot_methods(by_method, out_dir / METHOD_PLOT_NAME)
     parts.append(f'<img src="{_png_data_uri(method_png)}" alt="SR and SPL by method">')
@@ -245,11 +258,14 @@ def write_report(out_dir: str | os.PathLike, results: Sequence[dict], *, title: 
     if run_json.is_file():
         try:
             record = json.loads(run_json.read_text(encoding="utf-8"))
-            summary = {k: record.get(k) for k in ("time_utc", "git_revision", "package_version", "seeds",
-                                                  "checkpoints", "platform")}
-            parts.append("<h2>Run</h2><details><summary>run.json</summary><pre>"
-                         f"{html.escape(json.dumps(record, indent=2))}</pre></details>"
-                         f"<pre>{html.escape(json.dumps(summary, indent=2))}</pre>")
+            summary = {
+                k: record.get(k) for k in ("time_utc", "git_revision", "package_version", "seeds", "checkpoints", "platform")
+            }
+            parts.append(
+                "<h2>Run</h2><details><summary>run.json</summary><pre>"
+                f"{html.escape(json.dumps(record, indent=2))}</pre></details>"
+                f"<pre>{html.escape(json.dumps(summary, indent=2))}</pre>"
+            )
         except (OSError, ValueError) as exc:
             logger.warning("cannot read %s: %s", run_json, exc)
 

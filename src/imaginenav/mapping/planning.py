@@ -71,9 +71,7 @@ def grid_graph(cost: np.ndarray, passable: np.ndarray, cell_size: float) -> csr_
         targets.append(dst[ok])
         weights.append(w[ok])
     nodes = rows * cols
-    return csr_matrix(
-        (np.concatenate(weights), (np.concatenate(sources), np.concatenate(targets))), shape=(nodes, nodes)
-    )
+    return csr_matrix((np.concatenate(weights), (np.concatenate(sources), np.concatenate(targets))), shape=(nodes, nodes))
 
 
 def trace_path(predecessors: np.ndarray, start: int, target: int) -> np.ndarray | None:

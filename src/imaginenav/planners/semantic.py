@@ -15,8 +15,9 @@ diffusion server's imagined images have none, and the planner says so.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -50,9 +51,7 @@ class SemanticPlanner(Planner):
     needs_semantics = True
     """It reads the options' category channel: the agent's builder refuses a synthesizer without one."""
 
-    def __init__(
-        self, config: SemanticPlannerConfig | None = None, category_table: Mapping[str, int] | None = None
-    ) -> None:
+    def __init__(self, config: SemanticPlannerConfig | None = None, category_table: Mapping[str, int] | None = None) -> None:
         self.config = config or SemanticPlannerConfig()
         lo, hi = self.config.band
         if not 0.0 <= lo < hi <= 1.0:

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import logging
 import math
-from typing import Iterable, Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 
@@ -129,9 +129,7 @@ def pull_back_to_free(
     if distance < 1e-6:
         return pose, False
     bearing = pose.bearing
-    free = free_distance(
-        view, bearing, agent_radius=agent_radius, camera_height=camera_height, obstacle_band=obstacle_band
-    )
+    free = free_distance(view, bearing, agent_radius=agent_radius, camera_height=camera_height, obstacle_band=obstacle_band)
     if free is None:
         log.debug("proposal %s is outside the view's field of view; not checked", pose.as_tuple())
         return pose, False
@@ -168,9 +166,7 @@ class PullBackProposer(WaypointProposer):
         """The proposer's pull-back (a no-op when disabled)."""
         if not self.pull_back_enabled:
             return pose, False
-        return pull_back_to_free(
-            view, pose, margin=self.margin, agent_radius=self.agent_radius, camera_height=self.camera_height
-        )
+        return pull_back_to_free(view, pose, margin=self.margin, agent_radius=self.agent_radius, camera_height=self.camera_height)
 
     def _pull_back_all(self, views: Sequence[View], poses: Iterable[RelativePose]) -> list[Proposal]:
         """Each view's pose pulled back, as proposals that say whether it moved."""

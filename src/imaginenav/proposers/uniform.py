@@ -8,7 +8,8 @@ the planner instead of imagined ones; that choice is the agent's, the proposer o
 
 from __future__ import annotations
 
-from typing import Any, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 from imaginenav.core.build import BuildContext
 from imaginenav.core.geometry import RelativePose

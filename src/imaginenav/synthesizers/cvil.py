@@ -48,9 +48,9 @@ import re
 import shutil
 import subprocess
 import uuid
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 from PIL import Image
@@ -305,9 +305,7 @@ class CVILDiffusionSynthesizer(ViewSynthesizer):
         cmd = [self.config.python, *args]
         logger.info("running %s in %s", " ".join(cmd), self.root / "src")
         try:
-            done = subprocess.run(
-                cmd, cwd=self.root / "src", capture_output=True, text=True, timeout=self.config.timeout_s
-            )
+            done = subprocess.run(cmd, cwd=self.root / "src", capture_output=True, text=True, timeout=self.config.timeout_s)
         except FileNotFoundError as exc:
             raise self._missing(f"interpreter {self.config.python!r} not found") from exc
         except subprocess.TimeoutExpired as exc:
@@ -326,9 +324,7 @@ class CVILDiffusionSynthesizer(ViewSynthesizer):
             images.append(np.asarray(Image.open(path).convert("RGB")))
         return images
 
-    def _run_photoconsistent(
-        self, crops: list[np.ndarray], relatives: list[np.ndarray], focal: float
-    ) -> list[np.ndarray]:
+    def _run_photoconsistent(self, crops: list[np.ndarray], relatives: list[np.ndarray], focal: float) -> list[np.ndarray]:
         run = f"imaginenav-{uuid.uuid4().hex[:12]}"
         workdir = self.root / "instance-data" / run
         try:

@@ -10,7 +10,8 @@ heading_offsets=(0,), pitch)`` on whatever ``core.protocols.EpisodePoseRenderer`
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 

@@ -39,9 +39,9 @@ import http.client
 import io
 import json
 import logging
-import socket
 import time
-from typing import Any, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 from urllib.parse import urlsplit
 
 import numpy as np
@@ -77,9 +77,7 @@ class SynthesizerServerError(RuntimeError):
 # ---------------------------------------------------------------------------------------------
 def encode_png(rgb: np.ndarray) -> str:
     buf = io.BytesIO()
-    Image.fromarray(np.ascontiguousarray(np.asarray(rgb)[:, :, :3]).astype(np.uint8)).save(
-        buf, format="PNG", compress_level=1
-    )
+    Image.fromarray(np.ascontiguousarray(np.asarray(rgb)[:, :, :3]).astype(np.uint8)).save(buf, format="PNG", compress_level=1)
     return base64.b64encode(buf.getvalue()).decode("ascii")
 
 
@@ -168,7 +166,7 @@ class RemoteViewSynthesizer(ViewSynthesizer):
             while True:
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
-                    raise socket.timeout()
+                    raise TimeoutError()
                 if conn.sock is not None:
                     conn.sock.settimeout(remaining)
                 chunk = response.read(1 << 16)
@@ -176,10 +174,8 @@ class RemoteViewSynthesizer(ViewSynthesizer):
                     break
                 chunks.append(chunk)
             raw = b"".join(chunks)
-        except (socket.timeout, TimeoutError):
-            raise SynthesizerServerError(
-                f"synthesizer server {where} did not answer within {self.timeout_s:g} s"
-            ) from None
+        except TimeoutError:
+            raise SynthesizerServerError(f"synthesizer server {where} did not answer within {self.timeout_s:g} s") from None
         except ConnectionRefusedError:
             raise SynthesizerServerError(f"synthesizer server {where} is not reachable (connection refused)") from None
         except OSError as exc:
@@ -194,9 +190,7 @@ class RemoteViewSynthesizer(ViewSynthesizer):
             reply = None
         if response.status != 200:
             message = reply.get("error") if isinstance(reply, dict) else None
-            raise SynthesizerServerError(
-                f"synthesizer server {where} answered HTTP {response.status}: {message or raw[:200]!r}"
-            )
+            raise SynthesizerServerError(f"synthesizer server {where} answered HTTP {response.status}: {message or raw[:200]!r}")
         if not isinstance(reply, dict):
             raise SynthesizerServerError(f"synthesizer server {where} sent a reply that is not a JSON object")
         return reply
@@ -234,15 +228,11 @@ class RemoteViewSynthesizer(ViewSynthesizer):
         return request
 
     def _imagine_chunk(self, views: Sequence[View], poses: Sequence[RelativePose]) -> list[View]:
-        reply = self._request(
-            "POST", "/imagine", {"requests": [self._encode_request(v, p) for v, p in zip(views, poses)]}
-        )
+        reply = self._request("POST", "/imagine", {"requests": [self._encode_request(v, p) for v, p in zip(views, poses)]})
         images = reply.get("images")
         if not isinstance(images, list) or len(images) != len(views):
             got = len(images) if isinstance(images, list) else type(images).__name__
-            raise SynthesizerServerError(
-                f"synthesizer server {self.url} returned {got} images for {len(views)} requests"
-            )
+            raise SynthesizerServerError(f"synthesizer server {self.url} returned {got} images for {len(views)} requests")
         semantic = reply.get("semantic")
         boxes = reply.get("valid_boxes") or [None] * len(views)
         out = []

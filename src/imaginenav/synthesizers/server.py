@@ -25,9 +25,10 @@ import json
 import logging
 import sys
 import threading
+from collections.abc import Mapping, Sequence
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -134,7 +135,7 @@ def _encode_reply(synth: ViewSynthesizer, views: list[View]) -> dict:
 
 
 class _Handler(BaseHTTPRequestHandler):
-    server: "_HTTPServer"
+    server: _HTTPServer
     protocol_version = "HTTP/1.1"
 
     def log_message(self, format: str, *args: Any) -> None:  # noqa: A002 - stdlib's name
@@ -153,9 +154,7 @@ class _Handler(BaseHTTPRequestHandler):
 
     def do_GET(self) -> None:  # noqa: N802 - stdlib's name
         if self.path.rstrip("/") != f"{PROTOCOL_PREFIX}/health":
-            self._send(
-                HTTPStatus.NOT_FOUND, {"error": f"no such endpoint {self.path!r}; use GET {PROTOCOL_PREFIX}/health"}
-            )
+            self._send(HTTPStatus.NOT_FOUND, {"error": f"no such endpoint {self.path!r}; use GET {PROTOCOL_PREFIX}/health"})
             return
         synth = self.server.synthesizer
         self._send(
@@ -170,18 +169,14 @@ class _Handler(BaseHTTPRequestHandler):
 
     def do_POST(self) -> None:  # noqa: N802
         if self.path.rstrip("/") != f"{PROTOCOL_PREFIX}/imagine":
-            self._send(
-                HTTPStatus.NOT_FOUND, {"error": f"no such endpoint {self.path!r}; use POST {PROTOCOL_PREFIX}/imagine"}
-            )
+            self._send(HTTPStatus.NOT_FOUND, {"error": f"no such endpoint {self.path!r}; use POST {PROTOCOL_PREFIX}/imagine"})
             return
         try:
             length = int(self.headers.get("Content-Length", "0"))
         except ValueError:
             length = -1
         if length <= 0 or length > MAX_REQUEST_BYTES:
-            self._send(
-                HTTPStatus.BAD_REQUEST, {"error": f"request body must have a Content-Length in 1..{MAX_REQUEST_BYTES}"}
-            )
+            self._send(HTTPStatus.BAD_REQUEST, {"error": f"request body must have a Content-Length in 1..{MAX_REQUEST_BYTES}"})
             return
         try:
             payload = json.loads(self.rfile.read(length).decode("utf-8"))
@@ -242,7 +237,7 @@ class SynthesizerServer:
         self._httpd.server_close()
         self._thread.join(timeout=5.0)
 
-    def __enter__(self) -> "SynthesizerServer":
+    def __enter__(self) -> SynthesizerServer:
         return self
 
     def __exit__(self, *exc: Any) -> None:
@@ -272,17 +267,13 @@ def main(argv: list[str] | None = None) -> int:
         prog="python -m imaginenav.synthesizers.server",
         description="Serve a ViewSynthesizer over the imaginenav remote protocol (GET /v1/health, POST /v1/imagine).",
     )
-    parser.add_argument(
-        "--synthesizer", required=True, help="the synthesizer class or factory, as 'package.module:Name'"
-    )
+    parser.add_argument("--synthesizer", required=True, help="the synthesizer class or factory, as 'package.module:Name'")
     parser.add_argument("--kwargs", default="{}", help="JSON object of keyword arguments for it")
     parser.add_argument("--host", default="127.0.0.1", help="address to listen on (0.0.0.0 for all)")
     parser.add_argument("--port", type=int, default=8000, help="port to listen on (0: a free one)")
     parser.add_argument("-v", "--verbose", action="count", default=0)
     args = parser.parse_args(argv)
-    logging.basicConfig(
-        level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s"
-    )
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     try:
         kwargs = json.loads(args.kwargs)
         if not isinstance(kwargs, dict):

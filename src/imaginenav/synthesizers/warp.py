@@ -32,8 +32,9 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from scipy import ndimage
@@ -132,9 +133,7 @@ class WarpSynthesizer(ViewSynthesizer):
         if view.depth.shape != view.rgb.shape[:2]:
             raise WarpInputError(f"view.depth shape {view.depth.shape} does not match rgb {view.rgb.shape[:2]}")
         if (view.intrinsics.width, view.intrinsics.height) != (w, h):
-            raise WarpInputError(
-                f"intrinsics are {view.intrinsics.width}x{view.intrinsics.height} but the view is {w}x{h}"
-            )
+            raise WarpInputError(f"intrinsics are {view.intrinsics.width}x{view.intrinsics.height} but the view is {w}x{h}")
         for name in ("semantic", "category"):
             channel = getattr(view, name)
             if channel is not None and channel.shape[:2] != (h, w):
@@ -259,9 +258,7 @@ class WarpSynthesizer(ViewSynthesizer):
             meta=meta,
         )
 
-    def _splat(
-        self, u: np.ndarray, v: np.ndarray, valid: np.ndarray, w: int, h: int
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def _splat(self, u: np.ndarray, v: np.ndarray, valid: np.ndarray, w: int, h: int) -> tuple[np.ndarray, np.ndarray]:
         """Target pixel (``h * w`` where none) and squared distance to its centre, per footprint slot."""
         n = u.size
         if self.config.splat_radius <= 0.5:

@@ -36,9 +36,10 @@ import functools
 import json
 import logging
 import sys
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 from imaginenav.core.flags import add_config_argument, add_dataclass_arguments, dataclass_from_args
 from imaginenav.training.config import BuildConfig, DemosConfig, EvaluateConfig, TrainConfig
@@ -186,14 +187,25 @@ class _Command:
 
 COMMANDS: dict[str, _Command] = {
     "demos": _Command(
-        DemosConfig, _demos, "record human-like demonstrations of a split (Habitat-Web format)", ("world", "out"), {"world": ["--dataset"]}
+        DemosConfig,
+        _demos,
+        "record human-like demonstrations of a split (Habitat-Web format)",
+        ("world", "out"),
+        {"world": ["--dataset"]},
     ),
     "build": _Command(BuildConfig, _build, "the (I_t, P_{t+T}) pairs dataset from demonstrations", ("demos", "world", "out")),
     "train": _Command(
-        TrainConfig, _train, "train the model on a pairs dataset (resumes from out_dir)", (), {"data_dir": ["--data"], "out_dir": ["--out"]}
+        TrainConfig,
+        _train,
+        "train the model on a pairs dataset (resumes from out_dir)",
+        (),
+        {"data_dir": ["--data"], "out_dir": ["--out"]},
     ),
     "evaluate": _Command(
-        EvaluateConfig, _evaluate, "held-out loss and the appendix A.2 comparison with uniform 2 m proposals", ("checkpoint", "world")
+        EvaluateConfig,
+        _evaluate,
+        "held-out loss and the appendix A.2 comparison with uniform 2 m proposals",
+        ("checkpoint", "world"),
     ),
     "sweep": _Command(
         SweepConfig,

@@ -46,9 +46,10 @@ import json
 import logging
 import math
 import os
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from torch.utils.data import Dataset
@@ -125,9 +126,7 @@ def pair_targets(trajectory: Trajectory, T: int) -> tuple[np.ndarray, np.ndarray
     frames = np.arange(n, dtype=np.int64)
     targets = np.empty((n, 3), dtype=np.float64)
     for t in frames:
-        rel = relative_pose(
-            trajectory.positions[t], trajectory.yaws[t], trajectory.positions[t + T], trajectory.yaws[t + T]
-        )
+        rel = relative_pose(trajectory.positions[t], trajectory.yaws[t], trajectory.positions[t + T], trajectory.yaws[t + T])
         targets[t] = rel.as_tuple()
     return frames, targets.astype(np.float32)
 
@@ -349,7 +348,7 @@ def builtin_render_fn(world_root: str | os.PathLike, sensor_size: int = 256) -> 
 def _inputs_hash(trajectories: Sequence[Trajectory], config: Mapping[str, Any]) -> str:
     digest = hashlib.sha256(json.dumps(config, sort_keys=True).encode("utf-8"))
     for traj in trajectories:
-        digest.update(f"{traj.scene_id}|{traj.episode_id}|{len(traj)}|".encode("utf-8"))
+        digest.update(f"{traj.scene_id}|{traj.episode_id}|{len(traj)}|".encode())
         digest.update(np.ascontiguousarray(traj.positions, dtype=np.float64).tobytes())
         digest.update(np.ascontiguousarray(traj.yaws, dtype=np.float64).tobytes())
         digest.update(np.ascontiguousarray(traj.pitches, dtype=np.float64).tobytes())
@@ -471,9 +470,7 @@ def build_dataset(
             name = _shard_name(index)
             write_shard(
                 out / split / name,
-                images=(
-                    np.stack(buffer["images"]) if buffer["images"] else np.zeros((0, image_size, image_size, 3), np.uint8)
-                ),
+                images=(np.stack(buffer["images"]) if buffer["images"] else np.zeros((0, image_size, image_size, 3), np.uint8)),
                 targets=np.stack(buffer["targets"]) if buffer["targets"] else np.zeros((0, 3), np.float32),
                 scene_ids=buffer["scene_ids"],
                 episode_ids=buffer["episode_ids"],

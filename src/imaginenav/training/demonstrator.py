@@ -39,8 +39,9 @@ from __future__ import annotations
 import math
 import zlib
 from collections import deque
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from scipy import ndimage
@@ -76,7 +77,6 @@ __all__ = [
 
 _GOAL_CHECKS = ("reached", "budget", "vanished", "blocked")
 """A goal's checks in the demonstrator's order (a goal out of steps is blacklisted even if its frontier went)."""
-
 
 
 class DemonstratorError(RuntimeError):
@@ -189,7 +189,7 @@ class DemonstratorConfig:
 
 def episode_rng(seed: int, scene_id: str, episode_id: str) -> np.random.Generator:
     """The generator of one demonstration: the same for the same seed and episode, whatever the order."""
-    return np.random.default_rng([int(seed), zlib.crc32(f"{scene_id}|{episode_id}".encode("utf-8"))])
+    return np.random.default_rng([int(seed), zlib.crc32(f"{scene_id}|{episode_id}".encode())])
 
 
 @dataclass(kw_only=True)
@@ -234,8 +234,8 @@ class HumanLikeDemonstrator:
         self._approach_stuck = 0
         self._blocked_turns = 0
         self._blocked_turn = int(Action.TURN_LEFT)
-        self._last_narrow = -10**6
-        self._last_room_look = -10**6
+        self._last_narrow = -(10**6)
+        self._last_room_look = -(10**6)
         self._follower = None
         self._field: np.ndarray | None = None
         self._blacklist: list[np.ndarray] = []
@@ -290,7 +290,9 @@ class HumanLikeDemonstrator:
         """The instance ids of the target seen in this observation (maybe none known), or None if unseen."""
         cfg = self.config
         if "category" not in obs or "objectgoal" not in obs:
-            raise DemonstratorError("the demonstrator needs the 'category' and 'objectgoal' observations (BuiltinEnvConfig.semantic)")
+            raise DemonstratorError(
+                "the demonstrator needs the 'category' and 'objectgoal' observations (BuiltinEnvConfig.semantic)"
+            )
         goal_id = int(np.asarray(obs["objectgoal"]).reshape(-1)[0])
         category = np.asarray(obs["category"]).reshape(np.asarray(obs["category"]).shape[:2])
         depth = np.asarray(obs["depth"], dtype=np.float32).reshape(category.shape)
@@ -396,7 +398,13 @@ class HumanLikeDemonstrator:
         # Something is right ahead of the body's front (half a cell); mark a narrow strip (half its
         # width), not the whole width, so a bump on a door jamb does not close the doorway in its map.
         points = collision_points(
-            position, heading, agent_radius=grid.agent_radius, cell_size=grid.cell_size, gap_cells=0.5, width_fraction=0.5, count=3
+            position,
+            heading,
+            agent_radius=grid.agent_radius,
+            cell_size=grid.cell_size,
+            gap_cells=0.5,
+            width_fraction=0.5,
+            count=3,
         )
         self.map.mark_collision(points, grid.collision_weight)
         self._collision_run += 1
@@ -413,7 +421,9 @@ class HumanLikeDemonstrator:
         cfg = self.config
         # Unseen cells within about 10 cm of an obstacle are the backs of walls, not openings.
         wall_band = 2 * max(1, int(round(0.1 / cfg.grid.cell_size))) + 1
-        window = frontier_window(self.map, margin=1.5, close_holes=True, wall_band=wall_band, min_frontier_size=cfg.min_frontier_size)
+        window = frontier_window(
+            self.map, margin=1.5, close_holes=True, wall_band=wall_band, min_frontier_size=cfg.min_frontier_size
+        )
 
         self._room_entry(pose, position, window.occupied, window.offset)
         if self._queue:
@@ -499,7 +509,9 @@ class HumanLikeDemonstrator:
             middle = self.map.centre(np.array([middle_rc[0] + offset[0]]), np.array([middle_rc[1] + offset[1]]))[0]
             members = np.flatnonzero(cand_label == label)
             # The passable cell nearest the opening's middle (a person heads for the middle of a door).
-            pick = members[np.argmin(np.linalg.norm(centres[members] - middle, axis=1) + 0.1 * distances[cand_r[members], cand_c[members]])]
+            pick = members[
+                np.argmin(np.linalg.norm(centres[members] - middle, axis=1) + 0.1 * distances[cand_r[members], cand_c[members]])
+            ]
             walk = float(distances[cand_r[pick], cand_c[pick]])
             length = self._extent(cells) * cell_size
             door = self._door_like(cells, length, occupied)
@@ -588,14 +600,16 @@ class HumanLikeDemonstrator:
             and self.steps - self._last_room_look >= cfg.room_look_cooldown
         ):
             self._last_room_look = self.steps
-            self._last_narrow = -10**6
+            self._last_narrow = -(10**6)
             if self.rng.random() < cfg.room_look_probability:
                 k = int(self.rng.integers(1, 3))
                 first = self._random_turn()
                 self._queue.extend([first] * k + [self._opposite(first)] * (2 * k))
                 self._log("room_look", turns=3 * k)
 
-    def _free_width(self, pose: RelativePose, position: np.ndarray, occupied: np.ndarray, offset: np.ndarray, reach: float = 2.0) -> float:
+    def _free_width(
+        self, pose: RelativePose, position: np.ndarray, occupied: np.ndarray, offset: np.ndarray, reach: float = 2.0
+    ) -> float:
         """Free distance to the left plus to the right of the agent (unseen counts as free), metres."""
         cfg = self.config
         right = np.array([math.cos(pose.theta), math.sin(pose.theta)])

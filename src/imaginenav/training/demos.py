@@ -34,9 +34,10 @@ import json
 import logging
 import math
 import os
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Iterator, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -135,7 +136,7 @@ class ReplayStep:
     """Per-sensor poses relative to the body: ``{uuid: {"position", "rotation"}}``."""
 
     @staticmethod
-    def from_json(entry: Mapping[str, Any], where: str) -> "ReplayStep":
+    def from_json(entry: Mapping[str, Any], where: str) -> ReplayStep:
         if not isinstance(entry, Mapping) or "action" not in entry:
             raise DemoFormatError(f"{where}: a reference_replay entry needs an 'action', got {entry!r:.80}")
         state = entry.get("agent_state")
@@ -175,7 +176,7 @@ class DemoEpisode:
     """Other episode fields of the file (``is_thda``, ``scene_dataset``, ``attempts``...), kept as read."""
 
     @staticmethod
-    def from_json(raw: Mapping[str, Any], where: str) -> "DemoEpisode":
+    def from_json(raw: Mapping[str, Any], where: str) -> DemoEpisode:
         missing = [k for k in ("episode_id", "scene_id", "start_position", "start_rotation") if k not in raw]
         if missing:
             raise DemoFormatError(f"{where}: episode lacks {', '.join(missing)}")
@@ -312,9 +313,7 @@ def _split_file(path: Path, split: str | None) -> Path:
     raise DemoFormatError(f"demonstration path not found: {path}")
 
 
-def read_demonstrations(
-    path: str | os.PathLike, split: str | None = None, *, scenes: Iterable[str] | None = None
-) -> DemoDataset:
+def read_demonstrations(path: str | os.PathLike, split: str | None = None, *, scenes: Iterable[str] | None = None) -> DemoDataset:
     """Read a split: ``path`` is the split's json.gz, its folder, or the dataset root with ``split``.
 
     The episodes come from the split file itself and from every ``content/{scene}.json.gz`` beside

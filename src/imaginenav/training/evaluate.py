@@ -38,9 +38,10 @@ import json
 import logging
 import math
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -73,7 +74,12 @@ class EvaluationError(RuntimeError):
 
 
 def held_out_loss(
-    checkpoint: str | os.PathLike, data_dir: str | os.PathLike, split: str = "val", *, batch_size: int = 256, loss: str | None = None
+    checkpoint: str | os.PathLike,
+    data_dir: str | os.PathLike,
+    split: str = "val",
+    *,
+    batch_size: int = 256,
+    loss: str | None = None,
 ) -> dict[str, Any]:
     """The checkpoint's loss on ``split`` of a pairs dataset, and the mean predictor's (normalised units)."""
     from imaginenav.training.dataset import PairShards
@@ -107,7 +113,9 @@ def held_out_loss(
 # ---------------------------------------------------------------------------------------------------
 
 
-def visible_cells(view: View, cell_points: np.ndarray, *, tolerance: float = 0.05, relative_tolerance: float = 0.02) -> np.ndarray:
+def visible_cells(
+    view: View, cell_points: np.ndarray, *, tolerance: float = 0.05, relative_tolerance: float = 0.02
+) -> np.ndarray:
     """Which of the (N, 3) world floor points ``view`` sees (in the image, in range, not occluded)."""
     c2w = np.asarray(view.camera_to_world, dtype=np.float64)
     w2c = np.linalg.inv(c2w)
@@ -305,7 +313,7 @@ def compare_proposers(
                             tally.open_distance += distance
                     tally.pulled_back += int(sum(bool(p) for p in pulled))
                     target_views = scene.renderer.render(camera_poses)
-                    for (world, heading, navigable), target_view in zip(targets, target_views):
+                    for (_world, _heading, navigable), target_view in zip(targets, target_views):
                         if not navigable:
                             continue
                         new = visible_cells(target_view, cell_points) & ~seen_now
@@ -371,7 +379,9 @@ def proposers_table(rows: Sequence[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-def draw_figure7(scene: Any, record: _PoseRecord, path: str | os.PathLike, *, learned: str = "where2imagine", uniform: str = "uniform 2 m") -> Path:
+def draw_figure7(
+    scene: Any, record: _PoseRecord, path: str | os.PathLike, *, learned: str = "where2imagine", uniform: str = "uniform 2 m"
+) -> Path:
     """The paper's figure 7 for one pose: proposals over the top-down map and their first-person views.
 
     The map is ``world.topdown.draw_topdown``'s: the current pose is its start star, the learned

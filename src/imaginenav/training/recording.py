@@ -16,10 +16,11 @@ import logging
 import math
 import os
 import time
+from collections.abc import Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -55,8 +56,6 @@ def turn_fraction(actions: Sequence[int]) -> float:
     return sum(1 for a in actions if int(a) in _TURNS) / len(actions)
 
 
-
-
 @dataclass
 class DemoRun:
     """One recorded demonstration: world poses per frame (frame 0: the start) and its metrics."""
@@ -75,8 +74,11 @@ class DemoRun:
         return asdict(self)
 
     @staticmethod
-    def from_json(raw: Mapping[str, Any]) -> "DemoRun":
-        return DemoRun(**{k: raw[k] for k in ("episode_id", "scene_id", "object_category", "positions", "yaws", "actions", "metrics")}, events=list(raw.get("events", [])))
+    def from_json(raw: Mapping[str, Any]) -> DemoRun:
+        return DemoRun(
+            **{k: raw[k] for k in ("episode_id", "scene_id", "object_category", "positions", "yaws", "actions", "metrics")},
+            events=list(raw.get("events", [])),
+        )
 
 
 def run_demonstration(env: Any, demonstrator: HumanLikeDemonstrator, episode_id: str, rng: np.random.Generator) -> DemoRun:
@@ -119,12 +121,22 @@ def _run_reference(env: Any, episode_id: str) -> dict[str, float]:
     sim = env.sim_config
     obs = env.reset(episode_id=episode_id)
     follower = ShortestPathFollower(
-        env.scene.grid, goal_radius=sim.success_distance, forward_step=sim.forward_step, turn_angle=math.radians(sim.turn_angle_deg)
+        env.scene.grid,
+        goal_radius=sim.success_distance,
+        forward_step=sim.forward_step,
+        turn_angle=math.radians(sim.turn_angle_deg),
     )
     field = env.scene.goal_distance_field(env.dataset, env.current_episode.object_category)
     actions: list[int] = []
-    metrics = drive_episode(env, _FollowerAgent(env, follower, field), obs, reset_agent=False, on_step=lambda action, _obs: actions.append(action))
-    return {"success": float(metrics["success"]), "spl": float(metrics["spl"]), "turn_fraction": turn_fraction(actions), "num_steps": len(actions)}
+    metrics = drive_episode(
+        env, _FollowerAgent(env, follower, field), obs, reset_agent=False, on_step=lambda action, _obs: actions.append(action)
+    )
+    return {
+        "success": float(metrics["success"]),
+        "spl": float(metrics["spl"]),
+        "turn_fraction": turn_fraction(actions),
+        "num_steps": len(actions),
+    }
 
 
 class _FollowerAgent:
@@ -143,7 +155,13 @@ class _FollowerAgent:
 
 
 def _make_env(
-    dataset_root: str | os.PathLike, split: str, episode_ids: Sequence[str], sensor_size: int, *, scene_id: str | None = None, semantic: bool = True
+    dataset_root: str | os.PathLike,
+    split: str,
+    episode_ids: Sequence[str],
+    sensor_size: int,
+    *,
+    scene_id: str | None = None,
+    semantic: bool = True,
 ):
     """A one-camera built-in env over ``episode_ids``; with ``scene_id`` it reads only that house's file."""
     from imaginenav.envs.builtin import BuiltinEnvConfig, BuiltinNavEnv
@@ -157,7 +175,11 @@ def _make_env(
             dataset = read_dataset(content)
     sensor = SensorConfig(width=int(sensor_size), height=int(sensor_size))
     config = BuiltinEnvConfig(
-        dataset_root=str(dataset_root), split=split, sim=SimConfig(sensor=sensor), episode_ids=list(episode_ids), semantic=semantic
+        dataset_root=str(dataset_root),
+        split=split,
+        sim=SimConfig(sensor=sensor),
+        episode_ids=list(episode_ids),
+        semantic=semantic,
     )
     return BuiltinNavEnv(config, dataset=dataset)
 
@@ -218,7 +240,10 @@ def summarize_runs(runs: Sequence[DemoRun], references: Sequence[Mapping[str, fl
 
 def _demo_episode(run: DemoRun, source_info: Mapping[str, Any], camera_height: float, seed: int):
     info = dict(source_info)
-    info["demonstrator"] = {"seed": int(seed), **{k: run.metrics[k] for k in ("success", "spl", "num_steps", "turn_fraction") if k in run.metrics}}
+    info["demonstrator"] = {
+        "seed": int(seed),
+        **{k: run.metrics[k] for k in ("success", "spl", "num_steps", "turn_fraction") if k in run.metrics},
+    }
     return demo_episode(
         run.episode_id,
         run.scene_id,
@@ -272,7 +297,13 @@ def record_demonstrations(
     for episode in episodes:
         by_scene.setdefault(episode.scene_id, []).append(str(episode.episode_id))
     config_dict = asdict(config)
-    settings = {"config": config_dict, "seed": int(seed), "sensor_size": int(sensor_size), "reference": bool(reference), "split": split}
+    settings = {
+        "config": config_dict,
+        "seed": int(seed),
+        "sensor_size": int(sensor_size),
+        "reference": bool(reference),
+        "split": split,
+    }
     config_hash = hashlib.sha256(json.dumps(settings, sort_keys=True).encode("utf-8")).hexdigest()[:16]
     split_dir = Path(out_root) / split
     progress_dir = split_dir / PROGRESS_DIR
@@ -283,7 +314,11 @@ def record_demonstrations(
     for scene_id, ids in by_scene.items():
         cached = _read_progress(progress_dir, scene_id)
         wanted = [str(i) for i in ids]
-        if cached is not None and cached.get("config_hash") == config_hash and [r["episode_id"] for r in cached["runs"]] == wanted:
+        if (
+            cached is not None
+            and cached.get("config_hash") == config_hash
+            and [r["episode_id"] for r in cached["runs"]] == wanted
+        ):
             done[scene_id] = cached
             continue
         jobs.append(

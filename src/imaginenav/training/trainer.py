@@ -31,9 +31,10 @@ import logging
 import math
 import os
 import time
+from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import torch
@@ -128,7 +129,7 @@ def mean_predictor_loss(targets: np.ndarray, mean: np.ndarray, std: np.ndarray, 
 
 
 def _gray(x: torch.Tensor) -> torch.Tensor:
-    return (0.299 * x[:, 0:1] + 0.587 * x[:, 1:2] + 0.114 * x[:, 2:3])
+    return 0.299 * x[:, 0:1] + 0.587 * x[:, 1:2] + 0.114 * x[:, 2:3]
 
 
 def _gaussian_blur(x: torch.Tensor, sigma: float) -> torch.Tensor:
@@ -225,7 +226,7 @@ def _save_training_checkpoint(
     tmp = pt_path.with_name(pt_path.name + ".tmp")
     torch.save(state, tmp)
     os.replace(tmp, pt_path)
-    for old in sorted(folder.glob("step_*.pt"))[:-max(1, keep)]:
+    for old in sorted(folder.glob("step_*.pt"))[: -max(1, keep)]:
         for suffix in (".pt", ".safetensors", ".json"):
             old.with_suffix(suffix).unlink(missing_ok=True)
     return pt_path
@@ -329,7 +330,9 @@ class Where2ImagineTrainer:
 
         norm_mean, norm_std = self.model.target_mean.cpu().numpy(), self.model.target_std.cpu().numpy()
         self.baseline_val = (
-            mean_predictor_loss(self.val_set.targets, norm_mean, norm_std, config.loss) if self.val_set is not None else float("nan")
+            mean_predictor_loss(self.val_set.targets, norm_mean, norm_std, config.loss)
+            if self.val_set is not None
+            else float("nan")
         )
         self.baseline_train = mean_predictor_loss(self.train_set.targets, norm_mean, norm_std, config.loss)
         self.log_path = self.out_dir / "train_log.jsonl"
@@ -383,7 +386,9 @@ class Where2ImagineTrainer:
         self.best_val = min(self.best_val, _best_saved_val(out_dir))
         if int(saved.get("total_steps", self.total_steps)) != self.total_steps:
             log.warning(
-                "the run's total steps changed (%s -> %s): the schedule changes with it", saved.get("total_steps"), self.total_steps
+                "the run's total steps changed (%s -> %s): the schedule changes with it",
+                saved.get("total_steps"),
+                self.total_steps,
             )
         self.resumed_from = self.step
         log.info("resumed %s from step %d (epoch %d, batch %d)", out_dir, self.step, self.epoch, self.batch_in_epoch)
@@ -408,7 +413,12 @@ class Where2ImagineTrainer:
     def save_state(self) -> Path:
         """A training checkpoint of this step in ``out_dir/checkpoints``; returns its ``.pt`` path."""
         return _save_training_checkpoint(
-            self.out_dir, self.model, self.state_dict(), T=self.T, manifest_sha=self.manifest_sha, keep=self.config.keep_checkpoints
+            self.out_dir,
+            self.model,
+            self.state_dict(),
+            T=self.T,
+            manifest_sha=self.manifest_sha,
+            keep=self.config.keep_checkpoints,
         )
 
     # -- evaluation ------------------------------------------------------------------------------
@@ -417,7 +427,9 @@ class Where2ImagineTrainer:
         if self.val_set is None:
             return
         config = self.config
-        self.last_val = evaluate_loss(self.model, self.val_set, loss=config.loss, batch_size=config.eval_batch_size, amp=self.use_amp)
+        self.last_val = evaluate_loss(
+            self.model, self.val_set, loss=config.loss, batch_size=config.eval_batch_size, amp=self.use_amp
+        )
         if self.last_val < self.best_val:
             save_checkpoint(
                 self.model,
@@ -475,7 +487,9 @@ class Where2ImagineTrainer:
         from torch.utils.data import DataLoader
 
         order = epoch_order(self.train_set, self.epoch, self.config.seed)
-        batches = order[: self.steps_per_epoch * self.batch_size].reshape(self.steps_per_epoch, self.batch_size)[self.batch_in_epoch :]
+        batches = order[: self.steps_per_epoch * self.batch_size].reshape(self.steps_per_epoch, self.batch_size)[
+            self.batch_in_epoch :
+        ]
         batches = batches[: self.total_steps - self.step]
         return DataLoader(
             self.train_set,
@@ -571,7 +585,10 @@ class Where2ImagineTrainer:
             export_model, best_config = load_checkpoint(best_path, device=self.device)
             exported_step, exported_val = int(best_config["train_steps"]), float(best_config["extra"]["val_loss"])
             log.info(
-                "exporting the best held-out weights (step %d, val loss %.4f; last %.4f)", exported_step, exported_val, self.last_val
+                "exporting the best held-out weights (step %d, val loss %.4f; last %.4f)",
+                exported_step,
+                exported_val,
+                self.last_val,
             )
         exported = save_checkpoint(
             export_model,

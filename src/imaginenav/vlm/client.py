@@ -27,10 +27,11 @@ import random
 import re
 import threading
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import numpy as np
 from PIL import Image
@@ -121,9 +122,7 @@ class VLMConfig:
             raise VLMConfigError(f"max_tokens must be >= 1, got {self.max_tokens}")
         if not self.api_key_env or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", self.api_key_env):
             # A key pasted here by mistake must not be echoed back in the error.
-            raise VLMConfigError(
-                "api_key_env must be the NAME of an environment variable (like OPENAI_API_KEY), not a key"
-            )
+            raise VLMConfigError("api_key_env must be the NAME of an environment variable (like OPENAI_API_KEY), not a key")
 
 
 class VLMError(RuntimeError):
@@ -189,6 +188,7 @@ class VLMUsageStats:
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
+
 
 @dataclass
 class ExchangeLog:
@@ -300,8 +300,7 @@ def estimate_cost(
     """
     config = config or VLMConfig()
     per_call = (
-        prompt_tokens_per_call * config.price_per_1k_input_tokens
-        + completion_tokens_per_call * config.price_per_1k_output_tokens
+        prompt_tokens_per_call * config.price_per_1k_input_tokens + completion_tokens_per_call * config.price_per_1k_output_tokens
     ) / 1000.0
     return float(num_calls) * per_call
 
@@ -382,9 +381,7 @@ class VLMClient:
             + usage.get("completion_tokens", 0) * self.config.price_per_1k_output_tokens
         ) / 1000.0
 
-    def estimate_cost(
-        self, num_calls: int, prompt_tokens_per_call: int, completion_tokens_per_call: int = 100
-    ) -> float:
+    def estimate_cost(self, num_calls: int, prompt_tokens_per_call: int, completion_tokens_per_call: int = 100) -> float:
         """:func:`estimate_cost` at this client's prices."""
         return estimate_cost(num_calls, prompt_tokens_per_call, completion_tokens_per_call, config=self.config)
 
@@ -425,8 +422,13 @@ class VLMClient:
                     self.stats.cached_calls += 1
                 logger.debug("VLM cache hit %s (model %s)", key[:12], config.model)
                 return VLMReply(
-                    text=stored.text, usage=dict(stored.usage), cached=True, latency_s=latency,
-                    attempts=0, model=stored.model or config.model, cost_usd=0.0,
+                    text=stored.text,
+                    usage=dict(stored.usage),
+                    cached=True,
+                    latency_s=latency,
+                    attempts=0,
+                    model=stored.model or config.model,
+                    cost_usd=0.0,
                 )
         with self._lock:
             self._check_budget()
@@ -446,7 +448,12 @@ class VLMClient:
             stats.latency_s += latency
         logger.debug(
             "VLM %s replied in %.2f s after %d attempt(s): %d prompt + %d completion tokens (~$%.5f)",
-            config.model, latency, attempts, usage["prompt_tokens"], usage["completion_tokens"], cost,
+            config.model,
+            latency,
+            attempts,
+            usage["prompt_tokens"],
+            usage["completion_tokens"],
+            cost,
         )
         if self.cache is not None and key is not None:
             try:
@@ -454,8 +461,13 @@ class VLMClient:
             except OSError as exc:  # A full disk must not lose the answer we paid for.
                 logger.warning("could not write VLM cache entry %s: %s", key[:12], exc)
         return VLMReply(
-            text=text, usage=usage, cached=False, latency_s=latency, attempts=attempts,
-            model=config.model, cost_usd=cost,
+            text=text,
+            usage=usage,
+            cached=False,
+            latency_s=latency,
+            attempts=attempts,
+            model=config.model,
+            cost_usd=cost,
         )
 
     def _messages(
@@ -505,14 +517,20 @@ class VLMClient:
                     delay = self._backoff(attempt, retry_after)
                     logger.warning(
                         "VLM request failed (%s%s), retry %d/%d in %.2f s",
-                        kind, f", HTTP {status}" if status else "", attempt, config.max_retries, delay,
+                        kind,
+                        f", HTTP {status}" if status else "",
+                        attempt,
+                        config.max_retries,
+                        delay,
                     )
                     self._sleep(delay)
                     continue
                 status_text = f" (HTTP {status})" if status else ""
                 failure = VLMRequestError(
                     f"VLM request failed after {attempt} attempt(s): {kind}{status_text}: {message}",
-                    kind=kind, status_code=status, attempts=attempt,
+                    kind=kind,
+                    status_code=status,
+                    attempts=attempt,
                 )
             break
         assert failure is not None, "the retry loop returns, retries or records a failure"
@@ -558,7 +576,8 @@ class VLMClient:
         except (AttributeError, TypeError, ValueError, IndexError) as exc:
             raise VLMRequestError(
                 self.redact(f"malformed response from server: {type(exc).__name__}: {exc}"),
-                kind="malformed", attempts=attempts,
+                kind="malformed",
+                attempts=attempts,
             ) from None
         return str(text), usage
 

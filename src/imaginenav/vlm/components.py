@@ -31,9 +31,7 @@ def render_template(template: str, name: str, **values: Any) -> str:
     try:
         return string.Template(template).substitute(values)
     except KeyError as exc:
-        raise PromptTemplateError(
-            f"prompt template {name!r} uses ${exc.args[0]}, which is not one of {sorted(values)}"
-        ) from None
+        raise PromptTemplateError(f"prompt template {name!r} uses ${exc.args[0]}, which is not one of {sorted(values)}") from None
     except ValueError as exc:
         raise PromptTemplateError(f"prompt template {name!r} is malformed ({exc}); write a literal $ as $$") from None
 

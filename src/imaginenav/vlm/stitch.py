@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
@@ -148,7 +148,5 @@ def stitch_options(
         canvas.paste(image, (left, top + head))
         if index == highlight:
             width = max(3, tile_h // 40)
-            draw.rectangle(
-                [left, top, left + tile_w - 1, top + head + tile_h - 1], outline=_HIGHLIGHT, width=width
-            )
+            draw.rectangle([left, top, left + tile_w - 1, top + head + tile_h - 1], outline=_HIGHLIGHT, width=width)
     return np.asarray(canvas, dtype=np.uint8).copy()

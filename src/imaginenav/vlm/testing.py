@@ -40,8 +40,9 @@ import io
 import json
 import logging
 import threading
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterable, Mapping, Union
+from typing import Any
 
 __all__ = [
     "Reply",
@@ -80,7 +81,7 @@ class Reply:
     """Send this verbatim as the response body instead (malformed or unusual replies), with ``status``."""
 
 
-ScriptEntry = Union[str, int, Reply, Callable[[dict], Union[str, int, Reply]]]
+ScriptEntry = str | int | Reply | Callable[[dict], str | int | Reply]
 """A reply text, an HTTP error status, a ``Reply``, or a callable from the request body to one of these."""
 
 
@@ -139,18 +140,18 @@ class ScriptedChatServer:
 
     # -- script --------------------------------------------------------------------------------------
 
-    def add(self, *entries: ScriptEntry) -> "ScriptedChatServer":
+    def add(self, *entries: ScriptEntry) -> ScriptedChatServer:
         """Append entries to the script; returns the server (calls chain)."""
         checked = [_checked(entry) for entry in entries]
         with self._lock:
             self.script.extend(checked)
         return self
 
-    def reply(self, text: str, **fields: Any) -> "ScriptedChatServer":
+    def reply(self, text: str, **fields: Any) -> ScriptedChatServer:
         """Append a 200 reply; ``fields`` are ``Reply``'s (``delay_s``, ``usage``, ``headers``)."""
         return self.add(Reply(text=text, **fields))
 
-    def fail(self, status: int, error: str = "error", **fields: Any) -> "ScriptedChatServer":
+    def fail(self, status: int, error: str = "error", **fields: Any) -> ScriptedChatServer:
         """Append an error reply with HTTP ``status`` and message ``error``; ``fields`` are ``Reply``'s."""
         return self.add(Reply(status=status, error=error, **fields))
 
@@ -169,7 +170,7 @@ class ScriptedChatServer:
             raise RuntimeError("ScriptedChatServer is not started: use it as a context manager or call start()")
         return f"http://127.0.0.1:{self._httpd.server_address[1]}/v1"
 
-    def start(self) -> "ScriptedChatServer":
+    def start(self) -> ScriptedChatServer:
         """Listen on 127.0.0.1 (in a daemon thread)."""
         if self._httpd is not None:
             return self
@@ -190,7 +191,7 @@ class ScriptedChatServer:
         self._httpd.server_close()
         self._httpd = None
 
-    def __enter__(self) -> "ScriptedChatServer":
+    def __enter__(self) -> ScriptedChatServer:
         return self.start()
 
     def __exit__(self, *exc_info: Any) -> None:
@@ -228,9 +229,7 @@ class ScriptedChatServer:
                     "object": "chat.completion",
                     "created": 0,
                     "model": body.get("model", ""),
-                    "choices": [
-                        {"index": 0, "message": {"role": "assistant", "content": reply.text}, "finish_reason": "stop"}
-                    ],
+                    "choices": [{"index": 0, "message": {"role": "assistant", "content": reply.text}, "finish_reason": "stop"}],
                     "usage": dict(DEFAULT_USAGE if reply.usage is None else reply.usage),
                 }
             )

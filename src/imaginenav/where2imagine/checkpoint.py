@@ -122,9 +122,7 @@ def read_checkpoint_config(path: str | os.PathLike) -> dict[str, Any]:
     return json.loads(metadata["config"])
 
 
-def load_checkpoint(
-    path: str | os.PathLike, *, device: str | torch.device = "cpu"
-) -> tuple[Where2ImagineNet, dict[str, Any]]:
+def load_checkpoint(path: str | os.PathLike, *, device: str | torch.device = "cpu") -> tuple[Where2ImagineNet, dict[str, Any]]:
     """Rebuild the model of a checkpoint, in float32 and eval mode, with its config dict."""
     from safetensors.torch import load_file
 
@@ -132,8 +130,7 @@ def load_checkpoint(
     config = read_checkpoint_config(weights_path)
     if config.get("format") != CHECKPOINT_FORMAT:
         raise CheckpointError(
-            f"{weights_path} is not a Where2Imagine checkpoint (format {config.get('format')!r}, "
-            f"expected {CHECKPOINT_FORMAT!r})"
+            f"{weights_path} is not a Where2Imagine checkpoint (format {config.get('format')!r}, expected {CHECKPOINT_FORMAT!r})"
         )
     try:
         tensors = load_file(str(weights_path), device="cpu")

@@ -22,9 +22,9 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from imaginenav.world.config import SimConfig
 from imaginenav.core.files import atomic_write_text
 from imaginenav.world.categories import CATEGORIES, GOAL_CATEGORIES_HM3D
+from imaginenav.world.config import SimConfig
 from imaginenav.world.episode_generation import EpisodeGenerationConfig, generate_scene_dataset
 from imaginenav.world.episode_io import write_dataset
 from imaginenav.world.episode_schema import DatasetWriteError, ObjectNavDataset
@@ -105,7 +105,9 @@ def make_dataset(
             config=episode_config,
         )
         dataset.extend(part)
-        per_house.append({"scene_id": scene.scene_id, "seed": hseed, "episodes": len(part.episodes), "triangles": scene.mesh.num_triangles})
+        per_house.append(
+            {"scene_id": scene.scene_id, "seed": hseed, "episodes": len(part.episodes), "triangles": scene.mesh.num_triangles}
+        )
     write_dataset(dataset, root, split)
     visible = [bool(e.info.get("goal_visible_from_start", False)) for e in dataset.episodes]
     summary = {

@@ -162,16 +162,24 @@ def generate_episodes(
     scene_path = scene_path or f"{scene.scene_id}.glb"
     if goals_by_category is None:
         goals_by_category = build_goals_by_category(
-            scene, grid, categories=categories, scene_path=scene_path, view_point_radius=cfg.view_point_radius,
+            scene,
+            grid,
+            categories=categories,
+            scene_path=scene_path,
+            view_point_radius=cfg.view_point_radius,
             camera_height=cfg.camera_height,
         )
-    available = {g[0].object_category: key for key, g in goals_by_category.items() if g and goals_key(scene_path, g[0].object_category) == key}
+    available = {
+        g[0].object_category: key
+        for key, g in goals_by_category.items()
+        if g and goals_key(scene_path, g[0].object_category) == key
+    }
     wanted = sorted(categories) if categories is not None else sorted(available)
     usable = [c for c in wanted if c in available]
     if not usable:
-        raise EpisodeGenerationError(one_line(
-            f"scene {scene.scene_id!r} has no goal object with a view point for {', '.join(wanted) or 'any category'}"
-        ))
+        raise EpisodeGenerationError(
+            one_line(f"scene {scene.scene_id!r} has no goal object with a view point for {', '.join(wanted) or 'any category'}")
+        )
     largest = np.argwhere(grid.largest_component_mask)
     if len(largest) == 0:
         raise EpisodeGenerationError(f"scene {scene.scene_id!r} has no navigable cell")
@@ -214,7 +222,9 @@ def generate_episodes(
         if ratio < cfg.min_geodesic_to_euclid_ratio and rng.random() > _ratio_sample_rate(ratio):
             rejected["ratio"] += 1
             continue
-        visible = is_goal_visible_from(scene, grid, start, info["ids"], max_range=cfg.sensor_range, camera_height=cfg.camera_height)
+        visible = is_goal_visible_from(
+            scene, grid, start, info["ids"], max_range=cfg.sensor_range, camera_height=cfg.camera_height
+        )
         if visible:
             if visible_count + 1 > max_visible or rng.random() >= cfg.visible_keep_probability:
                 rejected["visible"] += 1
@@ -243,7 +253,12 @@ def generate_episodes(
         )
     if len(episodes) < num_episodes:
         logger.warning(
-            "%s: made %d of %d episodes in %d attempts (rejected: %s)", scene.scene_id, len(episodes), num_episodes, attempts, rejected
+            "%s: made %d of %d episodes in %d attempts (rejected: %s)",
+            scene.scene_id,
+            len(episodes),
+            num_episodes,
+            attempts,
+            rejected,
         )
     else:
         logger.debug("%s: %d episodes in %d attempts (rejected: %s)", scene.scene_id, len(episodes), attempts, rejected)
@@ -287,8 +302,15 @@ def generate_scene_dataset(
         present_goals = {g[0].object_category for g in goals.values() if g}
         draw_from = [c for c in episode_categories if c in present_goals] or None
     episodes = generate_episodes(
-        scene, grid, num_episodes=num_episodes, rng=rng, categories=draw_from, goals_by_category=goals, scene_path=scene_path,
-        first_episode_id=first_episode_id, config=cfg,
+        scene,
+        grid,
+        num_episodes=num_episodes,
+        rng=rng,
+        categories=draw_from,
+        goals_by_category=goals,
+        scene_path=scene_path,
+        first_episode_id=first_episode_id,
+        config=cfg,
     )
     present = sorted({g[0].object_category for g in goals.values() if g})
     if category_to_task_category_id is None:

@@ -160,7 +160,11 @@ def _require(obj: Any, key: str, where: str) -> Any:
 
 
 def _floats(value: Any, n: int, where: str, name: str) -> list[float]:
-    if not isinstance(value, (list, tuple)) or len(value) != n or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+    if (
+        not isinstance(value, (list, tuple))
+        or len(value) != n
+        or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+    ):
         raise DatasetFormatError(one_line(f"{where}: {name} must be a list of {n} numbers, got {value!r:.60}"))
     return [float(v) if isinstance(v, float) else v for v in value]
 
@@ -231,9 +235,15 @@ def _parse_file(path: Path, data: dict[str, Any], dataset: ObjectNavDataset) -> 
             raise DatasetFormatError(one_line(f"{where}: {name!r} must be an object"))
         maps[name] = value
     if set(maps["category_to_task_category_id"]) != set(maps["category_to_scene_annotation_category_id"]):
-        raise DatasetFormatError(one_line(f"{where}: category_to_task_category_id and category_to_scene_annotation_category_id have different categories"))
-    part = ObjectNavDataset(category_to_task_category_id=dict(maps["category_to_task_category_id"]),
-                            category_to_scene_annotation_category_id=dict(maps["category_to_scene_annotation_category_id"]))
+        raise DatasetFormatError(
+            one_line(
+                f"{where}: category_to_task_category_id and category_to_scene_annotation_category_id have different categories"
+            )
+        )
+    part = ObjectNavDataset(
+        category_to_task_category_id=dict(maps["category_to_task_category_id"]),
+        category_to_scene_annotation_category_id=dict(maps["category_to_scene_annotation_category_id"]),
+    )
 
     goals_raw = data.get("goals_by_category")
     if goals_raw is None:
@@ -275,15 +285,23 @@ def _parse_file(path: Path, data: dict[str, Any], dataset: ObjectNavDataset) -> 
             shortest_paths=raw.get("shortest_paths"),
         )
         if category not in task_ids:
-            raise UnknownGoalError(one_line(
-                f"{ewhere}: category {category!r} is not in category_to_task_category_id (has: {', '.join(sorted(task_ids)) or 'none'})"
-            ))
+            raise UnknownGoalError(
+                one_line(
+                    f"{ewhere}: category {category!r} is not in category_to_task_category_id (has: {', '.join(sorted(task_ids)) or 'none'})"
+                )
+            )
         goals = part.goals_by_category.get(episode.goals_key)
         if goals is None:
-            have = sorted(k[len(os.path.basename(scene_id)) + 1 :] for k in part.goals_by_category if k.startswith(os.path.basename(scene_id) + "_"))
-            raise UnknownGoalError(one_line(
-                f"{ewhere}: no goals for category {category!r} in scene {scene_id!r}; the file has goals for: {', '.join(have) or 'none'}"
-            ))
+            have = sorted(
+                k[len(os.path.basename(scene_id)) + 1 :]
+                for k in part.goals_by_category
+                if k.startswith(os.path.basename(scene_id) + "_")
+            )
+            raise UnknownGoalError(
+                one_line(
+                    f"{ewhere}: no goals for category {category!r} in scene {scene_id!r}; the file has goals for: {', '.join(have) or 'none'}"
+                )
+            )
         episode.goals = goals
         part.episodes.append(episode)
     try:
@@ -298,7 +316,9 @@ def read_dataset(root: str | os.PathLike, split: str | None = None) -> ObjectNav
     root = Path(root)
     if split is None or root.is_file():
         if not root.is_file():
-            raise DatasetNotFoundError(one_line(f"{root}: no such dataset file (give a .json.gz file, or a root folder and a split)"))
+            raise DatasetNotFoundError(
+                one_line(f"{root}: no such dataset file (give a .json.gz file, or a root folder and a split)")
+            )
         split_path = root
     else:
         split_path = root / split / f"{split}.json.gz"

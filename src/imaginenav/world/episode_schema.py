@@ -70,12 +70,9 @@ class UnknownGoalError(DatasetError, LookupError):
     """A goal category the dataset has no goals (or no task id) for."""
 
 
-
-
 def one_line(text: str) -> str:
     """``text`` with every run of whitespace (newlines included) made one space."""
     return " ".join(str(text).split())
-
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -218,7 +215,11 @@ class ObjectNavDataset:
         if goals is None:
             # Accept the scene's stem too (a scene id written with another folder or extension).
             stem = scene_basename(scene_id)
-            matches = [k for k in self.goals_by_category if scene_basename(k[: -len(category) - 1]) == stem and k.endswith("_" + category)]
+            matches = [
+                k
+                for k in self.goals_by_category
+                if scene_basename(k[: -len(category) - 1]) == stem and k.endswith("_" + category)
+            ]
             if len(matches) == 1:
                 goals = self.goals_by_category[matches[0]]
         if goals is None:
@@ -232,7 +233,11 @@ class ObjectNavDataset:
         """Add another dataset's episodes and goals (category maps must agree where they overlap)."""
         for name, mine, theirs in (
             ("category_to_task_category_id", self.category_to_task_category_id, other.category_to_task_category_id),
-            ("category_to_scene_annotation_category_id", self.category_to_scene_annotation_category_id, other.category_to_scene_annotation_category_id),
+            (
+                "category_to_scene_annotation_category_id",
+                self.category_to_scene_annotation_category_id,
+                other.category_to_scene_annotation_category_id,
+            ),
         ):
             clash = [c for c in theirs if c in mine and mine[c] != theirs[c]]
             if clash:
@@ -240,4 +245,3 @@ class ObjectNavDataset:
             mine.update(theirs)
         self.episodes.extend(other.episodes)
         self.goals_by_category.update(other.goals_by_category)
-

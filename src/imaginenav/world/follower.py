@@ -84,7 +84,10 @@ class ShortestPathFollower:
             return False
         for k in range(2, min(n + 1, len(acts) + 1)):
             prev = acts[-k]
-            if not ((prev == Action.TURN_RIGHT and last == Action.TURN_LEFT) or (prev == Action.TURN_LEFT and last == Action.TURN_RIGHT)):
+            if not (
+                (prev == Action.TURN_RIGHT and last == Action.TURN_LEFT)
+                or (prev == Action.TURN_LEFT and last == Action.TURN_RIGHT)
+            ):
                 return False
             last = prev
         return True

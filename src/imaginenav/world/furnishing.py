@@ -68,8 +68,9 @@ _SIDE_YAW = {"N": math.pi, "S": 0.0, "W": -math.pi / 2, "E": math.pi / 2}
 class RoomFurnisher:
     """Places furniture in one room, keeping it walkable."""
 
-    def __init__(self, rect: Rect, room_type: str, doors: list[Door], windows: list[Window], cfg: HouseConfig,
-                 rng: np.random.Generator) -> None:
+    def __init__(
+        self, rect: Rect, room_type: str, doors: list[Door], windows: list[Window], cfg: HouseConfig, rng: np.random.Generator
+    ) -> None:
         t = cfg.wall_thickness
         self.cfg, self.rng, self.room_type = cfg, rng, room_type
         self.x0, self.z0, self.x1, self.z1 = rect[0] + t / 2, rect[1] + t / 2, rect[2] - t / 2, rect[3] - t / 2
@@ -100,11 +101,19 @@ class RoomFurnisher:
             half = win.width / 2 + 0.05
             if win.axis == "x":
                 near = abs(win.z - rect[1]) < eps
-                zone = (win.x - half, self.z0, win.x + half, self.z0 + 0.5) if near else (win.x - half, self.z1 - 0.5, win.x + half, self.z1)
+                zone = (
+                    (win.x - half, self.z0, win.x + half, self.z0 + 0.5)
+                    if near
+                    else (win.x - half, self.z1 - 0.5, win.x + half, self.z1)
+                )
                 self.window_sides.add("N" if near else "S")
             else:
                 near = abs(win.x - rect[0]) < eps
-                zone = (self.x0, win.z - half, self.x0 + 0.5, win.z + half) if near else (self.x1 - 0.5, win.z - half, self.x1, win.z + half)
+                zone = (
+                    (self.x0, win.z - half, self.x0 + 0.5, win.z + half)
+                    if near
+                    else (self.x1 - 0.5, win.z - half, self.x1, win.z + half)
+                )
                 self.window_sides.add("W" if near else "E")
             self.window_zones.append((zone, win.sill))
         # Walkability grid: rows along z, columns along x; True where the agent's centre may not be.
@@ -117,8 +126,10 @@ class RoomFurnisher:
         self.zs = self.z0 + (np.arange(nz) + 0.5) * cell
         c = self.clearance
         self.blocked = (
-            (self.xs[None, :] < self.x0 + c) | (self.xs[None, :] > self.x1 - c)
-            | (self.zs[:, None] < self.z0 + c) | (self.zs[:, None] > self.z1 - c)
+            (self.xs[None, :] < self.x0 + c)
+            | (self.xs[None, :] > self.x1 - c)
+            | (self.zs[:, None] < self.z0 + c)
+            | (self.zs[:, None] > self.z1 - c)
         )
         self.door_cells = [self._cells(zone, 0.0) for zone in self.door_zones]
 
@@ -199,7 +210,7 @@ class RoomFurnisher:
         return len(self.items), self.blocked.copy()
 
     def restore(self, state: tuple[int, np.ndarray]) -> None:
-        del self.items[state[0]:]
+        del self.items[state[0] :]
         self.blocked = state[1]
 
     # -- poses
@@ -218,13 +229,16 @@ class RoomFurnisher:
 
     def sides_by_length(self, avoid_doors: bool = True) -> list[str]:
         sides = [str(s) for s in self.rng.permutation(["N", "S", "W", "E"])]
+
         def key(s: str) -> float:
             lo, hi = self.wall_span(s)
             return -(hi - lo) + (2.0 if avoid_doors and s in self.door_sides else 0.0)
+
         return sorted(sides, key=key)
 
-    def _along_candidates(self, side: str, w: float, d: float, h: float, base: float, corner: bool, centred: bool,
-                          limit: int) -> list[float]:
+    def _along_candidates(
+        self, side: str, w: float, d: float, h: float, base: float, corner: bool, centred: bool, limit: int
+    ) -> list[float]:
         """Positions along a wall to try: the preferred ones first, then those just clear of what is there."""
         lo, hi = self.wall_span(side)
         a_min, a_max = lo + w / 2 + 0.01, hi - w / 2 - 0.01
@@ -245,8 +259,12 @@ class RoomFurnisher:
         rects += [o.rect for o in self.items if o.base < base + h and base < o.top]
         structured = [a_min, a_max, (a_min + a_max) / 2]
         for r in rects:
-            near = {"N": r[1] < self.z0 + band, "S": r[3] > self.z1 - band, "W": r[0] < self.x0 + band,
-                    "E": r[2] > self.x1 - band}[side]
+            near = {
+                "N": r[1] < self.z0 + band,
+                "S": r[3] > self.z1 - band,
+                "W": r[0] < self.x0 + band,
+                "E": r[2] > self.x1 - band,
+            }[side]
             if near:
                 p, q = (r[0], r[2]) if side in ("N", "S") else (r[1], r[3])
                 structured += [p - 0.03 - w / 2, q + 0.03 + w / 2]
@@ -329,27 +347,49 @@ class RoomFurnisher:
                 return item
         return None
 
-    def try_on(self, support: _Item, category: str, size: tuple[float, float, float], offset: tuple[float, float] = (0.0, 0.0),
-               yaw: float | None = None, **fields) -> _Item | None:
+    def try_on(
+        self,
+        support: _Item,
+        category: str,
+        size: tuple[float, float, float],
+        offset: tuple[float, float] = (0.0, 0.0),
+        yaw: float | None = None,
+        **fields,
+    ) -> _Item | None:
         """Stand a thing on top of ``support``, ``offset`` in the support's local (x, z)."""
         c, s = math.cos(support.yaw), math.sin(support.yaw)
         x = support.x + c * offset[0] + s * offset[1]
         z = support.z - s * offset[0] + c * offset[1]
-        item = _Item(category, x, z, support.yaw if yaw is None else yaw, *size, base=support.top, blocks=False, reach=False,
-                     **fields)
+        item = _Item(
+            category, x, z, support.yaw if yaw is None else yaw, *size, base=support.top, blocks=False, reach=False, **fields
+        )
         sr, ir = support.rect, item.rect
         if ir[0] < sr[0] - 1e-6 or ir[1] < sr[1] - 1e-6 or ir[2] > sr[2] + 1e-6 or ir[3] > sr[3] + 1e-6:
             return None
         return item if self.add(item) else None
 
-    def try_in_front(self, anchor: _Item, category: str, size: tuple[float, float, float], distance: float,
-                     lateral: float = 0.0, turn: float = 0.0, **fields) -> _Item | None:
+    def try_in_front(
+        self,
+        anchor: _Item,
+        category: str,
+        size: tuple[float, float, float],
+        distance: float,
+        lateral: float = 0.0,
+        turn: float = 0.0,
+        **fields,
+    ) -> _Item | None:
         """Put a thing ``distance`` in front of ``anchor``'s front face (centre to face), turned by ``turn``."""
         fx, fz = -math.sin(anchor.yaw), -math.cos(anchor.yaw)
         rx, rz = math.cos(anchor.yaw), -math.sin(anchor.yaw)
         reach = anchor.depth / 2 + distance
-        item = _Item(category, anchor.x + fx * reach + rx * lateral, anchor.z + fz * reach + rz * lateral,
-                     anchor.yaw + turn, *size, **fields)
+        item = _Item(
+            category,
+            anchor.x + fx * reach + rx * lateral,
+            anchor.z + fz * reach + rz * lateral,
+            anchor.yaw + turn,
+            *size,
+            **fields,
+        )
         return item if self.add(item) else None
 
     # -- rooms
@@ -381,8 +421,16 @@ class RoomFurnisher:
         cw, cd, ch = chair_size
         gap = 0.06
         reach = max(w, d) / 2 + gap + cd
-        xs = np.linspace(self.x0 + reach, self.x1 - reach, 7) if self.x1 - self.x0 > 2 * reach else np.array([(self.x0 + self.x1) / 2])
-        zs = np.linspace(self.z0 + reach, self.z1 - reach, 7) if self.z1 - self.z0 > 2 * reach else np.array([(self.z0 + self.z1) / 2])
+        xs = (
+            np.linspace(self.x0 + reach, self.x1 - reach, 7)
+            if self.x1 - self.x0 > 2 * reach
+            else np.array([(self.x0 + self.x1) / 2])
+        )
+        zs = (
+            np.linspace(self.z0 + reach, self.z1 - reach, 7)
+            if self.z1 - self.z0 > 2 * reach
+            else np.array([(self.z0 + self.z1) / 2])
+        )
         cx, cz = (self.x0 + self.x1) / 2, (self.z0 + self.z1) / 2
         spots = [(float(x), float(z)) for x in xs for z in zs]
         jitter = rng.uniform(0.0, 0.3, len(spots))
@@ -475,14 +523,24 @@ class RoomFurnisher:
                 if rng.random() < 0.85:
                     ns_size = sample_size("nightstand", rng)
                     # Along the wall, +along is the bed's local -x when its back is to N or E.
-                    stand = self.try_wall("nightstand", ns_size, sides=[side], tries=1,
-                                          along=along + sign * (bed.width / 2 + 0.05 + ns_size[0] / 2))
+                    stand = self.try_wall(
+                        "nightstand", ns_size, sides=[side], tries=1, along=along + sign * (bed.width / 2 + 0.05 + ns_size[0] / 2)
+                    )
                     if stand is not None and rng.random() < 0.6:
                         self.try_on(stand, "lamp", sample_size("lamp", rng, "table"), round=True)
             if rng.random() < 0.6:
                 w, d, h = sample_size("picture", rng)
-                self.try_wall("picture", (w, d, h), sides=[side], tries=1, along=along, base=bed.height + 0.2,
-                              blocks=False, reach=False, gap=0.0)
+                self.try_wall(
+                    "picture",
+                    (w, d, h),
+                    sides=[side],
+                    tries=1,
+                    along=along,
+                    base=bed.height + 0.2,
+                    blocks=False,
+                    reach=False,
+                    gap=0.0,
+                )
         if rng.random() < 0.9:
             self.try_wall("wardrobe", sample_size("wardrobe", rng), tries=10)
         if self.width * self.depth > 11.0 and rng.random() < 0.35:
@@ -609,6 +667,7 @@ class RoomFurnisher:
 
 def goal_top_up(furnishers: list[RoomFurnisher], types: list[str], cfg: HouseConfig) -> None:
     """Add plants and chairs until enough goal categories are present."""
+
     def present() -> set[str]:
         return {item.category for f in furnishers for item in f.items} & set(GOAL_CATEGORIES_HM3D)
 

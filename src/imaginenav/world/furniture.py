@@ -18,7 +18,7 @@ returned axis-aligned box (world frame, 3-vectors) is the exact bound of what wa
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -37,16 +37,30 @@ Color = tuple[float, float, float]
 
 # Palettes: base albedos of real materials; each draw is jittered a little.
 WOOD_COLORS: tuple[Color, ...] = (
-    (0.55, 0.38, 0.22), (0.66, 0.49, 0.31), (0.42, 0.28, 0.17), (0.76, 0.62, 0.44), (0.32, 0.21, 0.13),
+    (0.55, 0.38, 0.22),
+    (0.66, 0.49, 0.31),
+    (0.42, 0.28, 0.17),
+    (0.76, 0.62, 0.44),
+    (0.32, 0.21, 0.13),
     (0.85, 0.78, 0.66),
 )
 FABRIC_COLORS: tuple[Color, ...] = (
-    (0.45, 0.47, 0.50), (0.25, 0.33, 0.48), (0.36, 0.45, 0.33), (0.70, 0.63, 0.52), (0.55, 0.24, 0.22),
-    (0.30, 0.30, 0.32), (0.62, 0.55, 0.70), (0.78, 0.72, 0.60),
+    (0.45, 0.47, 0.50),
+    (0.25, 0.33, 0.48),
+    (0.36, 0.45, 0.33),
+    (0.70, 0.63, 0.52),
+    (0.55, 0.24, 0.22),
+    (0.30, 0.30, 0.32),
+    (0.62, 0.55, 0.70),
+    (0.78, 0.72, 0.60),
 )
 LINEN_COLORS: tuple[Color, ...] = ((0.92, 0.92, 0.90), (0.85, 0.88, 0.93), (0.93, 0.88, 0.80), (0.80, 0.85, 0.80))
 PAINTED_COLORS: tuple[Color, ...] = (
-    (0.92, 0.92, 0.90), (0.20, 0.22, 0.25), (0.60, 0.68, 0.72), (0.82, 0.80, 0.74), (0.45, 0.52, 0.45),
+    (0.92, 0.92, 0.90),
+    (0.20, 0.22, 0.25),
+    (0.60, 0.68, 0.72),
+    (0.82, 0.80, 0.74),
+    (0.45, 0.52, 0.45),
 )
 METAL_COLORS: tuple[Color, ...] = ((0.72, 0.73, 0.75), (0.55, 0.56, 0.58), (0.88, 0.88, 0.86), (0.18, 0.18, 0.19))
 CERAMIC: Color = (0.94, 0.94, 0.93)
@@ -54,11 +68,20 @@ STONE_COLORS: tuple[Color, ...] = ((0.25, 0.25, 0.26), (0.80, 0.78, 0.74), (0.55
 LEAF_COLORS: tuple[Color, ...] = ((0.18, 0.45, 0.17), (0.25, 0.55, 0.20), (0.13, 0.36, 0.15), (0.35, 0.55, 0.22))
 POT_COLORS: tuple[Color, ...] = ((0.70, 0.38, 0.24), (0.90, 0.90, 0.88), (0.25, 0.25, 0.27), (0.55, 0.45, 0.35))
 BOOK_COLORS: tuple[Color, ...] = (
-    (0.60, 0.15, 0.12), (0.15, 0.25, 0.55), (0.20, 0.45, 0.25), (0.85, 0.75, 0.30), (0.90, 0.90, 0.85),
-    (0.20, 0.20, 0.22), (0.55, 0.35, 0.55),
+    (0.60, 0.15, 0.12),
+    (0.15, 0.25, 0.55),
+    (0.20, 0.45, 0.25),
+    (0.85, 0.75, 0.30),
+    (0.90, 0.90, 0.85),
+    (0.20, 0.20, 0.22),
+    (0.55, 0.35, 0.55),
 )
 RUG_COLORS: tuple[Color, ...] = (
-    (0.60, 0.22, 0.20), (0.25, 0.30, 0.50), (0.78, 0.72, 0.60), (0.35, 0.40, 0.35), (0.50, 0.45, 0.55),
+    (0.60, 0.22, 0.20),
+    (0.25, 0.30, 0.50),
+    (0.78, 0.72, 0.60),
+    (0.35, 0.40, 0.35),
+    (0.50, 0.45, 0.55),
 )
 SCREEN: Color = (0.03, 0.04, 0.07)
 DARK: Color = (0.07, 0.07, 0.08)
@@ -79,9 +102,7 @@ class LocalFrame:
     Keeps the exact world bound of everything it added.
     """
 
-    def __init__(
-        self, builder: MeshBuilder, center_xz, yaw: float, base: float, instance: int, category_id: int
-    ) -> None:
+    def __init__(self, builder: MeshBuilder, center_xz, yaw: float, base: float, instance: int, category_id: int) -> None:
         self.builder = builder
         self.origin = np.array([float(center_xz[0]), float(base), float(center_xz[1])])
         self.yaw = float(yaw)
@@ -124,14 +145,21 @@ class LocalFrame:
         """A vertical cylinder (a frustum with ``radius_top``) standing at local ``center_bottom``."""
         bottom = self.to_world(center_bottom)
         self.builder.add_cylinder(
-            bottom, radius, height, color, material, self.instance, self.category_id, segments=segments,
+            bottom,
+            radius,
+            height,
+            color,
+            material,
+            self.instance,
+            self.category_id,
+            segments=segments,
             radius_top=radius_top,
         )
         r = max(radius, radius if radius_top is None else radius_top)
         ang = np.linspace(0.0, 2.0 * math.pi, segments + 1)[:-1]
         ring = np.stack([bottom[0] + r * np.cos(ang), np.full_like(ang, bottom[1]), bottom[2] - r * np.sin(ang)], 1)
         self._grow(ring)
-        self._grow((ring + np.array([0.0, height, 0.0])))
+        self._grow(ring + np.array([0.0, height, 0.0]))
 
     def aabb(self) -> tuple[np.ndarray, np.ndarray]:
         """World (centre, size) of the parts added so far."""
@@ -211,8 +239,12 @@ def add_chair(builder, center_xz, yaw, instance, category_id, rng, *, width, dep
     leg = 0.04
     for sx in (-1, 1):
         for sz in (-1, 1):
-            f.box((sx * (w / 2 - leg / 2 - 0.01), (seat_h - 0.05) / 2, sz * (d / 2 - leg / 2 - 0.01)),
-                  (leg, seat_h - 0.05, leg), wood, Material.WOOD)
+            f.box(
+                (sx * (w / 2 - leg / 2 - 0.01), (seat_h - 0.05) / 2, sz * (d / 2 - leg / 2 - 0.01)),
+                (leg, seat_h - 0.05, leg),
+                wood,
+                Material.WOOD,
+            )
     f.box((0.0, seat_h - 0.025, 0.0), (w, 0.05, d), seat_color, seat_mat)
     # Side stretchers between the legs.
     for sx in (-1, 1):
@@ -226,8 +258,12 @@ def add_chair(builder, center_xz, yaw, instance, category_id, rng, *, width, dep
             f.box((sx * (w / 2 - 0.02), seat_h + back_h / 2, d / 2 - 0.02), (0.04, back_h, 0.04), wood, Material.WOOD)
         f.box((0.0, h - 0.05, d / 2 - 0.02), (w - 0.08, 0.1, 0.03), wood, Material.WOOD)
         for k in range(3):
-            f.box(((k - 1) * (w - 0.08) / 3.2, seat_h + (back_h - 0.1) / 2, d / 2 - 0.02), (0.04, back_h - 0.1, 0.02),
-                  wood, Material.WOOD)
+            f.box(
+                ((k - 1) * (w - 0.08) / 3.2, seat_h + (back_h - 0.1) / 2, d / 2 - 0.02),
+                (0.04, back_h - 0.1, 0.02),
+                wood,
+                Material.WOOD,
+            )
     return f.aabb()
 
 
@@ -239,15 +275,21 @@ def add_bed(builder, center_xz, yaw, instance, category_id, rng, *, width, depth
     leg_h = 0.1
     for sx in (-1, 1):
         for sz in (-1, 1):
-            f.box((sx * (w / 2 - 0.05), leg_h / 2, -0.04 + sz * ((d - 0.08) / 2 - 0.05)), (0.06, leg_h, 0.06), wood, Material.WOOD)
+            f.box(
+                (sx * (w / 2 - 0.05), leg_h / 2, -0.04 + sz * ((d - 0.08) / 2 - 0.05)), (0.06, leg_h, 0.06), wood, Material.WOOD
+            )
     f.box((0.0, leg_h + (frame_h - leg_h) / 2, -0.04), (w, frame_h - leg_h, d - 0.08), wood, Material.WOOD)
     mattress_h = 0.22
     linen = _pick(rng, LINEN_COLORS)
     f.box((0.0, frame_h + mattress_h / 2, -0.02), (w - 0.06, mattress_h, d - 0.16), linen, Material.FABRIC)
     # Duvet over the foot end, a little proud of the mattress.
     duvet_len = 0.62 * (d - 0.16)
-    f.box((0.0, frame_h + mattress_h / 2 + 0.02, -d / 2 + 0.05 + duvet_len / 2),
-          (w - 0.02, mattress_h + 0.04, duvet_len), _pick(rng, FABRIC_COLORS), Material.FABRIC)
+    f.box(
+        (0.0, frame_h + mattress_h / 2 + 0.02, -d / 2 + 0.05 + duvet_len / 2),
+        (w - 0.02, mattress_h + 0.04, duvet_len),
+        _pick(rng, FABRIC_COLORS),
+        Material.FABRIC,
+    )
     n_pillows = 2 if w > 1.2 else 1
     pillow_w = (w - 0.2) / n_pillows - 0.06
     for k in range(n_pillows):
@@ -267,22 +309,38 @@ def add_sofa(builder, center_xz, yaw, instance, category_id, rng, *, width, dept
         for sz in (-1, 1):
             f.box((sx * (w / 2 - 0.08), feet / 2, sz * (d / 2 - 0.08)), (0.05, feet, 0.05), DARK, Material.WOOD)
     f.box((0.0, feet + 0.17, 0.0), (w, 0.34, d), cloth, Material.FABRIC)
-    f.box((0.0, feet + 0.34 + (h - feet - 0.34) / 2, d / 2 - back_d / 2), (w, h - feet - 0.34, back_d),
-          _shade(cloth, 0.95), Material.FABRIC)
+    f.box(
+        (0.0, feet + 0.34 + (h - feet - 0.34) / 2, d / 2 - back_d / 2),
+        (w, h - feet - 0.34, back_d),
+        _shade(cloth, 0.95),
+        Material.FABRIC,
+    )
     for sx in (-1, 1):
-        f.box((sx * (w / 2 - arm_w / 2), feet + 0.34 + (arm_h - feet - 0.34) / 2, -back_d / 2),
-              (arm_w, arm_h - feet - 0.34, d - back_d), _shade(cloth, 0.92), Material.FABRIC)
+        f.box(
+            (sx * (w / 2 - arm_w / 2), feet + 0.34 + (arm_h - feet - 0.34) / 2, -back_d / 2),
+            (arm_w, arm_h - feet - 0.34, d - back_d),
+            _shade(cloth, 0.92),
+            Material.FABRIC,
+        )
     inner = w - 2 * arm_w
     n_cushions = 3 if inner > 1.5 else 2
     cushion_color = _shade(cloth, 1.08)
     back_top = h - feet - 0.34
     for k in range(n_cushions):
         cx = -inner / 2 + (k + 0.5) * inner / n_cushions
-        f.box((cx, feet + 0.34 + 0.05, -back_d / 2), (inner / n_cushions - 0.02, 0.10, d - back_d - 0.02),
-              cushion_color, Material.FABRIC)
+        f.box(
+            (cx, feet + 0.34 + 0.05, -back_d / 2),
+            (inner / n_cushions - 0.02, 0.10, d - back_d - 0.02),
+            cushion_color,
+            Material.FABRIC,
+        )
         # Back cushions lean on the back, up to a little below its top.
-        f.box((cx, feet + 0.44 + (back_top - 0.16) / 2, d / 2 - back_d - 0.06), (inner / n_cushions - 0.03, back_top - 0.16, 0.12),
-              cushion_color, Material.FABRIC)
+        f.box(
+            (cx, feet + 0.44 + (back_top - 0.16) / 2, d / 2 - back_d - 0.06),
+            (inner / n_cushions - 0.03, back_top - 0.16, 0.12),
+            cushion_color,
+            Material.FABRIC,
+        )
     return f.aabb()
 
 
@@ -339,8 +397,13 @@ def add_plant(builder, center_xz, yaw, instance, category_id, rng, *, width, dep
             size_y = min(0.3 * crown_h, crown_h * (1.0 - frac) + 0.05)
             y = pot_h + frac * crown_h
             y = min(y, height - size_y / 2)
-            f.box((0.0, y, 0.0), (side, size_y, side), _shade(leaf, float(rng.uniform(0.85, 1.15))),
-                  Material.PLAIN, yaw=float(rng.uniform(0, math.pi / 2)))
+            f.box(
+                (0.0, y, 0.0),
+                (side, size_y, side),
+                _shade(leaf, float(rng.uniform(0.85, 1.15))),
+                Material.PLAIN,
+                yaw=float(rng.uniform(0, math.pi / 2)),
+            )
     else:
         # Tall: stacked cones.
         n = 4
@@ -348,8 +411,9 @@ def add_plant(builder, center_xz, yaw, instance, category_id, rng, *, width, dep
         for k in range(n):
             y0 = pot_h + k * seg_h * 0.85
             cone_h = seg_h if k < n - 1 else height - y0
-            f.cylinder((0.0, y0, 0.0), radius * (1.0 - 0.18 * k), cone_h, _shade(leaf, 1.0 - 0.06 * k),
-                       segments=9, radius_top=0.02)
+            f.cylinder(
+                (0.0, y0, 0.0), radius * (1.0 - 0.18 * k), cone_h, _shade(leaf, 1.0 - 0.06 * k), segments=9, radius_top=0.02
+            )
     return f.aabb()
 
 
@@ -372,8 +436,12 @@ def add_table(builder, center_xz, yaw, instance, category_id, rng, *, width, dep
     leg = 0.06
     for sx in (-1, 1):
         for sz in (-1, 1):
-            f.box((sx * (w / 2 - leg / 2 - 0.04), (h - 0.04) / 2, sz * (d / 2 - leg / 2 - 0.04)), (leg, h - 0.04, leg),
-                  _shade(wood, 0.85), Material.WOOD)
+            f.box(
+                (sx * (w / 2 - leg / 2 - 0.04), (h - 0.04) / 2, sz * (d / 2 - leg / 2 - 0.04)),
+                (leg, h - 0.04, leg),
+                _shade(wood, 0.85),
+                Material.WOOD,
+            )
     return f.aabb()
 
 
@@ -386,12 +454,18 @@ def add_desk(builder, center_xz, yaw, instance, category_id, rng, *, width, dept
     panel = 0.03
     f.box((-side * (w / 2 - panel / 2), (h - 0.04) / 2, 0.0), (panel, h - 0.04, d - 0.04), _shade(top, 0.85), Material.WOOD)
     drawers_w = 0.42
-    f.box((side * (w / 2 - drawers_w / 2), (h - 0.04) / 2, 0.01), (drawers_w, h - 0.04, d - 0.06), _shade(top, 0.9), Material.WOOD)
+    f.box(
+        (side * (w / 2 - drawers_w / 2), (h - 0.04) / 2, 0.01), (drawers_w, h - 0.04, d - 0.06), _shade(top, 0.9), Material.WOOD
+    )
     for k in range(3):
         y = (k + 0.5) * (h - 0.06) / 3
         f.box((side * (w / 2 - drawers_w / 2), y, -d / 2 + 0.025), (0.12, 0.02, 0.02), METAL_COLORS[1], Material.METAL)
-    f.box((side * (panel - drawers_w) / 2, h - 0.25, d / 2 - 0.03), (w - panel - drawers_w, 0.3, 0.02), _shade(top, 0.8),
-          Material.WOOD)
+    f.box(
+        (side * (panel - drawers_w) / 2, h - 0.25, d / 2 - 0.03),
+        (w - panel - drawers_w, 0.3, 0.02),
+        _shade(top, 0.8),
+        Material.WOOD,
+    )
     return f.aabb()
 
 
@@ -402,8 +476,12 @@ def _doors(f: LocalFrame, w: float, d: float, y0: float, y1: float, n: int, colo
         cx = -w / 2 + (k + 0.5) * door_w
         f.box((cx, (y0 + y1) / 2, -d / 2 + 0.014), (door_w - 0.01, y1 - y0 - 0.01, 0.012), _shade(color, 1.06), material)
         hx = cx + (door_w / 2 - 0.06) * (1 if k % 2 == 0 else -1) if n > 1 else cx + door_w / 2 - 0.06
-        f.box((hx, (y0 + y1) / 2 + 0.2 * (y1 - y0) - 0.05, -d / 2 + 0.004), (0.02, min(0.12, 0.3 * (y1 - y0)), 0.008),
-              METAL_COLORS[0], Material.METAL)
+        f.box(
+            (hx, (y0 + y1) / 2 + 0.2 * (y1 - y0) - 0.05, -d / 2 + 0.004),
+            (0.02, min(0.12, 0.3 * (y1 - y0)), 0.008),
+            METAL_COLORS[0],
+            Material.METAL,
+        )
 
 
 def add_cabinet(builder, center_xz, yaw, instance, category_id, rng, *, width, depth, height, base=0.0):
@@ -441,8 +519,7 @@ def add_shelf(builder, center_xz, yaw, instance, category_id, rng, *, width, dep
             if x + run > inner_w / 2 - 0.02:
                 break
             book_h = float(rng.uniform(0.55, 0.85)) * (gap - board)
-            f.box((x + run / 2, y0 + book_h / 2, -0.01), (run, book_h, d - 0.08), _pick(rng, BOOK_COLORS, 0.05),
-                  Material.PLAIN)
+            f.box((x + run / 2, y0 + book_h / 2, -0.01), (run, book_h, d - 0.08), _pick(rng, BOOK_COLORS, 0.05), Material.PLAIN)
             x += run + float(rng.uniform(0.05, 0.2))
     return f.aabb()
 
@@ -516,8 +593,14 @@ def add_stove(builder, center_xz, yaw, instance, category_id, rng, *, width, dep
     f.box((0.0, top_y + 0.005, -0.03), (w - 0.04, 0.01, d - 0.1), DARK, Material.GLASS)
     for sx in (-1, 1):
         for sz in (-1, 1):
-            f.cylinder((sx * w / 4.4, top_y + 0.01, -0.03 + sz * (d - 0.1) / 4.4), 0.07 if sz < 0 else 0.055, 0.006,
-                       (0.18, 0.18, 0.18), Material.METAL, segments=8)
+            f.cylinder(
+                (sx * w / 4.4, top_y + 0.01, -0.03 + sz * (d - 0.1) / 4.4),
+                0.07 if sz < 0 else 0.055,
+                0.006,
+                (0.18, 0.18, 0.18),
+                Material.METAL,
+                segments=8,
+            )
     f.box((0.0, top_y + (h - top_y) / 2, d / 2 - 0.03), (w, h - top_y, 0.06), _shade(body, 0.9), Material.METAL)
     return f.aabb()
 
@@ -528,10 +611,18 @@ def add_lamp(builder, center_xz, yaw, instance, category_id, rng, *, width, dept
     metal = _pick(rng, METAL_COLORS, 0.02)
     shade_h = min(0.3, 0.45 * height)
     f.cylinder((0.0, 0.0, 0.0), 0.6 * r, 0.03, metal, Material.METAL, segments=8)
-    f.cylinder((0.0, 0.03, 0.0), 0.015 if height > 1.0 else 0.03, height - 0.03 - 0.6 * shade_h, metal, Material.METAL,
-               segments=6)
-    f.cylinder((0.0, height - shade_h, 0.0), r, shade_h, _pick(rng, LINEN_COLORS, 0.02), Material.FABRIC,
-               segments=10, radius_top=0.65 * r)
+    f.cylinder(
+        (0.0, 0.03, 0.0), 0.015 if height > 1.0 else 0.03, height - 0.03 - 0.6 * shade_h, metal, Material.METAL, segments=6
+    )
+    f.cylinder(
+        (0.0, height - shade_h, 0.0),
+        r,
+        shade_h,
+        _pick(rng, LINEN_COLORS, 0.02),
+        Material.FABRIC,
+        segments=10,
+        radius_top=0.65 * r,
+    )
     return f.aabb()
 
 
@@ -582,8 +673,7 @@ def add_picture(builder, center_xz, yaw, instance, category_id, rng, *, width, d
         bh = float(rng.uniform(0.25, 0.6)) * inner_h
         bx = float(rng.uniform(-(inner_w - bw) / 2, (inner_w - bw) / 2))
         by = h / 2 + float(rng.uniform(-(inner_h - bh) / 2, (inner_h - bh) / 2))
-        f.box((bx, by, -d / 2 + 0.0025 - 0.001 * k), (bw, bh, 0.001),
-              _pick(rng, RUG_COLORS + BOOK_COLORS, 0.08), Material.PAINT)
+        f.box((bx, by, -d / 2 + 0.0025 - 0.001 * k), (bw, bh, 0.001), _pick(rng, RUG_COLORS + BOOK_COLORS, 0.08), Material.PAINT)
     return f.aabb()
 
 

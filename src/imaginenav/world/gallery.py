@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 from PIL import Image
@@ -63,7 +63,9 @@ def _strip(images: list[np.ndarray], gap: int = 4) -> np.ndarray:
     return canvas
 
 
-def show_house(seed: int = 0, out_dir: Path = Path("outputs/house"), scene_path: str | None = None, sim: SimConfig | None = None) -> list[Path]:
+def show_house(
+    seed: int = 0, out_dir: Path = Path("outputs/house"), scene_path: str | None = None, sim: SimConfig | None = None
+) -> list[Path]:
     """Top-down map, a first-person view from each room, and a six-view panorama; returns the files."""
     sim = sim or SimConfig()
     scene = load_scene(scene_path) if scene_path else generate_house(seed)
@@ -73,7 +75,7 @@ def show_house(seed: int = 0, out_dir: Path = Path("outputs/house"), scene_path:
     poses = room_poses(scene, grid, np.random.default_rng(seed))
     views = _render(scene, poses, sim.sensor)
     paths = []
-    for k, ((pos, yaw, label), rendered) in enumerate(zip(poses, views)):
+    for k, ((_pos, _yaw, label), rendered) in enumerate(zip(poses, views)):
         path = out_dir / f"view_{k}_{label.split(' ')[0]}.png"
         Image.fromarray(rendered[0].rgb).save(path)
         paths.append(path)

@@ -87,15 +87,30 @@ def generate_house(seed: int, config: HouseConfig | None = None, scene_id: str |
         for item in f.items:
             instance = len(objects) + 1
             center, size = build_object(
-                item.category, builder, (item.x, item.z), item.yaw, instance, CATEGORIES[item.category], look_rng,
-                width=item.width, depth=item.depth, height=item.height, base=item.base,
+                item.category,
+                builder,
+                (item.x, item.z),
+                item.yaw,
+                instance,
+                CATEGORIES[item.category],
+                look_rng,
+                width=item.width,
+                depth=item.depth,
+                height=item.height,
+                base=item.base,
                 **{key: v for key, v in item.style.items() if key != "side"},
             )
             yaw = math.remainder(item.yaw, 2 * math.pi)
-            objects.append(ObjectAnnotation(
-                instance, item.category, room_ids[k], [round(float(v), 6) for v in center], [round(float(v), 6) for v in size],
-                math.pi if yaw == -math.pi else float(yaw),
-            ))
+            objects.append(
+                ObjectAnnotation(
+                    instance,
+                    item.category,
+                    room_ids[k],
+                    [round(float(v), 6) for v in center],
+                    [round(float(v), 6) for v in size],
+                    math.pi if yaw == -math.pi else float(yaw),
+                )
+            )
     rooms = [Room(room_ids[k], types[k], *rects[k]) for k in range(len(rects))]
     meta = {
         "generator": "imaginenav.world.house",
@@ -118,6 +133,7 @@ def generate_house(seed: int, config: HouseConfig | None = None, scene_id: str |
         seed=seed,
         meta=meta,
     )
-    logger.debug("house %s: %d rooms, %d objects, %d triangles", scene.scene_id, len(rooms), len(objects),
-                 scene.mesh.num_triangles)
+    logger.debug(
+        "house %s: %d rooms, %d objects, %d triangles", scene.scene_id, len(rooms), len(objects), scene.mesh.num_triangles
+    )
     return scene

@@ -93,4 +93,3 @@ class HouseConfig:
 def snap(value: float, step: float = 0.05) -> float:
     """``value`` rounded to a multiple of ``step`` (and to 4 decimals, so sums stay exact)."""
     return round(round(value / step) * step, 4)
-

@@ -94,8 +94,9 @@ def export_scene(scene: Scene, directory) -> Path:
         part.vertex_attributes["_TRIANGLE_INDEX"] = np.repeat(tris, 3).astype(np.float32)
         name = f"inst{instance}_cat{category}_mat{material}"
         tm_scene.add_geometry(part, node_name=name, geom_name=name)
-        group_table.append({"name": name, "instance": instance, "category": category, "material": material,
-                            "triangles": int(len(tris))})
+        group_table.append(
+            {"name": name, "instance": instance, "category": category, "material": material, "triangles": int(len(tris))}
+        )
     glb_bytes = tm_scene.export(file_type="glb", include_normals=True, unitize_normals=False)
 
     glb_path = directory / f"{scene.scene_id}.glb"
@@ -202,8 +203,7 @@ def _read_glb(path: Path, expected_triangles: int) -> SceneMesh:
         colors[index] = np.asarray(attrs["_COLOR_EXACT"], np.float32).reshape(-1, 3)[faces]
         tri_ids[index] = [int(v) for v in match.groups()]
     if not seen.all():
-        raise SceneFormatError(
-            f"{path}: holds {int(seen.sum())} of the {n_tri} triangles its annotation file announces")
+        raise SceneFormatError(f"{path}: holds {int(seen.sum())} of the {n_tri} triangles its annotation file announces")
     return SceneMesh(
         positions.reshape(-1, 3),
         normals.reshape(-1, 3),

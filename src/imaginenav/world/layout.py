@@ -101,7 +101,13 @@ def _layout(rng: np.random.Generator, cfg: HouseConfig, n_rooms: int) -> tuple[l
 
 def _assign_types(rng: np.random.Generator, rects: list[Rect], hallway: int | None) -> list[str]:
     others = [k for k in range(len(rects)) if k != hallway]
-    extras = ["kitchen", *(str(t) for t in rng.permutation(["bedroom", "dining_room", "office"])), "bathroom", "bedroom", "office"]
+    extras = [
+        "kitchen",
+        *(str(t) for t in rng.permutation(["bedroom", "dining_room", "office"])),
+        "bathroom",
+        "bedroom",
+        "office",
+    ]
     wanted = (["living_room", "bedroom", "bathroom"] + extras)[: len(others)]
     ranked = sorted(
         wanted,
@@ -186,8 +192,11 @@ def _connect(rng: np.random.Generator, cfg: HouseConfig, walls: list[SharedWall]
     if rng.random() < cfg.extra_door_probability:
         pairs = {(walls[e].a, walls[e].b) for e in chosen}
         loops = [
-            e for e in range(len(walls))
-            if e not in chosen and (walls[e].a, walls[e].b) not in pairs and "bathroom" not in (types[walls[e].a], types[walls[e].b])
+            e
+            for e in range(len(walls))
+            if e not in chosen
+            and (walls[e].a, walls[e].b) not in pairs
+            and "bathroom" not in (types[walls[e].a], types[walls[e].b])
         ]
         if loops:
             chosen.append(loops[int(rng.integers(len(loops)))])
@@ -208,11 +217,20 @@ class Window:
     room: int
 
     def to_dict(self, room_ids: list[str]) -> dict:
-        return {"x": self.x, "z": self.z, "width": self.width, "axis": self.axis, "sill": self.sill, "top": self.top,
-                "room": room_ids[self.room]}
+        return {
+            "x": self.x,
+            "z": self.z,
+            "width": self.width,
+            "axis": self.axis,
+            "sill": self.sill,
+            "top": self.top,
+            "room": room_ids[self.room],
+        }
 
 
-def place_windows(rng: np.random.Generator, cfg: HouseConfig, rects: list[Rect], types: list[str], footprint: Rect) -> list[Window]:
+def place_windows(
+    rng: np.random.Generator, cfg: HouseConfig, rects: list[Rect], types: list[str], footprint: Rect
+) -> list[Window]:
     eps = 1e-6
     windows = []
     for k, (x0, z0, x1, z1) in enumerate(rects):
@@ -248,9 +266,7 @@ def place_windows(rng: np.random.Generator, cfg: HouseConfig, rects: list[Rect],
     return windows
 
 
-def plan_layout(
-    rng: np.random.Generator, cfg: HouseConfig, seed: int
-) -> tuple[list[Rect], Rect, list[str], list[SharedWall]]:
+def plan_layout(rng: np.random.Generator, cfg: HouseConfig, seed: int) -> tuple[list[Rect], Rect, list[str], list[SharedWall]]:
     """Rooms, their types and the walls that get a door: ``(rects, footprint, types, connections)``.
 
     Tries up to ``cfg.max_layout_attempts`` layouts; raises ``HouseGenerationError`` (naming

@@ -18,7 +18,8 @@ successive positions.
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -47,11 +48,11 @@ def success(called_stop: bool, distance_to_goal: float, success_distance: float 
 
 
 def _path_ratio(shortest_path_length: float, path_length: float) -> float:
-    l, p = float(shortest_path_length), float(path_length)
-    if l < 0 or p < 0 or not math.isfinite(l):
-        raise ValueError(f"path lengths must be finite and non-negative, got shortest={l}, taken={p}")
-    denom = max(p, l)
-    return 1.0 if denom == 0.0 else l / denom
+    shortest, taken = float(shortest_path_length), float(path_length)
+    if shortest < 0 or taken < 0 or not math.isfinite(shortest):
+        raise ValueError(f"path lengths must be finite and non-negative, got shortest={shortest}, taken={taken}")
+    denom = max(taken, shortest)
+    return 1.0 if denom == 0.0 else shortest / denom
 
 
 def spl(success: float, shortest_path_length: float, path_length: float) -> float:

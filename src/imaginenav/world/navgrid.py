@@ -175,7 +175,9 @@ class NavGrid:
         t0 = time.perf_counter()
         mesh = scene.mesh
         if floor_category not in scene.categories:
-            raise NavGridError(f"scene {scene.scene_id!r} has no {floor_category!r} category (has: {', '.join(sorted(scene.categories))})")
+            raise NavGridError(
+                f"scene {scene.scene_id!r} has no {floor_category!r} category (has: {', '.join(sorted(scene.categories))})"
+            )
         floor_id = scene.categories[floor_category]
         tris = mesh.triangles().astype(np.float64)
         tri_cat = mesh.triangle_category()
@@ -186,7 +188,9 @@ class NavGrid:
         near_zero = np.abs(ys).max(axis=1) <= floor_search_height
         floor_candidates = (tri_cat == floor_id) & horizontal & near_zero & (norm > 1e-12)
         if not floor_candidates.any():
-            raise NavGridError(f"scene {scene.scene_id!r} has no horizontal {floor_category!r} triangles within {floor_search_height} m of y = 0")
+            raise NavGridError(
+                f"scene {scene.scene_id!r} has no horizontal {floor_category!r} triangles within {floor_search_height} m of y = 0"
+            )
         # The walking surface is the top of the floor slabs: the highest floor plane near y = 0.
         floor_y = float(ys[floor_candidates].max())
         floor_tris = tris[floor_candidates & (np.abs(ys - floor_y).max(axis=1) <= 0.02)]
@@ -200,11 +204,18 @@ class NavGrid:
         obstacle = rasterize_triangles(
             others, origin, cell, (height, width), floor_y + obstacle_min_height + 1e-6, floor_y + agent_height
         )
-        grid = NavGrid(floor, obstacle, cell=cell, origin=origin, floor_y=floor_y, agent_radius=agent_radius, agent_height=agent_height)
+        grid = NavGrid(
+            floor, obstacle, cell=cell, origin=origin, floor_y=floor_y, agent_radius=agent_radius, agent_height=agent_height
+        )
         grid.meta.update(scene_id=scene.scene_id, build_seconds=time.perf_counter() - t0)
         logger.debug(
             "navgrid %s: %dx%d cells, %d navigable, %d components, %.3f s",
-            scene.scene_id, height, width, int(grid.navigable.sum()), grid.num_components, grid.meta["build_seconds"],
+            scene.scene_id,
+            height,
+            width,
+            int(grid.navigable.sum()),
+            grid.num_components,
+            grid.meta["build_seconds"],
         )
         return grid
 
@@ -486,7 +497,8 @@ class NavGrid:
         order.reverse()
         pts = nodes[order]
         world = np.stack(
-            [self.origin[0] + pts[:, 1] * self.cell, np.full(len(pts), self.floor_y), self.origin[1] + pts[:, 0] * self.cell], axis=1
+            [self.origin[0] + pts[:, 1] * self.cell, np.full(len(pts), self.floor_y), self.origin[1] + pts[:, 0] * self.cell],
+            axis=1,
         )
         world[0], world[-1] = start, end
         return world
@@ -581,7 +593,7 @@ class NavGrid:
         ni = np.clip(mid[0], rows, rows + 1)[:, None]
         nj = np.clip(mid[1], cols, cols + 1)[None, :]
         in_circle = (ni - mid[0]) ** 2 + (nj - mid[1]) ** 2 <= radius**2
-        region = self.navigable[lo[0]:hi[0], lo[1]:hi[1]] & in_circle
+        region = self.navigable[lo[0] : hi[0], lo[1] : hi[1]] & in_circle
         si, sj = int(math.floor(a[0])) - lo[0], int(math.floor(a[1])) - lo[1]
         if not (0 <= si < region.shape[0] and 0 <= sj < region.shape[1]) or not region[si, sj]:
             return start

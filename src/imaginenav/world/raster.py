@@ -230,4 +230,3 @@ def rays_clear(
             first_block = np.where(hit_block.any(axis=1), hit_block.argmax(axis=1), samples + 1)
             result[sel] = first_block > first_stop
     return result
-

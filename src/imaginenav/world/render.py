@@ -242,7 +242,9 @@ def material_patterns(size: int = _PATTERN_SIZE, seed: int = 0) -> np.ndarray:
     return patterns
 
 
-def projection_matrix(intrinsics: Intrinsics, near: float = NEAR_PLANE, far: float = FAR_PLANE, flip_y: bool = False) -> np.ndarray:
+def projection_matrix(
+    intrinsics: Intrinsics, near: float = NEAR_PLANE, far: float = FAR_PLANE, flip_y: bool = False
+) -> np.ndarray:
     """OpenGL projection (camera looks down -z) of a pinhole camera with these intrinsics.
 
     Pixel ``(u, v)`` with ``v`` down maps to NDC ``x = 2u/W - 1``, ``y = 1 - 2v/H``; with ``flip_y``
@@ -279,9 +281,7 @@ def _invert_affine(matrix: np.ndarray) -> np.ndarray:
 _IDENTITY3 = np.eye(3)
 _BOTTOM_ROW = np.array([0.0, 0.0, 0.0, 1.0])
 # Clip-matrix row combinations giving the frustum planes: left, right, bottom, top, near, far.
-_FRUSTUM_ROWS = np.array(
-    [[1, 0, 0, 1], [-1, 0, 0, 1], [0, 1, 0, 1], [0, -1, 0, 1], [0, 0, 1, 1], [0, 0, -1, 1]], dtype=float
-)
+_FRUSTUM_ROWS = np.array([[1, 0, 0, 1], [-1, 0, 0, 1], [0, 1, 0, 1], [0, -1, 0, 1], [0, 0, 1, 1], [0, 0, -1, 1]], dtype=float)
 
 
 def _validate_mesh(mesh: SceneMesh) -> None:
@@ -361,11 +361,15 @@ class Renderer:
         try:
             import moderngl
         except ImportError as exc:
-            raise RendererUnavailableError(f"moderngl is not installed ({exc}); `pip install moderngl`, then {EGL_INSTALL_HINT}") from exc
+            raise RendererUnavailableError(
+                f"moderngl is not installed ({exc}); `pip install moderngl`, then {EGL_INSTALL_HINT}"
+            ) from exc
         try:
             ctx = moderngl.create_standalone_context(backend="egl", require=330)
         except Exception as exc:
-            raise RendererUnavailableError(f"no headless EGL OpenGL 3.3 context could be made ({exc}); {EGL_INSTALL_HINT}") from exc
+            raise RendererUnavailableError(
+                f"no headless EGL OpenGL 3.3 context could be made ({exc}); {EGL_INSTALL_HINT}"
+            ) from exc
         logger.debug("EGL context: %s, GL %s", ctx.info.get("GL_RENDERER"), ctx.version_code)
         return ctx
 
@@ -515,7 +519,18 @@ class Renderer:
         if self._ctx is None:
             return
         with self._ctx:
-            for name in ("_vao", "_vbo", "_patterns", "_fbo", "_depth_clear_fbo", "_color_target", "_depth_target", "_id_target", "_depth_buffer", "_program"):
+            for name in (
+                "_vao",
+                "_vbo",
+                "_patterns",
+                "_fbo",
+                "_depth_clear_fbo",
+                "_color_target",
+                "_depth_target",
+                "_id_target",
+                "_depth_buffer",
+                "_program",
+            ):
                 obj = getattr(self, name, None)
                 if obj is not None:
                     obj.release()
@@ -523,7 +538,7 @@ class Renderer:
         self._ctx.release()
         self._ctx = None
 
-    def __enter__(self) -> "Renderer":
+    def __enter__(self) -> Renderer:
         return self
 
     def __exit__(self, *exc_info: object) -> None:

@@ -64,7 +64,7 @@ class SceneMesh:
         return int(self.positions.shape[0] // 3)
 
     @staticmethod
-    def empty() -> "SceneMesh":
+    def empty() -> SceneMesh:
         return SceneMesh(
             np.zeros((0, 3), np.float32),
             np.zeros((0, 3), np.float32),
@@ -84,7 +84,7 @@ class SceneMesh:
         """(T, 3, 3) vertex positions per triangle."""
         return self.positions.reshape(-1, 3, 3)
 
-    def select(self, triangle_mask: np.ndarray) -> "SceneMesh":
+    def select(self, triangle_mask: np.ndarray) -> SceneMesh:
         vmask = np.repeat(np.asarray(triangle_mask, bool), 3)
         return SceneMesh(
             self.positions[vmask],
@@ -96,11 +96,14 @@ class SceneMesh:
         )
 
     @staticmethod
-    def concatenate(meshes: list["SceneMesh"]) -> "SceneMesh":
+    def concatenate(meshes: list[SceneMesh]) -> SceneMesh:
         if not meshes:
             return SceneMesh.empty()
         return SceneMesh(
-            *(np.concatenate([getattr(m, f) for m in meshes]) for f in ("positions", "normals", "colors", "material", "instance", "category"))
+            *(
+                np.concatenate([getattr(m, f) for m in meshes])
+                for f in ("positions", "normals", "colors", "material", "instance", "category")
+            )
         )
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -143,7 +146,9 @@ class MeshBuilder:
             n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
             n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
             normals = np.repeat(n[:, None, :], 3, axis=1)
-        self._chunks.append((tris.reshape(-1, 3), np.asarray(normals, np.float32).reshape(-1, 3), tuple(color), material, instance, category))
+        self._chunks.append(
+            (tris.reshape(-1, 3), np.asarray(normals, np.float32).reshape(-1, 3), tuple(color), material, instance, category)
+        )
 
     def add_box(
         self,
@@ -165,7 +170,7 @@ class MeshBuilder:
         c, s = math.cos(yaw), math.sin(yaw)
         rot = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
         tris = []
-        for k, (axis, sign, corners) in enumerate(_CUBE_FACES):
+        for k, (_axis, _sign, corners) in enumerate(_CUBE_FACES):
             if faces is not None and not faces[k]:
                 continue
             p = (corners * size) @ rot.T + center
@@ -239,8 +244,15 @@ class ObjectAnnotation:
         }
 
     @staticmethod
-    def from_dict(d: dict[str, Any]) -> "ObjectAnnotation":
-        return ObjectAnnotation(int(d["instance_id"]), str(d["category"]), str(d["room"]), list(d["center"]), list(d["size"]), float(d.get("yaw", 0.0)))
+    def from_dict(d: dict[str, Any]) -> ObjectAnnotation:
+        return ObjectAnnotation(
+            int(d["instance_id"]),
+            str(d["category"]),
+            str(d["room"]),
+            list(d["center"]),
+            list(d["size"]),
+            float(d.get("yaw", 0.0)),
+        )
 
 
 @dataclass
@@ -259,7 +271,7 @@ class Room:
         return {"room_id": self.room_id, "room_type": self.room_type, "rect": [self.xmin, self.zmin, self.xmax, self.zmax]}
 
     @staticmethod
-    def from_dict(d: dict[str, Any]) -> "Room":
+    def from_dict(d: dict[str, Any]) -> Room:
         return Room(str(d["room_id"]), str(d["room_type"]), *(float(v) for v in d["rect"]))
 
 
@@ -278,7 +290,7 @@ class Door:
         return {"x": self.x, "z": self.z, "width": self.width, "axis": self.axis, "rooms": list(self.rooms)}
 
     @staticmethod
-    def from_dict(d: dict[str, Any]) -> "Door":
+    def from_dict(d: dict[str, Any]) -> Door:
         return Door(float(d["x"]), float(d["z"]), float(d["width"]), str(d["axis"]), tuple(d.get("rooms", ("", ""))))
 
 

@@ -33,8 +33,14 @@ _FLOOR_COLORS = {
     Material.TILE: ((0.80, 0.80, 0.78), (0.70, 0.68, 0.64), (0.55, 0.56, 0.58), (0.85, 0.82, 0.74)),
 }
 _WALL_COLORS = (
-    (0.92, 0.91, 0.87), (0.86, 0.86, 0.84), (0.90, 0.85, 0.74), (0.78, 0.85, 0.88), (0.80, 0.87, 0.78),
-    (0.93, 0.88, 0.72), (0.88, 0.80, 0.78), (0.75, 0.76, 0.80),
+    (0.92, 0.91, 0.87),
+    (0.86, 0.86, 0.84),
+    (0.90, 0.85, 0.74),
+    (0.78, 0.85, 0.88),
+    (0.80, 0.87, 0.78),
+    (0.93, 0.88, 0.72),
+    (0.88, 0.80, 0.78),
+    (0.75, 0.76, 0.80),
 )
 _BATH_WALL_COLORS = ((0.90, 0.93, 0.95), (0.82, 0.90, 0.92), (0.94, 0.94, 0.92))
 _CEILING_COLOR = (0.95, 0.95, 0.94)
@@ -47,7 +53,6 @@ class _Opening:
     hi: float
     solid: tuple[tuple[float, float], ...]
     """Vertical ranges that stay wall inside the opening."""
-
 
 
 def _room_edges(rect: Rect, t: float) -> list[tuple[str, str, float, float, float]]:
@@ -79,10 +84,17 @@ def add_structure(
         floor_material = _FLOOR_MATERIAL[types[k]]
         palette = _FLOOR_COLORS[floor_material]
         floor_color = palette[int(rng.integers(len(palette)))]
-        builder.add_box(((x0 + x1) / 2, -0.025, (z0 + z1) / 2), (x1 - x0, 0.05, z1 - z0), floor_color, floor_material,
-                        0, cat["floor"])
-        builder.add_box(((x0 + x1) / 2, height + 0.025, (z0 + z1) / 2), (x1 - x0, 0.05, z1 - z0), _CEILING_COLOR,
-                        Material.PAINT, 0, cat["ceiling"])
+        builder.add_box(
+            ((x0 + x1) / 2, -0.025, (z0 + z1) / 2), (x1 - x0, 0.05, z1 - z0), floor_color, floor_material, 0, cat["floor"]
+        )
+        builder.add_box(
+            ((x0 + x1) / 2, height + 0.025, (z0 + z1) / 2),
+            (x1 - x0, 0.05, z1 - z0),
+            _CEILING_COLOR,
+            Material.PAINT,
+            0,
+            cat["ceiling"],
+        )
         bathroom = types[k] == "bathroom"
         wall_palette = _BATH_WALL_COLORS if bathroom else _WALL_COLORS
         wall_color = wall_palette[int(rng.integers(len(wall_palette)))]
@@ -125,8 +137,16 @@ def add_structure(
         _add_door_frame(builder, door, cfg, trim)
 
 
-def _box_on_line(builder: MeshBuilder, axis: str, along: tuple[float, float], across: tuple[float, float],
-                 ys: tuple[float, float], color, material: int, category: int) -> None:
+def _box_on_line(
+    builder: MeshBuilder,
+    axis: str,
+    along: tuple[float, float],
+    across: tuple[float, float],
+    ys: tuple[float, float],
+    color,
+    material: int,
+    category: int,
+) -> None:
     a, b = along
     c0, c1 = across
     size_y = ys[1] - ys[0]
@@ -142,22 +162,38 @@ def _add_window(builder: MeshBuilder, win: Window, rect: Rect, t: float, trim) -
     inward = 1.0 if abs(line - (rect[1] if win.axis == "x" else rect[0])) < 1e-6 else -1.0
     mid = line + inward * t / 4
     half = win.width / 2
-    _box_on_line(builder, win.axis, (c - half, c + half), (mid - 0.01, mid + 0.01), (win.sill, win.top),
-                 (0.72, 0.82, 0.90), Material.GLASS, cat)
+    _box_on_line(
+        builder,
+        win.axis,
+        (c - half, c + half),
+        (mid - 0.01, mid + 0.01),
+        (win.sill, win.top),
+        (0.72, 0.82, 0.90),
+        Material.GLASS,
+        cat,
+    )
     bar_across = tuple(sorted((mid - inward * 0.02, mid + inward * 0.03)))  # flush outside, proud inside
     bar = 0.05
     _box_on_line(builder, win.axis, (c - half, c - half + bar), bar_across, (win.sill, win.top), trim, Material.PAINT, cat)
     _box_on_line(builder, win.axis, (c + half - bar, c + half), bar_across, (win.sill, win.top), trim, Material.PAINT, cat)
-    _box_on_line(builder, win.axis, (c - half + bar, c + half - bar), bar_across, (win.top - bar, win.top), trim,
-                 Material.PAINT, cat)
+    _box_on_line(
+        builder, win.axis, (c - half + bar, c + half - bar), bar_across, (win.top - bar, win.top), trim, Material.PAINT, cat
+    )
     if win.width > 1.0:
-        _box_on_line(builder, win.axis, (c - 0.025, c + 0.025), bar_across, (win.sill, win.top - bar), trim,
-                     Material.PAINT, cat)
+        _box_on_line(builder, win.axis, (c - 0.025, c + 0.025), bar_across, (win.sill, win.top - bar), trim, Material.PAINT, cat)
     # A sill board, proud of the wall on the room's side.
     inner_face = line + inward * t / 2
     sill_across = tuple(sorted((mid, inner_face + inward * 0.05)))
-    _box_on_line(builder, win.axis, (c - half - 0.04, c + half + 0.04), sill_across, (win.sill - 0.02, win.sill + 0.02),
-                 trim, Material.PAINT, cat)
+    _box_on_line(
+        builder,
+        win.axis,
+        (c - half - 0.04, c + half + 0.04),
+        sill_across,
+        (win.sill - 0.02, win.sill + 0.02),
+        trim,
+        Material.PAINT,
+        cat,
+    )
 
 
 def _add_door_frame(builder: MeshBuilder, door: Door, cfg: HouseConfig, trim) -> None:
@@ -167,6 +203,13 @@ def _add_door_frame(builder: MeshBuilder, door: Door, cfg: HouseConfig, trim) ->
     across = (line - cfg.wall_thickness / 2 - 0.02, line + cfg.wall_thickness / 2 + 0.02)
     _box_on_line(builder, door.axis, (c - half - JAMB, c - half), across, (0.0, cfg.door_height), trim, Material.WOOD, cat)
     _box_on_line(builder, door.axis, (c + half, c + half + JAMB), across, (0.0, cfg.door_height), trim, Material.WOOD, cat)
-    _box_on_line(builder, door.axis, (c - half - JAMB, c + half + JAMB), across,
-                 (cfg.door_height, cfg.door_height + JAMB), trim, Material.WOOD, cat)
-
+    _box_on_line(
+        builder,
+        door.axis,
+        (c - half - JAMB, c + half + JAMB),
+        across,
+        (cfg.door_height, cfg.door_height + JAMB),
+        trim,
+        Material.WOOD,
+        cat,
+    )

@@ -17,8 +17,8 @@ Optional overlays, all in world coordinates:
 from __future__ import annotations
 
 import logging
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
@@ -38,6 +38,7 @@ ROOM_COLORS: dict[str, str] = {
     "hallway": "#eeeeee",
 }
 """Light fill per room type."""
+
 
 def _xz(points, name: str) -> np.ndarray:
     """(N, 2) world (x, z) from (N, 2) x,z or (N, 3) x,y,z points."""
@@ -136,12 +137,23 @@ def draw_topdown(
 
     # Rooms.
     room_patches = [Rectangle((r.xmin, r.zmin), r.xmax - r.xmin, r.zmax - r.zmin) for r in scene.rooms]
-    ax.add_collection(PatchCollection(room_patches, facecolors=[ROOM_COLORS.get(r.room_type, "#f4f4f4") for r in scene.rooms],
-                                      edgecolors="none", zorder=0))
+    ax.add_collection(
+        PatchCollection(
+            room_patches, facecolors=[ROOM_COLORS.get(r.room_type, "#f4f4f4") for r in scene.rooms], edgecolors="none", zorder=0
+        )
+    )
     for r in scene.rooms:
-        ax.text((r.xmin + r.xmax) / 2, (r.zmin + r.zmax) / 2, r.room_type.replace("_", " "), ha="center", va="center",
-                fontsize=8, color="#444444", zorder=6,
-                bbox={"boxstyle": "round,pad=0.15", "facecolor": "white", "edgecolor": "none", "alpha": 0.6})
+        ax.text(
+            (r.xmin + r.xmax) / 2,
+            (r.zmin + r.zmax) / 2,
+            r.room_type.replace("_", " "),
+            ha="center",
+            va="center",
+            fontsize=8,
+            color="#444444",
+            zorder=6,
+            bbox={"boxstyle": "round,pad=0.15", "facecolor": "white", "edgecolor": "none", "alpha": 0.6},
+        )
 
     # Navigable overlay.
     if navigable is not None:
@@ -152,8 +164,13 @@ def draw_topdown(
         rgba[nav] = (0.2, 0.7, 0.3, 0.28)
         gx, gz = float(grid_origin[0]), float(grid_origin[1])
         cell = float(grid_cell)
-        ax.imshow(rgba, extent=(gx, gx + nav.shape[1] * cell, gz + nav.shape[0] * cell, gz), origin="upper",
-                  interpolation="nearest", zorder=2)
+        ax.imshow(
+            rgba,
+            extent=(gx, gx + nav.shape[1] * cell, gz + nav.shape[0] * cell, gz),
+            origin="upper",
+            interpolation="nearest",
+            zorder=2,
+        )
 
     # Objects, lower things first so that things standing on others show on top.
     colors = _category_colors(scene.categories)
@@ -170,8 +187,9 @@ def draw_topdown(
         if obj.category not in present:
             present.append(obj.category)
     if obj_patches:
-        ax.add_collection(PatchCollection(obj_patches, facecolors=obj_faces, edgecolors=obj_edges, linewidths=obj_widths,
-                                          alpha=0.9, zorder=3))
+        ax.add_collection(
+            PatchCollection(obj_patches, facecolors=obj_faces, edgecolors=obj_edges, linewidths=obj_widths, alpha=0.9, zorder=3)
+        )
 
     # Walls, doorways and windows.
     ax.add_collection(LineCollection(wall_segments(scene.rooms, scene.doors), colors="#222222", linewidths=2.2, zorder=4))
@@ -201,8 +219,9 @@ def draw_topdown(
         for name, points in view_points.items():
             pts = _xz(points, f"view_points[{name!r}]")
             if len(pts):
-                ax.scatter(pts[:, 0], pts[:, 1], s=6, color=vp_cmap[name], marker="s", alpha=0.7, zorder=6,
-                           label=f"view points: {name}")
+                ax.scatter(
+                    pts[:, 0], pts[:, 1], s=6, color=vp_cmap[name], marker="s", alpha=0.7, zorder=6, label=f"view points: {name}"
+                )
     if trajectory is not None:
         traj = _xz(trajectory, "trajectory")
         if len(traj):
@@ -213,25 +232,55 @@ def draw_topdown(
         if wps.ndim != 2 or wps.shape[1] not in (2, 3):
             raise ValueError(f"draw_topdown: waypoints must be (N, 2) (x, z) or (N, 3) (x, z, chosen), got shape {wps.shape}")
         chosen = wps[:, 2] != 0 if wps.shape[1] == 3 else np.zeros(len(wps), bool)
-        ax.scatter(wps[:, 0], wps[:, 1], s=36, marker="X", color="#e0398b", edgecolors="white", linewidths=0.5,
-                   zorder=8, label="waypoints")
+        ax.scatter(
+            wps[:, 0],
+            wps[:, 1],
+            s=36,
+            marker="X",
+            color="#e0398b",
+            edgecolors="white",
+            linewidths=0.5,
+            zorder=8,
+            label="waypoints",
+        )
         if chosen.any():
-            ax.scatter(wps[chosen, 0], wps[chosen, 1], s=90, marker="X", color="#e0398b", edgecolors="black",
-                       linewidths=0.8, zorder=8, label="chosen waypoints")
+            ax.scatter(
+                wps[chosen, 0],
+                wps[chosen, 1],
+                s=90,
+                marker="X",
+                color="#e0398b",
+                edgecolors="black",
+                linewidths=0.8,
+                zorder=8,
+                label="chosen waypoints",
+            )
         for k, (x, z) in enumerate(wps[:, :2]):
             ax.annotate(str(k), (x, z), textcoords="offset points", xytext=(4, 4), fontsize=6, color="#e0398b", zorder=8)
     if start is not None:
         s = _xz(start, "start")[0]
-        ax.scatter([s[0]], [s[1]], s=120, marker="*", color="#ffcc00", edgecolors="black", linewidths=0.7, zorder=9,
-                   label="start")
+        ax.scatter(
+            [s[0]], [s[1]], s=120, marker="*", color="#ffcc00", edgecolors="black", linewidths=0.7, zorder=9, label="start"
+        )
 
     # Legend: object categories, then the overlays.
-    handles = [Patch(facecolor=colors.get(c, (0.5, 0.5, 0.5, 1.0)), edgecolor="#333333",
-                     label=c + (" (goal)" if c == goal_category else "")) for c in
-               sorted(present, key=lambda c: scene.categories.get(c, 10**6))]
+    handles = [
+        Patch(
+            facecolor=colors.get(c, (0.5, 0.5, 0.5, 1.0)),
+            edgecolor="#333333",
+            label=c + (" (goal)" if c == goal_category else ""),
+        )
+        for c in sorted(present, key=lambda c: scene.categories.get(c, 10**6))
+    ]
     overlay_handles, _ = ax.get_legend_handles_labels()
-    ax.legend(handles=handles + overlay_handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False,
-              borderaxespad=0.0)
+    ax.legend(
+        handles=handles + overlay_handles,
+        loc="upper left",
+        bbox_to_anchor=(1.01, 1.0),
+        fontsize=7,
+        frameon=False,
+        borderaxespad=0.0,
+    )
 
     margin = 0.3
     ax.set_xlim(xmin - margin, xmax + margin)

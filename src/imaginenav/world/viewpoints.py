@@ -45,7 +45,7 @@ class _GridCache:
         self.footprints: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
 
-_CACHES: "weakref.WeakKeyDictionary[NavGrid, _GridCache]" = weakref.WeakKeyDictionary()
+_CACHES: weakref.WeakKeyDictionary[NavGrid, _GridCache] = weakref.WeakKeyDictionary()
 
 
 def _cache(grid: NavGrid) -> _GridCache:
@@ -112,7 +112,9 @@ def _point_triangle_distance_2d(points: np.ndarray, tris: np.ndarray) -> np.ndar
     edge_d = np.sqrt(((p - closest) ** 2).sum(-1)).min(axis=2)  # K, T
     # Inside test by edge signs (only for triangles with area).
     cross = ab[..., 0] * (p[..., 1] - a[..., 1]) - ab[..., 1] * (p[..., 0] - a[..., 0])  # K, T, 3
-    area = (tris[:, 1, 0] - tris[:, 0, 0]) * (tris[:, 2, 1] - tris[:, 0, 1]) - (tris[:, 1, 1] - tris[:, 0, 1]) * (tris[:, 2, 0] - tris[:, 0, 0])
+    area = (tris[:, 1, 0] - tris[:, 0, 0]) * (tris[:, 2, 1] - tris[:, 0, 1]) - (tris[:, 1, 1] - tris[:, 0, 1]) * (
+        tris[:, 2, 0] - tris[:, 0, 0]
+    )
     inside = ((cross >= 0).all(-1) | (cross <= 0).all(-1)) & (np.abs(area)[None] > 1e-12)
     edge_d[inside] = 0.0
     return edge_d.min(axis=1)
@@ -131,8 +133,15 @@ def _free_space_reachable(occupied: np.ndarray, footprint: np.ndarray, cand: np.
     except ValueError:  # no free cell around the footprint: nothing to rule out
         return np.ones(len(cand), bool)
     around = np.ma.filled(solved, np.inf) + 0.5
-    corners = np.array([[fp_cells[:, 0].min(), fp_cells[:, 1].min()], [fp_cells[:, 0].min(), fp_cells[:, 1].max() + 1],
-                        [fp_cells[:, 0].max() + 1, fp_cells[:, 1].min()], [fp_cells[:, 0].max() + 1, fp_cells[:, 1].max() + 1]], float)
+    corners = np.array(
+        [
+            [fp_cells[:, 0].min(), fp_cells[:, 1].min()],
+            [fp_cells[:, 0].min(), fp_cells[:, 1].max() + 1],
+            [fp_cells[:, 0].max() + 1, fp_cells[:, 1].min()],
+            [fp_cells[:, 0].max() + 1, fp_cells[:, 1].max() + 1],
+        ],
+        float,
+    )
     centres = cand + 0.5
     farthest = np.linalg.norm(centres[:, None, :] - corners[None], axis=2).max(axis=1)
     # Slack for the marching method's overestimate around corners.

@@ -31,26 +31,28 @@ class BuiltinScene:
         self.scene = scene
         self.scene_id = scene_id or scene.scene_id
         self.sim = sim
-        self.grid = grid if grid is not None else NavGrid.from_scene(
-            scene, cell=sim.grid_cell, agent_radius=sim.agent_radius, agent_height=sim.agent_height
+        self.grid = (
+            grid
+            if grid is not None
+            else NavGrid.from_scene(scene, cell=sim.grid_cell, agent_radius=sim.agent_radius, agent_height=sim.agent_height)
         )
         self._renderer: Renderer | None = None
         self._fields: dict[str, np.ndarray] = {}
 
     @property
-    def renderer(self) -> "Renderer":
+    def renderer(self) -> Renderer:
         if self._renderer is None:
             from imaginenav.world.render import Renderer
 
             self._renderer = Renderer(self.scene.mesh, self.sim.sensor)
         return self._renderer
 
-    def goal_view_points(self, dataset: "ObjectNavDataset", category: str) -> np.ndarray:
+    def goal_view_points(self, dataset: ObjectNavDataset, category: str) -> np.ndarray:
         goals = dataset.goals_for(self.scene_id, category)
         points = [vp.agent_state.position for g in goals for vp in g.view_points]
         return np.asarray(points, dtype=float).reshape(-1, 3)
 
-    def goal_distance_field(self, dataset: "ObjectNavDataset", category: str) -> np.ndarray:
+    def goal_distance_field(self, dataset: ObjectNavDataset, category: str) -> np.ndarray:
         """Geodesic distance (m) from every cell to the nearest view point of ``category``."""
         if category not in self._fields:
             points = self.goal_view_points(dataset, category)

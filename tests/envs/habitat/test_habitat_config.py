@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Dict, List
 
 import pytest
 
@@ -61,19 +60,14 @@ def test_default_overrides_are_the_objectnav_challenge_setup():
 def test_hssd_and_semantic_and_user_paths():
     cfg = HabitatEnvConfig(benchmark="hssd", split="val", data_path="/data/hssd/{split}.json.gz", semantic=True)
     overrides = build_overrides(cfg)
-    assert (
-        "habitat.simulator.scene_dataset='data/scene_datasets/hssd-hab/hssd-hab.scene_dataset_config.json'" in overrides
-    )
+    assert "habitat.simulator.scene_dataset='data/scene_datasets/hssd-hab/hssd-hab.scene_dataset_config.json'" in overrides
     assert "habitat.dataset.data_path='/data/hssd/{split}.json.gz'" in overrides
     assert "habitat.dataset.scenes_dir='data/scene_datasets/hssd-hab/scenes'" in overrides
     assert f"{S}.sim_sensors.semantic_sensor.hfov=79" in overrides
     assert benchmark_config_path(cfg) == "benchmark/nav/objectnav/objectnav_hssd-hab_with_semantic.yaml"
     hm3d_sem = HabitatEnvConfig(semantic=True, scenes_dir="/mnt/scenes", extra_overrides=("habitat.seed=7",))
     o = build_overrides(hm3d_sem)
-    assert (
-        "habitat.simulator.scene_dataset='data/scene_datasets/hm3d_v0.2/hm3d_annotated_basis.scene_dataset_config.json'"
-        in o
-    )
+    assert "habitat.simulator.scene_dataset='data/scene_datasets/hm3d_v0.2/hm3d_annotated_basis.scene_dataset_config.json'" in o
     assert "habitat.dataset.scenes_dir='/mnt/scenes'" in o and o[-1] == "habitat.seed=7"
 
 
@@ -123,8 +117,8 @@ class SimulatorSensorConfig:
     type: str = "???"
     height: int = 480
     width: int = 640
-    position: List[float] = field(default_factory=lambda: [0.0, 1.25, 0.0])
-    orientation: List[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    position: list[float] = field(default_factory=lambda: [0.0, 1.25, 0.0])
+    orientation: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
 
 
 @dataclass
@@ -155,7 +149,7 @@ class HabitatSimSemanticSensorConfig(SimulatorCameraSensorConfig):
 class AgentConfig:
     height: float = 1.5
     radius: float = 0.1
-    sim_sensors: Dict[str, SimulatorSensorConfig] = field(default_factory=dict)
+    sim_sensors: dict[str, SimulatorSensorConfig] = field(default_factory=dict)
 
 
 @dataclass
@@ -170,7 +164,7 @@ class SimulatorConfig:
     scene_dataset: str = "default"
     turn_angle: int = 10
     tilt_angle: int = 15
-    agents: Dict[str, AgentConfig] = field(default_factory=dict)
+    agents: dict[str, AgentConfig] = field(default_factory=dict)
     habitat_sim_v0: HabitatSimV0Config = field(default_factory=HabitatSimV0Config)
 
 
@@ -190,7 +184,7 @@ class DatasetConfig:
     type: str = "PointNav-v1"
     split: str = "train"
     scenes_dir: str = "data/scene_datasets"
-    content_scenes: List[str] = field(default_factory=lambda: ["*"])
+    content_scenes: list[str] = field(default_factory=lambda: ["*"])
     data_path: str = "data/datasets/pointnav/habitat-test-scenes/v1/{split}/{split}.json.gz"
 
 
@@ -208,9 +202,7 @@ class Root:
 
 
 def _benchmark_like_config():
-    omegaconf = pytest.importorskip(
-        "omegaconf", reason="pip install hydra-core to check overrides against Hydra's grammar"
-    )
+    omegaconf = pytest.importorskip("omegaconf", reason="pip install hydra-core to check overrides against Hydra's grammar")
     cfg = omegaconf.OmegaConf.structured(Root)
     # What objectnav_hm3d.yaml's defaults list puts in place (rgbd_agent: rgb_sensor + depth_sensor).
     cfg.habitat.simulator.agents["main_agent"] = AgentConfig(

@@ -14,7 +14,6 @@ import os
 import sys
 import types
 from dataclasses import dataclass, field
-from typing import Dict, List
 
 import numpy as np
 import pytest
@@ -26,9 +25,7 @@ from imaginenav.envs.conformance import check_nav_env
 from imaginenav.envs.habitat.config import HabitatEnvConfig
 from imaginenav.envs.habitat.env import HABITAT_INSTALL_HINT, HabitatNavEnv, HabitatNotInstalledError
 
-HABITAT_PRESENT = (
-    importlib.util.find_spec("habitat") is not None and importlib.util.find_spec("habitat_sim") is not None
-)
+HABITAT_PRESENT = importlib.util.find_spec("habitat") is not None and importlib.util.find_spec("habitat_sim") is not None
 
 
 @pytest.mark.skipif(HABITAT_PRESENT, reason="habitat is installed here, so the missing-habitat error cannot occur")
@@ -196,8 +193,8 @@ class _SensorBase:
     height: int = 480
     width: int = 640
     hfov: int = 90
-    position: List[float] = field(default_factory=list)
-    orientation: List[float] = field(default_factory=list)
+    position: list[float] = field(default_factory=list)
+    orientation: list[float] = field(default_factory=list)
     min_depth: float = 0.0
     max_depth: float = 10.0
     normalize_depth: bool = True
@@ -209,12 +206,10 @@ def fake_habitat(monkeypatch):
 
     def get_config(path, overrides=None):
         calls["config"] = (path, list(overrides or []))
-        sensors: Dict[str, object] = {}
+        sensors: dict[str, object] = {}
         agent = types.SimpleNamespace(sim_sensors=sensors)
         return types.SimpleNamespace(
-            habitat=types.SimpleNamespace(
-                simulator=types.SimpleNamespace(agents=types.SimpleNamespace(main_agent=agent))
-            )
+            habitat=types.SimpleNamespace(simulator=types.SimpleNamespace(agents=types.SimpleNamespace(main_agent=agent)))
         )
 
     habitat = types.ModuleType("habitat")
@@ -264,10 +259,7 @@ def test_env_wiring_against_habitats_api(fake_habitat):
     env = HabitatNavEnv(cfg)
     assert isinstance(env, NavEnv)
     path, overrides = fake_habitat["config"]
-    assert (
-        path == "benchmark/nav/objectnav/objectnav_hm3d.yaml"
-        and "habitat.environment.max_episode_steps=500" in overrides
-    )
+    assert path == "benchmark/nav/objectnav/objectnav_hm3d.yaml" and "habitat.environment.max_episode_steps=500" in overrides
     sensors = env.habitat_config.habitat.simulator.agents.main_agent.sim_sensors
     assert sorted(sensors) == ["depth_1_sensor", "depth_2_sensor", "rgb_1_sensor", "rgb_2_sensor"]
     assert sensors["depth_2_sensor"].uuid == "depth_2" and sensors["rgb_1_sensor"].orientation == pytest.approx(

@@ -52,9 +52,7 @@ def test_depth_to_metres():
     assert m.shape == (2, 2, 1) and m.dtype == np.float32
     np.testing.assert_allclose(m[..., 0], [[0.5, 2.75], [5.0, 1.625]])
     raw = np.array([[0.0, 2.0], [9.0, np.float32(4.999)]], np.float32)[..., None]
-    np.testing.assert_allclose(
-        depth_to_metres(raw, 0.5, 5.0, normalized=False)[..., 0], [[0.5, 2.0], [5.0, 4.999]], rtol=1e-6
-    )
+    np.testing.assert_allclose(depth_to_metres(raw, 0.5, 5.0, normalized=False)[..., 0], [[0.5, 2.0], [5.0, 4.999]], rtol=1e-6)
     with pytest.raises(ValueError, match="depth must be"):
         depth_to_metres(np.zeros((2, 2, 3)), 0.5, 5.0, False)
 

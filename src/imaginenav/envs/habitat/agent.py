@@ -15,7 +15,8 @@ The base class is ``habitat.Agent`` when habitat-lab is importable, else ``objec
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 from imaginenav.core.protocols import Agent
 from imaginenav.envs.habitat.mapping import goal_id_offset, map_observations

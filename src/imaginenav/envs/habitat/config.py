@@ -142,9 +142,7 @@ def override_dict(cfg: HabitatEnvConfig) -> dict[str, Any]:
         "hfov": int(cfg.hfov_deg),
         "position": [0.0, cfg.camera_height, 0.0],
     }
-    depth = dict(
-        camera, min_depth=float(cfg.min_depth), max_depth=float(cfg.max_depth), normalize_depth=cfg.normalize_depth
-    )
+    depth = dict(camera, min_depth=float(cfg.min_depth), max_depth=float(cfg.max_depth), normalize_depth=cfg.normalize_depth)
     sensors: dict[str, Any] = {"rgb_sensor": dict(camera), "depth_sensor": depth}
     if cfg.semantic:
         sensors["semantic_sensor"] = dict(camera)
@@ -153,9 +151,7 @@ def override_dict(cfg: HabitatEnvConfig) -> dict[str, Any]:
         "forward_step_size": float(cfg.forward_step),
         "turn_angle": int(cfg.turn_angle_deg),
         "tilt_angle": int(cfg.tilt_angle_deg),
-        "agents": {
-            "main_agent": {"height": float(cfg.agent_height), "radius": float(cfg.agent_radius), "sim_sensors": sensors}
-        },
+        "agents": {"main_agent": {"height": float(cfg.agent_height), "radius": float(cfg.agent_radius), "sim_sensors": sensors}},
         "habitat_sim_v0": {"allow_sliding": cfg.allow_sliding, "gpu_device_id": int(cfg.gpu_device_id)},
     }
     if scene_dataset:
@@ -241,7 +237,5 @@ def extra_sensor_specs(cfg: HabitatEnvConfig) -> list[dict[str, Any]]:
             )
         )
         if cfg.semantic:
-            specs.append(
-                dict(common, name=f"semantic_{k}_sensor", type="HabitatSimSemanticSensor", uuid=f"semantic_{k}")
-            )
+            specs.append(dict(common, name=f"semantic_{k}_sensor", type="HabitatSimSemanticSensor", uuid=f"semantic_{k}"))
     return specs

@@ -16,8 +16,9 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import make_dataclass, field
-from typing import Any, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import field, make_dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -149,9 +150,7 @@ class HabitatNavEnv:
             return
         try:
             objects = self._env.sim.semantic_annotations().objects
-            pairs = [
-                (int(o.semantic_id), o.category.name()) for o in objects if o is not None and o.category is not None
-            ]
+            pairs = [(int(o.semantic_id), o.category.name()) for o in objects if o is not None and o.category is not None]
             self._category_lut = instance_category_lut(pairs, self.category_table)
         except Exception as exc:  # noqa: BLE001 - a scene without annotations still runs, without `category`
             logger.warning(
@@ -267,9 +266,7 @@ class HabitatNavEnv:
             agent.set_state(saved, reset_sensors=False, infer_sensor_states=False)
         return views
 
-    def _view_from_raw(
-        self, raw: Mapping[str, Any], position: ArrayLike, yaw: float, pitch: float, offset: float
-    ) -> View:
+    def _view_from_raw(self, raw: Mapping[str, Any], position: ArrayLike, yaw: float, pitch: float, offset: float) -> View:
         cfg = self.config
         # Raw habitat-sim depth is metres, unclipped; rgb is RGBA.
         depth = depth_to_metres(raw["depth"], cfg.min_depth, cfg.max_depth, normalized=False)[:, :, 0]
@@ -341,7 +338,7 @@ class HabitatNavEnv:
         if env is not None:
             env.close()
 
-    def __enter__(self) -> "HabitatNavEnv":
+    def __enter__(self) -> HabitatNavEnv:
         return self
 
     def __exit__(self, *exc: Any) -> None:

@@ -8,7 +8,8 @@ of it and ``compass`` its heading. Quaternions are ``[x, y, z, w]`` lists, as ha
 
 from __future__ import annotations
 
-from typing import Any, Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -144,9 +145,7 @@ def map_observations(
             out[sem_key] = sem
             if category_lut is not None:
                 ids = np.clip(sem, 0, len(category_lut) - 1)
-                out[camera_key("category", k)] = np.where(sem < len(category_lut), category_lut[ids], 0).astype(
-                    np.int32
-                )
+                out[camera_key("category", k)] = np.where(sem < len(category_lut), category_lut[ids], 0).astype(np.int32)
     if "objectgoal" in obs:
         out["objectgoal"] = np.asarray(obs["objectgoal"]).reshape(1).astype(np.int64) + int(goal_offset)
     if "gps" in obs:
@@ -160,9 +159,7 @@ def map_metrics(metrics: Mapping[str, Any]) -> dict[str, float]:
     """habitat-lab's ``get_metrics()`` -> our scalar metrics (habitat's names; non-scalars dropped)."""
     out: dict[str, float] = {}
     for key, value in metrics.items():
-        if isinstance(value, (bool, int, float, np.integer, np.floating)) or (
-            isinstance(value, np.ndarray) and value.size == 1
-        ):
+        if isinstance(value, (bool, int, float, np.integer, np.floating)) or (isinstance(value, np.ndarray) and value.size == 1):
             out[key] = float(np.asarray(value).reshape(-1)[0])
     for key in HABITAT_METRIC_KEYS:
         out.setdefault(key, float("nan"))
