@@ -91,3 +91,18 @@ def test_parse_options_reads_json_values_else_text():
     with pytest.raises(ValueError, match="key=value"):
         parse_options(["novalue"])
     assert json.dumps(parse_options(None)) == "{}"
+
+
+def test_agent_flag_chooses_the_agent_and_only_the_components_it_uses():
+    parser = argparse.ArgumentParser()
+    add_run_arguments(parser)
+    fbe = run_options_from_args(parser.parse_args(["--agent", "fbe", "--agent-opt", "map_size=200"])).run_config()
+    assert fbe.agent_name == "fbe" and fbe.agent_options == {"map_size": 200}
+    assert fbe.detector is not None and fbe.detector.name == "semantic"
+    assert fbe.proposer is None and fbe.synthesizer is None and fbe.planner is None and fbe.controller is None
+    assert fbe.run_name("3") == "val_ep3_fbe_s0"
+    default = run_options_from_args(parser.parse_args([])).run_config()
+    assert default.agent_name == "imaginenav" and default.proposer is not None
+    assert default.run_name("3") == "val_ep3_where2imagine-warp-semantic-geometric_s0"
+    with pytest.raises(KeyError, match="unknown agent 'nope'"):
+        run_options_from_args(parser.parse_args(["--agent", "nope"]))

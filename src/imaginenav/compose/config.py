@@ -97,6 +97,8 @@ class RunConfig:
 
     def run_name(self, episode_id: str) -> str:
         """The one place run names are built."""
+        if self.agent_name != "imaginenav":
+            return f"{self.split}_ep{episode_id}_{self.agent_name.split(':')[-1]}_s{self.seed}"
         names = "-".join(
             spec.name if spec is not None else "-" for spec in (self.proposer, self.synthesizer, self.planner, self.controller)
         )

@@ -15,7 +15,7 @@ from typing import Any, Literal
 
 from imaginenav.agents.imaginenav import ImagineNavAgentConfig
 from imaginenav.compose.config import ComponentSpec, RunConfig, sim_for
-from imaginenav.compose.registry import COMPONENT_KINDS, ENVS, component_kind
+from imaginenav.compose.registry import AGENT_COMPONENTS, AGENTS, COMPONENT_KINDS, ENVS, component_kind
 from imaginenav.core.flags import add_dataclass_arguments, dataclass_from_args
 
 __all__ = [
@@ -39,6 +39,8 @@ class RunOptions:
     """Dataset split."""
     env: str = "builtin"
     """Env adapter: builtin, habitat, or package.module:Class."""
+    agent: str = "imaginenav"
+    """The agent: imaginenav, fbe, random, or package.module:Class (fbe uses only the detector, random none)."""
     proposer: str = component_kind("proposer").default
     """Waypoint proposer by name (listed below), or package.module:Class."""
     synthesizer: str = component_kind("synthesizer").default
@@ -67,6 +69,12 @@ class RunOptions:
     """Env adapter options (--env-opt KEY=VALUE, repeatable)."""
     component_options: dict[str, dict[str, Any]] = field(default_factory=dict)
     """Each component's options by kind (--proposer-opt KEY=VALUE, ..., repeatable)."""
+    agent_options: dict[str, Any] = field(default_factory=dict)
+    """Options of an agent other than ImagineNav (--agent-opt KEY=VALUE, repeatable)."""
+
+    def uses_component(self, kind: str) -> bool:
+        """Whether the chosen agent uses component kind ``kind``."""
+        return kind in AGENT_COMPONENTS.get(self.agent, tuple(k.name for k in COMPONENT_KINDS))
 
     def component_name(self, kind: str) -> str:
         """The name chosen for component kind ``kind``."""
@@ -90,6 +98,9 @@ class RunOptions:
         vlm = self.vlm_client_options()
         specs: dict[str, Any] = {}
         for kind in COMPONENT_KINDS:
+            if not self.uses_component(kind.name):
+                specs[kind.name] = None
+                continue
             name, options = self.component_name(kind.name), self.options_of(kind.name)
             if name == "vlm":
                 options = {**vlm, **options}
@@ -101,6 +112,8 @@ class RunOptions:
             split=self.split,
             sim=sim_for(resolution=self.resolution, panorama=self.panorama, max_steps=self.max_steps),
             agent=ImagineNavAgentConfig(panorama=self.panorama),
+            agent_name=self.agent,
+            agent_options=dict(self.agent_options),
             seed=self.seed,
             **specs,
         )
@@ -150,6 +163,8 @@ def components_epilog() -> str:
     for kind in COMPONENT_KINDS:
         lines.append(f"  {kind.name} (default {kind.default}):")
         lines.extend(f"    {name:<14} {text}" for name, text in kind.registry.describe().items())
+    lines.append("  agent (default imaginenav):")
+    lines.extend(f"    {name:<14} {text}" for name, text in AGENTS.describe().items())
     lines.append("  env (default builtin):")
     lines.extend(f"    {name:<14} {text}" for name, text in ENVS.describe().items())
     return "\n".join(lines)
@@ -159,6 +174,7 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     """The flags of :class:`RunOptions`, ``--env-opt`` and ``--<kind>-opt`` (repeatable ``KEY=VALUE``)."""
     add_dataclass_arguments(parser, RunOptions)
     parser.add_argument("--env-opt", action="append", metavar="KEY=VALUE", help="env adapter option (repeatable)")
+    parser.add_argument("--agent-opt", action="append", metavar="KEY=VALUE", help="option of a non-ImagineNav agent (repeatable)")
     for kind in COMPONENT_KINDS:
         parser.add_argument(f"--{kind.name}-opt", action="append", metavar="KEY=VALUE", help=f"{kind.name} option (repeatable)")
 
@@ -167,6 +183,9 @@ def run_options_from_args(namespace: argparse.Namespace) -> RunOptions:
     """:class:`RunOptions` from flags added by :func:`add_run_arguments`."""
     options = dataclass_from_args(RunOptions, namespace)
     options.env_options = parse_options(getattr(namespace, "env_opt", None))
+    options.agent_options = parse_options(getattr(namespace, "agent_opt", None))
+    if options.agent not in AGENTS and ":" not in options.agent:
+        AGENTS.resolve(options.agent)  # fail now, naming the choices
     options.component_options = {
         kind.name: parse_options(getattr(namespace, f"{kind.name}_opt", None)) for kind in COMPONENT_KINDS
     }

@@ -21,6 +21,7 @@ __all__ = [
     "CONTROLLERS",
     "ENVS",
     "AGENTS",
+    "AGENT_COMPONENTS",
     "ComponentKind",
     "COMPONENT_KINDS",
     "component_kind",
@@ -112,6 +113,10 @@ AGENTS.register("fbe", "imaginenav.agents.fbe:build_fbe_agent", description="fro
 AGENTS.register(
     "random", "imaginenav.agents.baselines:build_random_agent", description="random moves, STOP at the step limit (the floor)"
 )
+
+AGENT_COMPONENTS: dict[str, tuple[str, ...]] = {"fbe": ("detector",), "random": ()}
+"""The component kinds a registered agent other than ImagineNav uses (ImagineNav and a user's
+``module:Class`` agent get every kind): a run builds no others."""
 
 
 @dataclass(frozen=True)

@@ -82,8 +82,12 @@ def _custom_method(run: RunOptions) -> dict[str, MethodConfig]:
     """Without --methods/--table: one method from the component flags (as ``imaginenav run``)."""
     fields: dict[str, Any] = {}
     for kind in COMPONENT_KINDS:
-        fields[kind.name] = run.component_name(kind.name)
-        fields[f"{kind.name}_options"] = run.options_of(kind.name)
+        if run.uses_component(kind.name):
+            fields[kind.name] = run.component_name(kind.name)
+            fields[f"{kind.name}_options"] = run.options_of(kind.name)
+    if run.agent != "imaginenav":
+        method = MethodConfig(agent=run.agent, agent_options=dict(run.agent_options) or None, **fields)
+        return {run.agent.split(":")[-1]: method}
     method = MethodConfig(agent="imaginenav", **fields)
     name = "-".join(str(fields[k]).split(":")[-1] for k in ("proposer", "synthesizer", "planner", "controller"))
     return {name: method}
