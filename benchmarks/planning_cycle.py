@@ -46,14 +46,8 @@ from pathlib import Path
 
 logger = logging.getLogger("planning_cycle")
 
-THREAD_ENV_VARS = (
-    "OMP_NUM_THREADS",
-    "MKL_NUM_THREADS",
-    "OPENBLAS_NUM_THREADS",
-    "LP_NUM_THREADS",
-    "NUMEXPR_NUM_THREADS",
-    "VECLIB_MAXIMUM_THREADS",
-)
+from imaginenav.core.threads import THREAD_ENV_VARS  # noqa: E402
+
 TARGET_TOTAL_MS = 200.0
 """The issue's target for proposals + imagination + planner on 2 cores."""
 STAGES = ("panorama", "detector", "proposals", "imagination", "planner", "control")

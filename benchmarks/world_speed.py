@@ -34,14 +34,8 @@ from __future__ import annotations
 import os
 
 # One thread for every library that reads these, before numpy or a GL library is imported.
-THREAD_ENV_VARS = (
-    "OMP_NUM_THREADS",
-    "MKL_NUM_THREADS",
-    "OPENBLAS_NUM_THREADS",
-    "LP_NUM_THREADS",
-    "NUMEXPR_NUM_THREADS",
-    "VECLIB_MAXIMUM_THREADS",
-)
+from imaginenav.core.threads import THREAD_ENV_VARS  # noqa: E402
+
 for _name in THREAD_ENV_VARS:
     os.environ.setdefault(_name, "1")
 

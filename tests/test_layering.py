@@ -46,25 +46,10 @@ ALLOWED: dict[str, set[str]] = {
         "agents",
         "runs",
     },
-    "eval": {
-        "core",
-        "mapping",
-        "world",
-        "envs",
-        "vlm",
-        "where2imagine",
-        "proposers",
-        "synthesizers",
-        "planners",
-        "detectors",
-        "controllers",
-        "agents",
-        "runs",
-        "compose",
-    },
     "training": {"core", "mapping", "world", "envs", "where2imagine", "proposers", "agents", "controllers", "compose"},
 }
 """Package -> the packages it may import (besides itself). ``cli.py`` may import anything."""
+ALLOWED["eval"] = ALLOWED["compose"] | {"compose"}  # eval runs whatever composition can build
 
 
 def _package_of(module: str) -> str | None:

@@ -29,6 +29,7 @@ from contextlib import contextmanager
 from typing import Any
 
 from imaginenav.core.files import to_jsonable
+from imaginenav.core.threads import THREAD_ENV_VARS
 from imaginenav.eval.jobs import EpisodeJob, EvalRunError
 from imaginenav.eval.results import RESERVED_KEYS, STATUS_OK, error_row, row_head
 
@@ -51,16 +52,6 @@ EpisodeFn = Callable[[EpisodeJob], dict]
 FnRef = str | EpisodeFn
 Record = Callable[[dict], None]
 """Takes each finished row (the runner writes it to the results file)."""
-
-THREAD_ENV_VARS = (
-    "OMP_NUM_THREADS",
-    "MKL_NUM_THREADS",
-    "OPENBLAS_NUM_THREADS",
-    "LP_NUM_THREADS",
-    "NUMEXPR_NUM_THREADS",
-    "VECLIB_MAXIMUM_THREADS",
-)
-"""Thread-count variables read by OpenMP (torch), MKL, OpenBLAS, Mesa llvmpipe, numexpr, Accelerate."""
 
 
 class EpisodeFnError(EvalRunError):
