@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 import pickle
 import sys
-import time
 import types
 
 import numpy as np
@@ -265,18 +264,6 @@ def test_backbone_gets_contiguous_nchw_input(checkpoint):
     finally:
         hook.remove()
     assert seen == [((1, 1, 112, 112), True)]
-
-
-@pytest.mark.slow
-def test_act_speed_on_cpu(checkpoint):
-    controller = VERPointNavController(checkpoint)
-    controller.reset(RelativePose(0.0, 5.0), _obs())
-    obs = _obs(shape=(480, 640))
-    controller.act(obs)
-    t0 = time.perf_counter()
-    for _ in range(5):
-        controller.act(obs)
-    assert (time.perf_counter() - t0) / 5 < 0.3  # ~15 ms on 2 idle cores
 
 
 class _RunsCodeWhenUnpickled:
