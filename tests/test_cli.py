@@ -202,3 +202,45 @@ def test_run_help_lists_every_registered_component(capsys):
 def test_world_make_without_out_is_a_one_line_error(capsys):
     rc = main(["world", "make", "--houses", "1"])
     assert "--out" in _assert_one_line_error(rc, capsys.readouterr().err)
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["world", "make", "--split", "../../evil", "--houses", "1", "--out", "OUT"], "not a plain folder name"),
+        (["world", "make", "--houses", "0", "--out", "OUT"], "--houses must be between 1"),
+        (["world", "make", "--houses", "-2", "--out", "OUT"], "--houses must be between 1"),
+        (["world", "make", "--episodes-per-house", "0", "--out", "OUT"], "--episodes-per-house must be at least 1"),
+        (["run", "--max-steps", "0", "--dataset", "OUT"], "--max-steps must be at least 1"),
+        (["run", "--resolution", "20000", "20000", "--dataset", "OUT"], "--resolution takes"),
+    ],
+    ids=["split-outside", "houses-0", "houses-neg", "episodes-per-house-0", "max-steps-0", "resolution-huge"],
+)
+def test_bad_input_is_one_line_and_exit_2_and_writes_nothing_outside(argv, expected, tmp_path, capsys):
+    from imaginenav.cli import main
+
+    argv = [a.replace("OUT", str(tmp_path / "data")) for a in argv]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("imaginenav: error:")
+    assert expected in err[0]
+    assert not (tmp_path.parent / "evil.json.gz").exists() and not list(tmp_path.rglob("*.json.gz"))
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["run", "--planner", "os:getcwd", "--resolution", "32", "32"], "does not implement Planner"),
+        (["run", "--proposer-opt", "foo=1", "--resolution", "32", "32"], "unknown option(s) ['foo']"),
+        (["eval", "--episodes", "-1", "--methods", "random"], "--episodes must be at least 1"),
+    ],
+    ids=["plugin-not-a-component", "unknown-proposer-option", "eval-episodes-neg"],
+)
+def test_bad_component_input_is_one_line_on_a_real_dataset(argv, expected, builtin_dataset, tmp_path, capsys):
+    from imaginenav.cli import main
+
+    argv = [*argv, "--dataset", str(builtin_dataset), "--out", str(tmp_path / "out")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("imaginenav: error:") and expected in err[0]
+    assert not (tmp_path / "out" / "results.jsonl").exists()

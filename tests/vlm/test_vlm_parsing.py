@@ -110,3 +110,27 @@ def test_detection_replies_that_parse(text, expected):
 def test_detection_replies_that_fail(text, message):
     with pytest.raises(ReplyParseError, match=message):
         parse_detection_reply(text, num_views=6, width=64, height=48)
+
+
+@pytest.mark.parametrize(
+    "reply",
+    [
+        '{"Reason": "x", "Choice": ' + "9" * 5001 + "}",  # more digits than int() takes
+        '{"Reason": "x", "Choice": "' + "7" * 400 + '"}',
+        '{"Reason": "x", "Choice": 1e308}',
+        '{"a": ' * 50_000 + "1" + "}" * 50_000,  # json.loads would recurse past the limit
+        '{"Reason": [' * 40 + "]" * 40 + ', "Choice": 2}',
+        "x" * 300_000,
+    ],
+    ids=["5001-digit-int", "400-digit-string", "1e308", "50000-deep", "brackets-40-deep", "300k-chars"],
+)
+def test_hostile_replies_are_a_parse_error_not_a_crash(reply):
+    with pytest.raises(ReplyParseError) as err:
+        parse_choice_reply(reply, 6)
+    assert "\n" not in str(err.value) and len(str(err.value)) < 600
+
+
+def test_a_deep_object_is_skipped_and_a_later_shallow_one_still_read():
+    deep = '{"a": ' * 100 + "1" + "}" * 100
+    parsed = parse_choice_reply(deep + ' then {"Reason": "door", "Choice": 2}', 6)
+    assert parsed.choice == 1 and parsed.reason == "door"

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from imaginenav.core.build import BuildContext
+from imaginenav.core.build import BuildContext, keyword_options
 from imaginenav.core.types import Action
 
 __all__ = ["ShortestPathOracleAgent", "RandomAgent"]
@@ -68,4 +68,6 @@ class RandomAgent:
 # -- building from options (compose registry entry) --
 def build_random_agent(options: Mapping[str, Any], ctx: BuildContext) -> RandomAgent:
     """The ``random`` agent, seeded with the run's seed, stopping at the env's step limit."""
-    return RandomAgent(seed=ctx.seed, max_steps=ctx.env.max_steps, **options)
+    return RandomAgent(
+        seed=ctx.seed, max_steps=ctx.env.max_steps, **keyword_options(RandomAgent, options, given=("seed", "max_steps"))
+    )

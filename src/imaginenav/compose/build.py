@@ -25,6 +25,7 @@ from imaginenav.core.registry import Registry
 
 __all__ = [
     "IMAGINENAV",
+    "NotAComponentError",
     "seed_everything",
     "check_names",
     "build_env",
@@ -32,6 +33,12 @@ __all__ = [
     "build_parts",
     "build_agent",
 ]
+
+
+class NotAComponentError(TypeError, ValueError):
+    """A ``module:Class`` (or a builder's result) that does not implement its kind's Protocol; a
+    ``ValueError`` too, so that the command line reports it in one line like any bad option."""
+
 
 IMAGINENAV = "imaginenav"
 """The ImagineNav agent's registered name."""
@@ -76,7 +83,7 @@ def build_component(registry: Registry, spec: ComponentSpec, ctx: BuildContext, 
         if ctx.env is not None and isinstance(component, EnvBound):
             component.bind(ctx.env)
     if not isinstance(component, protocol):
-        raise TypeError(
+        raise NotAComponentError(
             f"{registry.kind} {spec.name!r} ({type(component).__name__}) does not implement {protocol.__name__}: "
             f"it lacks {', '.join(missing_members(component, protocol))} (subclass imaginenav.core.protocols."
             f"{protocol.__name__} to inherit its defaults)"

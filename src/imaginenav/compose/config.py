@@ -38,15 +38,25 @@ def default_sim() -> SimConfig:
     return SimConfig(sensor=SensorConfig(rig_headings_deg=SensorConfig.panorama_headings(6)))
 
 
+MAX_RESOLUTION = 4096
+"""The largest image side the renderer is asked for (llvmpipe's framebuffers stop far above it)."""
+
+
 def sim_for(*, resolution: Sequence[int] | None = None, panorama: str = "rig", max_steps: int | None = None) -> SimConfig:
     """:func:`default_sim` with a resolution (width, height), one turning camera for
-    ``panorama="turn"``, and a step limit; ``None`` (or 0) keeps the default."""
+    ``panorama="turn"``, and a step limit; ``None`` keeps the default. A resolution outside
+    1..``MAX_RESOLUTION`` pixels or a step limit below 1 is a ``ValueError`` naming the flag."""
+    if resolution is not None:
+        if len(resolution) != 2 or not all(1 <= int(v) <= MAX_RESOLUTION for v in resolution):
+            raise ValueError(f"--resolution takes a width and a height of 1 to {MAX_RESOLUTION} pixels, got {list(resolution)}")
+    if max_steps is not None and int(max_steps) < 1:
+        raise ValueError(f"--max-steps must be at least 1, got {max_steps}")
     sim = default_sim()
     if panorama == "turn":
         sim.sensor.rig_headings_deg = (0.0,)
     if resolution:
         sim.sensor.width, sim.sensor.height = resolution
-    if max_steps:
+    if max_steps is not None:
         sim.max_steps = int(max_steps)
     return sim
 

@@ -17,7 +17,7 @@ from typing import Any, TypeVar
 from imaginenav.core.body import TURN_ANGLE_DEG
 from imaginenav.core.observations import CameraSpec
 
-__all__ = ["BuildContext", "config_of"]
+__all__ = ["BuildContext", "config_of", "keyword_options"]
 
 T = TypeVar("T")
 
@@ -50,3 +50,24 @@ def config_of(cls: type[T], options: Mapping[str, Any]) -> T:
     if unknown:
         raise ValueError(f"unknown option(s) {unknown} for {cls.__name__}; known: {sorted(names)}")
     return cls(**options)
+
+
+def keyword_options(target: Any, options: Mapping[str, Any], *, given: tuple[str, ...] = ()) -> dict[str, Any]:
+    """``options`` as keyword arguments of ``target`` (a class or function), checked first: a key
+    it does not take, or one the builder sets itself (``given``), is a ``ValueError`` naming the
+    keys it does take, raised before anything is built."""
+    import inspect
+
+    parameters = inspect.signature(target).parameters
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in parameters.values()):
+        return dict(options)
+    known = sorted(
+        name
+        for name, p in parameters.items()
+        if name not in given and p.kind in (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
+    )
+    unknown = sorted(set(options) - set(known))
+    if unknown:
+        who = getattr(target, "__name__", repr(target))
+        raise ValueError(f"unknown option(s) {unknown} for {who}; known: {known}")
+    return dict(options)

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from scipy import ndimage
 
-from imaginenav.core.build import BuildContext
+from imaginenav.core.build import BuildContext, keyword_options
 from imaginenav.core.categories import SemanticsRequiredError, resolve_category_id
 from imaginenav.core.protocols import Detection, TargetDetector
 from imaginenav.core.types import View
@@ -93,4 +93,6 @@ class SemanticDetector(TargetDetector):
 # -- building from options (compose registry entry) --
 def build_semantic_detector(options: Mapping[str, Any], ctx: BuildContext) -> SemanticDetector:
     """The ``semantic`` detector: ``options`` are its keyword arguments; the category table is the env's."""
-    return SemanticDetector(category_table=ctx.category_table, **options)
+    return SemanticDetector(
+        category_table=ctx.category_table, **keyword_options(SemanticDetector, options, given=("category_table",))
+    )

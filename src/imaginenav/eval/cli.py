@@ -172,6 +172,8 @@ def evaluate(run: RunOptions, options: EvalOptions) -> dict[str, Any]:
     methods = _methods(run, options, vlm)
     episode_ids = _episode_ids(run)
     if options.episodes is not None:
+        if options.episodes < 1:
+            raise ValueError(f"--episodes must be at least 1 (or left out for all), got {options.episodes}")
         episode_ids = episode_ids[: options.episodes]
     job_configs = {
         name: JobConfig(

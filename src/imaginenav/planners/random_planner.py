@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from imaginenav.core.build import BuildContext
+from imaginenav.core.build import BuildContext, keyword_options
 from imaginenav.core.errors import PlannerInputError
 from imaginenav.core.protocols import Option, Planner
 from imaginenav.core.types import Decision
@@ -42,4 +42,4 @@ class RandomPlanner(Planner):
 # -- building from options (compose registry entry) --
 def build_random_planner(options: Mapping[str, Any], ctx: BuildContext) -> RandomPlanner:
     """The ``random`` planner, seeded with ``options["seed"]`` or the run's seed."""
-    return RandomPlanner(seed=options.get("seed", ctx.seed))
+    return RandomPlanner(seed=keyword_options(RandomPlanner, options).get("seed", ctx.seed))

@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from imaginenav.core.build import BuildContext
+from imaginenav.core.build import BuildContext, keyword_options
 from imaginenav.core.geometry import RelativePose
 from imaginenav.core.protocols import Proposal
 from imaginenav.core.types import View
@@ -52,9 +52,14 @@ class NoImaginationProposer(UniformProposer):
 # -- building from options (compose registry entry) --
 def build_uniform_proposer(options: Mapping[str, Any], ctx: BuildContext) -> UniformProposer:
     """The ``uniform`` proposer: ``options`` are its keyword arguments; the camera height is the env's."""
-    return UniformProposer(camera_height=ctx.camera_spec.camera_height, **options)
+    return UniformProposer(
+        camera_height=ctx.camera_spec.camera_height, **keyword_options(UniformProposer, options, given=("camera_height",))
+    )
 
 
 def build_no_imagination_proposer(options: Mapping[str, Any], ctx: BuildContext) -> NoImaginationProposer:
     """The ``none`` proposer (w/o Imagination): as ``uniform``, flagged as not imagining."""
-    return NoImaginationProposer(camera_height=ctx.camera_spec.camera_height, **options)
+    return NoImaginationProposer(
+        camera_height=ctx.camera_spec.camera_height,
+        **keyword_options(NoImaginationProposer, options, given=("camera_height",)),
+    )

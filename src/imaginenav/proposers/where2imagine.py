@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from imaginenav.core.build import BuildContext
+from imaginenav.core.build import BuildContext, keyword_options
 from imaginenav.core.geometry import RelativePose
 from imaginenav.core.protocols import Proposal
 from imaginenav.core.types import View
@@ -119,4 +119,7 @@ class Where2ImagineProposer(PullBackProposer):
 # -- building from options (compose registry entry) --
 def build_where2imagine_proposer(options: Mapping[str, Any], ctx: BuildContext) -> Where2ImagineProposer:
     """The ``where2imagine`` proposer: ``options`` are its keyword arguments; the camera height is the env's."""
-    return Where2ImagineProposer(camera_height=ctx.camera_spec.camera_height, **options)
+    return Where2ImagineProposer(
+        camera_height=ctx.camera_spec.camera_height,
+        **keyword_options(Where2ImagineProposer, options, given=("camera_height",)),
+    )

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from imaginenav.core.body import CAMERA_HEIGHT
-from imaginenav.core.build import BuildContext
+from imaginenav.core.build import BuildContext, keyword_options
 from imaginenav.core.geometry import RelativePose
 from imaginenav.core.protocols import EnvBound, EpisodePoseRenderer, ViewSynthesizer
 from imaginenav.core.types import View
@@ -92,7 +92,10 @@ class OracleSynthesizer(ViewSynthesizer, EnvBound):
 # -- building from options (compose registry entry) --
 def build_oracle_synthesizer(options: Mapping[str, Any], ctx: BuildContext) -> OracleSynthesizer:
     """The ``oracle`` synthesizer, bound to the env it renders the true views of."""
-    synth = OracleSynthesizer(camera_height=ctx.camera_spec.camera_height, **options)
+    synth = OracleSynthesizer(
+        camera_height=ctx.camera_spec.camera_height,
+        **keyword_options(OracleSynthesizer, options, given=("camera_height", "renderer")),
+    )
     if ctx.env is not None:
         synth.bind(ctx.env)
     return synth

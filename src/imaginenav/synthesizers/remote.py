@@ -47,7 +47,7 @@ from urllib.parse import urlsplit
 import numpy as np
 from PIL import Image
 
-from imaginenav.core.build import BuildContext
+from imaginenav.core.build import BuildContext, keyword_options
 from imaginenav.core.geometry import RelativePose
 from imaginenav.core.protocols import ViewSynthesizer
 from imaginenav.core.types import View
@@ -282,4 +282,4 @@ class RemoteViewSynthesizer(ViewSynthesizer):
 # -- building from options (compose registry entry) --
 def build_remote_synthesizer(options: Mapping[str, Any], ctx: BuildContext) -> RemoteViewSynthesizer:
     """The ``remote`` synthesizer: ``options`` are its keyword arguments (``url``, ...)."""
-    return RemoteViewSynthesizer(**options)
+    return RemoteViewSynthesizer(**keyword_options(RemoteViewSynthesizer, options))

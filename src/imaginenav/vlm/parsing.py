@@ -33,6 +33,13 @@ _THINK_BLOCK = re.compile(r"<think>.*?(?:</think>|\Z)", re.DOTALL | re.IGNORECAS
 _FENCE = re.compile(r"```[A-Za-z0-9_+-]*[ \t]*\n?|```")
 _OPTION_NUMBER = re.compile(r"^\s*(?:option|view|choice|image|no\.?|number|#)?\s*#?\s*([+-]?\d+)\s*[.)]?\s*$", re.IGNORECASE)
 _MAX_QUOTED_CHARS = 120
+MAX_REPLY_CHARS = 200_000
+"""A reply longer than this is refused before any scanning (the prompts ask for a few lines)."""
+MAX_JSON_DEPTH = 32
+"""Objects nested deeper than this are refused before ``json.loads`` (which recurses on them)."""
+MAX_NUMBER_DIGITS = 18
+"""Option and view numbers, and pixels, longer than this are refused (Python's int() of a
+several-thousand-digit string raises, and no option has such a number)."""
 
 
 class ReplyParseError(ValueError):
@@ -87,20 +94,28 @@ def extract_json_object(text: str) -> dict[str, Any]:
     """
     if not isinstance(text, str):
         raise ReplyParseError(f"reply is not text but {type(text).__name__}")
+    if len(text) > MAX_REPLY_CHARS:
+        raise ReplyParseError(f"reply of {len(text)} characters is longer than {MAX_REPLY_CHARS}: {_quote(text)}")
     cleaned = strip_reply_wrappers(text)
     start = cleaned.find("{")
     saw_unbalanced = False
     last_decode_error = ""
     while start >= 0:
-        end = _matching_brace(cleaned, start)
+        end, depth = _matching_brace(cleaned, start)
         if end is None:
             saw_unbalanced = True
             break
         candidate = cleaned[start : end + 1]
+        if depth > MAX_JSON_DEPTH:
+            last_decode_error = f"objects nested {depth} deep (at most {MAX_JSON_DEPTH})"
+            start = cleaned.find("{", end + 1)
+            continue
         try:
             value = json.loads(candidate)
         except json.JSONDecodeError as exc:
             last_decode_error = f"{exc.msg} at char {exc.pos}"
+        except (ValueError, RecursionError) as exc:  # e.g. an integer of more digits than int() takes
+            last_decode_error = " ".join(str(exc).split())[:_MAX_QUOTED_CHARS]
         else:
             if isinstance(value, dict):
                 return value
@@ -112,9 +127,12 @@ def extract_json_object(text: str) -> dict[str, Any]:
     raise ReplyParseError(f"no JSON object in reply: {_quote(text)}")
 
 
-def _matching_brace(text: str, start: int) -> int | None:
-    """Index of the brace closing the one at ``start``, or None if the object never closes."""
+def _matching_brace(text: str, start: int) -> tuple[int | None, int]:
+    """Index of the brace closing the one at ``start`` (None if the object never closes), and the
+    deepest nesting of braces and brackets inside it."""
     depth = 0
+    deepest = 0
+    brackets = 0
     in_string = False
     escaped = False
     for index in range(start, len(text)):
@@ -130,11 +148,17 @@ def _matching_brace(text: str, start: int) -> int | None:
             in_string = True
         elif char == "{":
             depth += 1
+            deepest = max(deepest, depth + brackets)
+        elif char == "[":
+            brackets += 1
+            deepest = max(deepest, depth + brackets)
+        elif char == "]":
+            brackets = max(0, brackets - 1)
         elif char == "}":
             depth -= 1
             if depth == 0:
-                return index
-    return None
+                return index, deepest
+    return None, deepest
 
 
 def _get_key(obj: Mapping[str, Any], *names: str) -> tuple[bool, Any]:
@@ -152,6 +176,8 @@ def _as_number(value: Any, what: str) -> int:
     if isinstance(value, bool):
         raise ReplyParseError(f"{what} is a boolean ({value}), expected a number")
     if isinstance(value, int):
+        if abs(value) >= 10**MAX_NUMBER_DIGITS:
+            raise ReplyParseError(f"{what} has {len(str(abs(value)))} digits, not an option's number")
         return value
     if isinstance(value, float):
         if math.isfinite(value) and value == int(value):
@@ -160,6 +186,8 @@ def _as_number(value: Any, what: str) -> int:
     if isinstance(value, str):
         match = _OPTION_NUMBER.match(value)
         if match:
+            if len(match.group(1).lstrip("+-")) > MAX_NUMBER_DIGITS:
+                raise ReplyParseError(f"{what} has {len(match.group(1))} digits, not an option's number")
             return int(match.group(1))
         raise ReplyParseError(f"{what} {_quote(value)} is not a number")
     if isinstance(value, list) and len(value) == 1:

@@ -16,6 +16,7 @@ import hashlib
 import json
 import logging
 import os
+import re
 from pathlib import Path
 from typing import Any
 
@@ -51,6 +52,21 @@ def house_seed(dataset_seed: int, split: str, index: int) -> int:
     return (dataset_seed * 1024 + offset) * _BLOCK + index
 
 
+SPLIT_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+"""A split names a folder inside the dataset: letters, digits, '_', '.', '-', no path separators."""
+
+
+def check_make_arguments(split: str, num_houses: int, episodes_per_house: int) -> None:
+    """Refuse, in one line, a split that is not a plain folder name (it must stay inside the dataset
+    folder) and counts that are not positive (or exceed the seed blocks)."""
+    if not SPLIT_NAME.match(str(split)) or split in (".", ".."):
+        raise ValueError(f"split {split!r} is not a plain folder name (letters, digits, '_', '.', '-'; no '/' or '..')")
+    if int(num_houses) < 1 or int(num_houses) > _BLOCK:
+        raise ValueError(f"--houses must be between 1 and {_BLOCK}, got {num_houses}")
+    if int(episodes_per_house) < 1:
+        raise ValueError(f"--episodes-per-house must be at least 1, got {episodes_per_house}")
+
+
 def _check_writable(root: Path) -> None:
     try:
         root.mkdir(parents=True, exist_ok=True)
@@ -78,6 +94,7 @@ def make_dataset(
     Episodes draw their goals from ``episode_categories`` (HM3D's six by default; None: any
     category); goals of every category a house has are written, so any can be asked for.
     """
+    check_make_arguments(split, num_houses, episodes_per_house)
     root = Path(root)
     _check_writable(root)
     sim = sim or SimConfig()
