@@ -64,7 +64,7 @@ for split in train val; do
   else
     step "world $split: $houses houses x $EPISODES_PER_HOUSE episodes"
     timed "$IMAGINENAV" world make --split "$split" --houses "$houses" --episodes-per-house "$EPISODES_PER_HOUSE" \
-      --seed "$SEED" --out "$WORLD"
+      --seed "$SEED" --out "$WORLD" --overwrite
   fi
 done
 

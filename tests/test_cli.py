@@ -244,3 +244,19 @@ def test_bad_component_input_is_one_line_on_a_real_dataset(argv, expected, built
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("imaginenav: error:") and expected in err[0]
     assert not (tmp_path / "out" / "results.jsonl").exists()
+
+
+def test_world_make_refuses_an_existing_split_unless_overwrite(tmp_path, capsys):
+    from imaginenav.cli import main
+
+    out = tmp_path / "ds"
+    assert main(["world", "make", "--houses", "2", "--episodes-per-house", "1", "--out", str(out)]) == 0
+    assert len(list((out / "val" / "content").glob("*.json.gz"))) == 2
+    capsys.readouterr()
+    assert main(["world", "make", "--houses", "1", "--episodes-per-house", "1", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "pass --overwrite" in err[0]
+    assert len(list((out / "val" / "content").glob("*.json.gz"))) == 2  # untouched
+    assert main(["world", "make", "--houses", "1", "--episodes-per-house", "1", "--out", str(out), "--overwrite"]) == 0
+    assert len(list((out / "val" / "content").glob("*.json.gz"))) == 1  # the old house's file is gone
+    assert main(["world", "make", "--split", "train", "--houses", "1", "--episodes-per-house", "1", "--out", str(out)]) == 0

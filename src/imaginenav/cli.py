@@ -61,6 +61,8 @@ class WorldMakeOptions:
     """Dataset seed; splits use disjoint houses."""
     out: str | None = None
     """Dataset folder (required)."""
+    overwrite: bool = False
+    """Replace the split's folder if it already holds files (they are deleted first)."""
 
 
 @dataclass
@@ -97,7 +99,12 @@ def _cmd_world_make(args: argparse.Namespace) -> int:
     opts = dataclass_from_args(WorldMakeOptions, args)
     out = _required_out(opts.out, "world make")
     summary = make_dataset(
-        out, split=opts.split, num_houses=opts.houses, episodes_per_house=opts.episodes_per_house, seed=opts.seed
+        out,
+        split=opts.split,
+        num_houses=opts.houses,
+        episodes_per_house=opts.episodes_per_house,
+        seed=opts.seed,
+        overwrite=opts.overwrite,
     )
     print(f"wrote {summary['episodes']} episodes in {summary['houses']} houses to {opts.out}/{opts.split}")
     return 0

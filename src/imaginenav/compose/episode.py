@@ -136,7 +136,8 @@ def run_demo(out_dir: Path, dataset_root: Path, shortest_path: bool = False) -> 
 
     if not (Path(dataset_root) / "val" / "val.json.gz").exists():
         logger.info("making the demo dataset in %s", dataset_root)
-        make_dataset(Path(dataset_root), split="val", num_houses=3, episodes_per_house=4, seed=0)
+        # No split file: anything in the folder is an interrupted making, replaced.
+        make_dataset(Path(dataset_root), split="val", num_houses=3, episodes_per_house=4, seed=0, overwrite=True)
     config = RunConfig(dataset_root=str(dataset_root), split="val")
     if shortest_path:
         return _run_shortest_path_demo(config, Path(out_dir))

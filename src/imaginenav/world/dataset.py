@@ -17,6 +17,7 @@ import json
 import logging
 import os
 import re
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -88,8 +89,12 @@ def make_dataset(
     sim: SimConfig | None = None,
     episode_categories: tuple[str, ...] | None = GOAL_CATEGORIES_HM3D,
     progress: bool = True,
+    overwrite: bool = False,
 ) -> dict[str, Any]:
     """Generate ``num_houses`` houses and their episodes; returns a summary (also in the manifest).
+
+    A split folder that already holds files is refused (its old content files would sit beside the
+    new ones, episodes the manifest does not list) unless ``overwrite``, which deletes it first.
 
     Episodes draw their goals from ``episode_categories`` (HM3D's six by default; None: any
     category); goals of every category a house has are written, so any can be asked for.
@@ -97,6 +102,11 @@ def make_dataset(
     check_make_arguments(split, num_houses, episodes_per_house)
     root = Path(root)
     _check_writable(root)
+    split_dir = root / split
+    if split_dir.exists() and any(split_dir.iterdir()):
+        if not overwrite:
+            raise DatasetWriteError(f"{split_dir} already holds a dataset split; pass --overwrite to replace it")
+        shutil.rmtree(split_dir)
     sim = sim or SimConfig()
     scenes_dir = root / "scenes"
     scenes_dir.mkdir(parents=True, exist_ok=True)
