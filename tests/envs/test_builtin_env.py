@@ -109,3 +109,23 @@ def test_shortest_path_oracle_solves_every_episode(builtin_dataset):
     assert all(r["success"] == 1.0 for r in results), [(r["episode_id"], r["distance_to_goal"]) for r in results]
     assert np.mean([r["spl"] for r in results]) >= 0.9
     env.close()
+
+
+def test_an_episode_starting_off_the_navigable_floor_is_refused_not_moved(builtin_dataset):
+    import dataclasses
+
+    from imaginenav.envs.builtin import BuiltinEnvConfig, BuiltinNavEnv
+    from imaginenav.world.config import SensorConfig, SimConfig
+    from imaginenav.world.episodes import DatasetError, read_dataset
+
+    dataset = read_dataset(builtin_dataset, "val")
+    first = dataset.episodes[0]
+    sim = SimConfig(sensor=SensorConfig(width=16, height=16))
+    for start in ([500.0, 0.0, 500.0], [first.start_position[0], first.start_position[1] + 3.0, first.start_position[2]]):
+        dataset.episodes[0] = dataclasses.replace(first, start_position=start)
+        env = BuiltinNavEnv(BuiltinEnvConfig(dataset_root=str(builtin_dataset), split="val", sim=sim), dataset=dataset)
+        try:
+            with pytest.raises(DatasetError, match=rf"episode {first.episode_id} .*not on the house's navigable floor"):
+                env.reset(episode_id=first.episode_id)
+        finally:
+            env.close()

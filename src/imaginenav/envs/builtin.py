@@ -27,7 +27,7 @@ from imaginenav.core.types import Action, Intrinsics, View
 from imaginenav.envs.base import EpisodeSpec, NavEnv, TopDownMap
 from imaginenav.world import metrics as nav_metrics
 from imaginenav.world.config import SimConfig
-from imaginenav.world.episodes import ObjectNavDataset, ObjectNavEpisode, read_dataset
+from imaginenav.world.episodes import DatasetFormatError, ObjectNavDataset, ObjectNavEpisode, read_dataset
 from imaginenav.world.world import BuiltinScene, SceneCache
 
 logger = logging.getLogger(__name__)
@@ -124,8 +124,10 @@ class BuiltinNavEnv:
                 raise KeyError(f"goal {goal!r} has no category id in this dataset")
             info = {k: v for k, v in episode.info.items() if k != "geodesic_distance"}
             episode = dataclasses.replace(episode, object_category=goal, info={**info, "goal_override": True})
+        scene = self.scenes.get(episode.scene_id)
+        _check_start(episode, scene)
         self._episode = episode
-        self._scene = self.scenes.get(episode.scene_id)
+        self._scene = scene
         yaw = yaw_from_quat(episode.start_rotation)
         self._state = BodyState(np.asarray(episode.start_position, float), yaw, 0.0)
         self._start_position = self._state.position.copy()
@@ -303,6 +305,24 @@ class BuiltinNavEnv:
 
     def close(self) -> None:
         self.scenes.close()
+
+
+START_HEIGHT_TOLERANCE = 0.5
+"""How far (metres) an episode's start may lie above or below the floor it stands on."""
+
+
+def _check_start(episode: ObjectNavEpisode, scene: BuiltinScene) -> None:
+    """An episode whose start is off the navigable grid is refused, never moved onto it (a start
+    outside the house would otherwise be snapped in and the episode scored as if it began there)."""
+    position = np.asarray(episode.start_position, float)
+    grid = scene.grid
+    if position.shape != (3,) or not np.all(np.isfinite(position)):
+        raise DatasetFormatError(f"episode {episode.episode_id}: start_position {episode.start_position!r} is not three numbers")
+    if not grid.is_navigable(position) or abs(position[1] - grid.floor_y) > START_HEIGHT_TOLERANCE:
+        raise DatasetFormatError(
+            f"episode {episode.episode_id} ({episode.scene_id}): start_position {position.round(3).tolist()} is not on "
+            f"the house's navigable floor (floor at y = {grid.floor_y:.2f} m); fix or drop the episode"
+        )
 
 
 class Benchmark:
