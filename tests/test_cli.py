@@ -260,3 +260,16 @@ def test_world_make_refuses_an_existing_split_unless_overwrite(tmp_path, capsys)
     assert main(["world", "make", "--houses", "1", "--episodes-per-house", "1", "--out", str(out), "--overwrite"]) == 0
     assert len(list((out / "val" / "content").glob("*.json.gz"))) == 1  # the old house's file is gone
     assert main(["world", "make", "--split", "train", "--houses", "1", "--episodes-per-house", "1", "--out", str(out)]) == 0
+
+
+def test_run_out_under_a_file_fails_before_the_episode(builtin_dataset, tmp_path, capsys, monkeypatch):
+    import imaginenav.compose.episode as episode
+    from imaginenav.cli import main
+
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    ran = []
+    monkeypatch.setattr(episode, "run_episode", lambda *a, **k: ran.append(1))
+    assert main(["run", "--dataset", str(builtin_dataset), "--out", str(blocker / "run")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "a file is in the way" in err[0] and not ran

@@ -95,3 +95,13 @@ def test_folder_of_an_env_with_a_grid_only_map_draws_the_trajectory_in_the_world
     # Every trajectory point, then the chosen waypoint (1 m ahead of the cycle's start), went through the env's frames.
     assert env.converted[:3] == [(0.0, 0.0, 0.0), (0.0, 0.0, -0.25), (0.25, 0.0, -0.5)]
     assert np.allclose(env.converted[3], (0.0, 0.0, -1.0))
+
+
+def test_a_reused_folder_keeps_no_pictures_of_an_earlier_run(tmp_path):
+    folder = tmp_path / "run"
+    (folder / "cycles").mkdir(parents=True)
+    for name in ("cycle_007.png", "views_007.png"):
+        (folder / "cycles" / name).write_bytes(b"old")
+    metrics = {"success": 1.0, "spl": 0.5, "episode_id": "1", "object_category": "bed"}
+    write_episode_folder(folder, metrics=metrics, history=[_record()], events=[], env=PlainEnv(), target="bed")
+    assert sorted(p.name for p in (folder / "cycles").iterdir()) == ["cycle_000.png", "views_000.png"]

@@ -98,12 +98,24 @@ def agent_records(agent: Any) -> tuple[list[Any], list[dict[str, Any]]]:
     return [], []
 
 
+def _check_can_make(folder: Path) -> None:
+    """``folder`` exists as a folder or can be made; an ``OSError`` naming it otherwise."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError) as exc:
+        raise NotADirectoryError(f"cannot make the run folder {folder}: a file is in the way") from exc
+    except OSError as exc:
+        raise OSError(f"cannot make the run folder {folder}: {exc.strerror or exc}") from exc
+
+
 def run_episode_to_folder(
     config: RunConfig, *, episode_id: str | None = None, goal: str | None = None, out_dir: Path | None = None
 ) -> FolderRun:
     """``imaginenav run``: one episode and its run folder (default ``runs/<run name>``)."""
     from imaginenav.runs.episode_report import write_episode_folder
 
+    # Fail before the episode, not after it, when the folder cannot be made (a file in the way).
+    _check_can_make(Path(out_dir) if out_dir is not None else Path(config.runs_dir))
     run = run_episode(config, episode_id=episode_id, goal=goal, record_images=True)
     try:
         metrics = run.metrics

@@ -55,6 +55,8 @@ def write_episode_folder(
 
     out_dir = Path(out_dir)
     (out_dir / "cycles").mkdir(parents=True, exist_ok=True)
+    for stale in (out_dir / "cycles").glob("*.png"):  # a reused folder: no pictures of an earlier run
+        stale.unlink()
     (out_dir / "metrics.json").write_text(json.dumps(to_jsonable(metrics), indent=2, sort_keys=True))
     if run_record is not None:
         (out_dir / "run.json").write_text(json.dumps(to_jsonable(run_record), indent=2, sort_keys=True))
