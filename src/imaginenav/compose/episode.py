@@ -85,7 +85,8 @@ def run_episode(
 def checkpoint_hashes(agent: Any) -> dict[str, str]:
     """sha256 of the weights files the agent's components loaded (``LoadsWeights``), by class name."""
     out = {}
-    for part in vars(agent).values():
+    # An agent's components are its attributes (an agent with __slots__ has none to hash).
+    for part in (vars(agent) if hasattr(agent, "__dict__") else {}).values():
         if isinstance(part, LoadsWeights) and Path(part.checkpoint_path).exists():
             out[type(part).__name__] = file_sha256(part.checkpoint_path)
     return out
