@@ -273,3 +273,15 @@ def test_run_out_under_a_file_fails_before_the_episode(builtin_dataset, tmp_path
     assert main(["run", "--dataset", str(builtin_dataset), "--out", str(blocker / "run")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "a file is in the way" in err[0] and not ran
+
+
+def test_a_damaged_results_file_is_one_line_not_a_traceback(builtin_dataset, tmp_path, capsys):
+    from imaginenav.cli import main
+
+    out = tmp_path / "eval"
+    out.mkdir()
+    (out / "results.jsonl").write_text('not json\n{"method": "random"}\n')
+    argv = ["eval", "--methods", "random", "--episodes", "1", "--dataset", str(builtin_dataset), "--out", str(out)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("imaginenav: error:") and "results.jsonl" in err[0]

@@ -28,6 +28,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from imaginenav.core.errors import InputError
 from imaginenav.core.flags import add_config_argument, add_dataclass_arguments, dataclass_from_args
 
 logger = logging.getLogger("imaginenav")
@@ -227,7 +228,7 @@ def main(argv: list[str] | None = None) -> int:
     except CLIError as exc:
         print(f"imaginenav: error: {exc}", file=sys.stderr)
         return 2
-    except (OSError, LookupError, ValueError, ImportError, RuntimeError) as exc:
+    except (InputError, OSError, LookupError, ValueError, ImportError, RuntimeError) as exc:
         # Errors from bad input carry a one-line message; the traceback is for -vv.
         logger.debug("error", exc_info=True)
         message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc

@@ -6,7 +6,12 @@ so that a caller can catch one type for one concern.
 
 from __future__ import annotations
 
-__all__ = ["DatasetError", "PlannerInputError"]
+__all__ = ["InputError", "DatasetError", "PlannerInputError"]
+
+
+class InputError(Exception):
+    """Input a command cannot use (a results file, a resume, a report's rows...) whose one-line
+    message says what to do; the command line prints it and exits 2."""
 
 
 class DatasetError(Exception):

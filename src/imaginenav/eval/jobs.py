@@ -12,12 +12,13 @@ import json
 from collections.abc import Iterable, Mapping
 from typing import Any
 
+from imaginenav.core.errors import InputError
 from imaginenav.core.files import to_jsonable
 
 __all__ = ["EvalRunError", "EpisodeJob", "derive_episode_seed", "build_jobs", "config_fingerprint"]
 
 
-class EvalRunError(Exception):
+class EvalRunError(InputError):
     """Base class of the evaluation runner's errors."""
 
 

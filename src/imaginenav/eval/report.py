@@ -17,6 +17,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from imaginenav.core.errors import InputError
 from imaginenav.eval.aggregate import (
     CATEGORY_COLUMNS,
     COLUMN_LABELS,
@@ -47,7 +48,7 @@ pre { background: #f7f7f7; padding: 1em; overflow-x: auto; }
 """
 
 
-class ReportError(Exception):
+class ReportError(InputError):
     """A report cannot be written from these inputs."""
 
 
