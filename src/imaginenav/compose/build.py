@@ -61,8 +61,8 @@ def check_names(config: RunConfig) -> None:
     ``module:Class`` (before any env is built)."""
     for kind in COMPONENT_KINDS:
         spec = config.component(kind.name)
-        if spec is not None and spec.name not in kind.registry and ":" not in spec.name:
-            kind.registry.resolve(spec.name)
+        if spec is not None:
+            kind.registry.check_name(spec.name)
 
 
 def build_env(config: RunConfig) -> Any:

@@ -184,8 +184,7 @@ def run_options_from_args(namespace: argparse.Namespace) -> RunOptions:
     options = dataclass_from_args(RunOptions, namespace)
     options.env_options = parse_options(getattr(namespace, "env_opt", None))
     options.agent_options = parse_options(getattr(namespace, "agent_opt", None))
-    if options.agent not in AGENTS and ":" not in options.agent:
-        AGENTS.resolve(options.agent)  # fail now, naming the choices
+    AGENTS.check_name(options.agent)  # fail now, naming the choices
     options.component_options = {
         kind.name: parse_options(getattr(namespace, f"{kind.name}_opt", None)) for kind in COMPONENT_KINDS
     }

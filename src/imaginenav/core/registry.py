@@ -64,6 +64,12 @@ class Registry:
     def __contains__(self, name: str) -> bool:
         return name in self._entries
 
+    def check_name(self, name: str) -> None:
+        """Refuse, naming the choices, a name that is neither registered nor shaped ``module:Class``
+        (without importing anything: a check to run before any env or model is built)."""
+        if name not in self._entries and ":" not in name:
+            self.resolve(name)
+
     def resolve(self, name: str) -> Callable[..., Any]:
         """The factory for ``name``: a registered entry or a user's ``module:Class``."""
         entry = self._entries.get(name)
