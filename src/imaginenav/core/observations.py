@@ -22,6 +22,15 @@ A rig of cameras adds ``rgb_k``, ``depth_k``, ``semantic_k``, ``category_k`` for
 offset ``rig_headings[k]`` from the body. Intrinsics and the rig's headings are fixed per run and
 given to the agent at construction (``CameraSpec``), as a robot driver would.
 
+**Sensing contract.** Every method reads the same: the forward camera (camera 0) on every step,
+and the whole rig only when it takes a panorama (at a planning cycle, or when it is given a new
+sub-goal). ``SENSING_MODES`` names the two ways an agent may read: ``"forward"`` (that contract) and
+``"rig"`` (every camera on every step: the frontier-exploration baseline's sensing, kept as a named
+configuration). An env may hand out an observation as a :class:`LazyObservation`, whose camera
+entries are rendered the first time they are read (the built-in env: camera 0 and the rest of the
+rig as two groups), or as a plain dict with everything rendered (Habitat, a robot driver); both
+read the same.
+
 Agents work in the *episode frame*: origin at the start position, y up, the start heading facing
 ``-z`` (so gps ``[f, r]`` is the point ``(r, 0, -f)``). ``views_from_observations`` turns an
 observation into ``View`` objects whose ``camera_to_world`` is in that frame.
@@ -30,7 +39,7 @@ observation into ``View`` objects whose ``camera_to_world`` is in that frame.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -39,7 +48,18 @@ import numpy as np
 from imaginenav.core.geometry import RelativePose, camera_to_world, pose_from_gps_compass
 from imaginenav.core.types import Intrinsics, View
 
-__all__ = ["CameraSpec", "camera_key", "episode_position", "agent_pose", "views_from_observations", "heading_of_camera"]
+__all__ = [
+    "SENSING_MODES",
+    "check_sensing",
+    "LazyObservation",
+    "forward_view",
+    "CameraSpec",
+    "camera_key",
+    "episode_position",
+    "agent_pose",
+    "views_from_observations",
+    "heading_of_camera",
+]
 
 
 @dataclass(frozen=True)
@@ -55,6 +75,82 @@ class CameraSpec:
     pitch: float = 0.0
     """Camera pitch, radians, positive up (look_up / look_down change it)."""
     extra: dict[str, Any] = field(default_factory=dict, compare=False)
+
+
+SENSING_MODES = ("forward", "rig")
+"""How an agent reads its cameras: 'forward' (camera 0 each step, the rig at a panorama) or 'rig'
+(every camera every step)."""
+
+
+def check_sensing(mode: str, who: str) -> str:
+    """``mode`` if it is one of ``SENSING_MODES``, else a ValueError naming ``who`` and the choices."""
+    if mode not in SENSING_MODES:
+        raise ValueError(f"{who}: sensing {mode!r} is not one of {', '.join(SENSING_MODES)}")
+    return mode
+
+
+class LazyObservation(Mapping[str, Any]):
+    """An observation dict whose entries come in groups, each rendered the first time one of its
+    keys is read (``in``, ``keys()`` and ``len()`` render nothing).
+
+    ``eager``: entries known at once (gps, compass, objectgoal); ``groups``: (keys, render) pairs,
+    where ``render()`` returns a mapping with exactly those keys. The pose a group is rendered at
+    is fixed when the observation is made, so reading it later gives the same arrays.
+    """
+
+    def __init__(
+        self,
+        eager: Mapping[str, Any],
+        groups: Sequence[tuple[Sequence[str], Callable[[], Mapping[str, Any]]]] = (),
+    ) -> None:
+        self._values: dict[str, Any] = dict(eager)
+        self._pending: dict[str, int] = {}
+        self._renders: list[Callable[[], Mapping[str, Any]] | None] = []
+        self._order: list[str] = list(eager)
+        for keys, render in groups:
+            for key in keys:
+                if key in self._values or key in self._pending:
+                    raise ValueError(f"observation key {key!r} given twice")
+                self._pending[key] = len(self._renders)
+                self._order.append(key)
+            self._renders.append(render)
+        self.renders = 0
+        """How many groups have been rendered so far."""
+
+    def __getitem__(self, key: str) -> Any:
+        if key not in self._values:
+            group = self._pending.get(key)
+            if group is None:
+                raise KeyError(key)
+            self._render(group)
+        return self._values[key]
+
+    def _render(self, group: int) -> None:
+        render = self._renders[group]
+        assert render is not None
+        values = render()
+        keys = [k for k, g in self._pending.items() if g == group]
+        missing = [k for k in keys if k not in values]
+        if missing:
+            raise KeyError(f"a lazily rendered observation group did not give {missing}")
+        for key in keys:
+            self._values[key] = values[key]
+            del self._pending[key]
+        self._renders[group] = None
+        self.renders += 1
+
+    def is_rendered(self, key: str) -> bool:
+        """Whether ``key``'s value is already there (reading it costs nothing)."""
+        return key in self._values
+
+    def __contains__(self, key: object) -> bool:
+        return key in self._values or key in self._pending
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._order)
+
+    def __len__(self) -> int:
+        return len(self._order)
 
 
 def camera_key(name: str, k: int) -> str:
@@ -73,12 +169,15 @@ def episode_position(pose: RelativePose) -> np.ndarray:
     return np.array([pose.dx, 0.0, -pose.dy])
 
 
-def views_from_observations(obs: Mapping[str, Any], spec: CameraSpec) -> list[View]:
-    """One ``View`` per rig camera present in ``obs``, posed in the episode frame."""
+def views_from_observations(obs: Mapping[str, Any], spec: CameraSpec, cameras: int | None = None) -> list[View]:
+    """One ``View`` per rig camera present in ``obs`` (the first ``cameras`` of them, default all),
+    posed in the episode frame. Only the cameras asked for are read (a ``LazyObservation`` renders
+    no others)."""
     pose = agent_pose(obs)
     position = episode_position(pose)
     views = []
-    for k, offset in enumerate(spec.rig_headings):
+    headings = spec.rig_headings if cameras is None else spec.rig_headings[: max(0, int(cameras))]
+    for k, offset in enumerate(headings):
         rgb_key = camera_key("rgb", k)
         if rgb_key not in obs:
             break
@@ -100,6 +199,12 @@ def views_from_observations(obs: Mapping[str, Any], spec: CameraSpec) -> list[Vi
             )
         )
     return views
+
+
+def forward_view(obs: Mapping[str, Any], spec: CameraSpec) -> list[View]:
+    """The forward camera's view (camera 0) as a one-element list, as the sensing contract reads it
+    on a driving step."""
+    return views_from_observations(obs, spec, cameras=1)
 
 
 def heading_of_camera(view: View) -> float:

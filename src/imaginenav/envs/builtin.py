@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike
 
 from imaginenav.core.geometry import camera_to_world, gps_compass, heading_vectors, wrap_angle, yaw_from_quat
 from imaginenav.core.loop import drive_episode
-from imaginenav.core.observations import CameraSpec, camera_key
+from imaginenav.core.observations import CameraSpec, LazyObservation, camera_key
 from imaginenav.core.protocols import Agent
 from imaginenav.core.types import Action, Intrinsics, View
 from imaginenav.envs.base import EpisodeSpec, NavEnv, TopDownMap
@@ -102,7 +102,7 @@ class BuiltinNavEnv:
         return bool(self.config.semantic)
 
     # ------------------------------------------------------------------ episode control
-    def reset(self, episode_id: str | None = None, goal: str | None = None) -> dict[str, np.ndarray]:
+    def reset(self, episode_id: str | None = None, goal: str | None = None) -> LazyObservation:
         """Start the next episode (or ``episode_id``) and return its first observation.
 
         ``goal`` replaces the episode's goal category by any category its house has (open
@@ -141,7 +141,7 @@ class BuiltinNavEnv:
         self._start_distance = self._scene.field_value(self._goal_field, self._state.position)
         return self._observe()
 
-    def step(self, action: int | Mapping[str, Any]) -> dict[str, np.ndarray]:
+    def step(self, action: int | Mapping[str, Any]) -> LazyObservation:
         if self._over:
             raise RuntimeError("episode is over; call reset()")
         if isinstance(action, Mapping):
@@ -226,21 +226,38 @@ class BuiltinNavEnv:
     def _episode_to_world(self) -> np.ndarray:
         return camera_to_world(self._start_position, self._start_yaw)
 
-    def _observe(self) -> dict[str, np.ndarray]:
+    def _observe(self) -> LazyObservation:
+        """This step's observation: gps, compass and the goal at once; camera 0 and the rest of the
+        rig each rendered when first read (observe on demand: a driving step reads camera 0 only)."""
         state = self._state
-        views = self._render_world(state.position, state.yaw, self.camera_spec.rig_headings, state.pitch)
-        obs: dict[str, np.ndarray] = {}
-        for k, view in enumerate(views):
-            obs[camera_key("rgb", k)] = view.rgb
-            obs[camera_key("depth", k)] = view.depth[..., None]
-            if self.config.semantic:
-                obs[camera_key("semantic", k)] = view.semantic[..., None]
-                obs[camera_key("category", k)] = view.category[..., None]
+        position, yaw, pitch = state.position.copy(), float(state.yaw), float(state.pitch)
+        headings = tuple(self.camera_spec.rig_headings)
         gps, compass = gps_compass(self._start_position, self._start_yaw, state.position, state.yaw)
-        obs["gps"] = gps.astype(np.float32)
-        obs["compass"] = np.array([compass], dtype=np.float32)
-        obs["objectgoal"] = np.array([self.category_table[self._episode.object_category]], dtype=np.int64)
-        return obs
+        eager = {
+            "gps": gps.astype(np.float32),
+            "compass": np.array([compass], dtype=np.float32),
+            "objectgoal": np.array([self.category_table[self._episode.object_category]], dtype=np.int64),
+        }
+        channels = ("rgb", "depth", "semantic", "category") if self.config.semantic else ("rgb", "depth")
+
+        def render(cameras: range) -> Callable[[], dict[str, np.ndarray]]:
+            def entries() -> dict[str, np.ndarray]:
+                views = self._render_world(position, yaw, [headings[k] for k in cameras], pitch)
+                out: dict[str, np.ndarray] = {}
+                for k, view in zip(cameras, views):
+                    out[camera_key("rgb", k)] = view.rgb
+                    out[camera_key("depth", k)] = view.depth[..., None]
+                    if self.config.semantic:
+                        out[camera_key("semantic", k)] = view.semantic[..., None]
+                        out[camera_key("category", k)] = view.category[..., None]
+                return out
+
+            return entries
+
+        groups = [(range(0, 1), render(range(0, 1)))]
+        if len(headings) > 1:
+            groups.append((range(1, len(headings)), render(range(1, len(headings)))))
+        return LazyObservation(eager, [([camera_key(c, k) for k in cams for c in channels], fn) for cams, fn in groups])
 
     def _render_world(self, position, yaw: float, heading_offsets: Sequence[float], pitch: float) -> list[View]:
         h = self.sim_config.sensor.camera_height

@@ -62,14 +62,15 @@ class ObjectNavGymEnv(gym.Env):
             # A seed picks the episode, so that reset(seed=s) is reproducible.
             episodes = self.nav_env.episodes
             episode_id = episodes[int(self.np_random.integers(len(episodes)))].episode_id
-        obs = self.nav_env.reset(episode_id=episode_id) if episode_id is not None else self.nav_env.reset()
+        # Gymnasium's spaces take a plain dict: every camera of the rig is read (a lazy observation renders them).
+        obs = dict(self.nav_env.reset(episode_id=episode_id) if episode_id is not None else self.nav_env.reset())
         self._last_obs = obs
         metrics = self.nav_env.get_metrics()
         self._last_distance = float(metrics["distance_to_goal"])
         return obs, self._info(metrics)
 
     def step(self, action):
-        obs = self.nav_env.step(int(action))
+        obs = dict(self.nav_env.step(int(action)))
         self._last_obs = obs
         metrics = self.nav_env.get_metrics()
         distance = float(metrics["distance_to_goal"])
