@@ -4,7 +4,9 @@ CIRA 1997): the paper's table 1 baseline row "FBE".
 The agent keeps a 2D occupancy map of the episode frame built from depth alone, and repeatedly drives to
 the nearest *frontier*, the boundary between seen free space and unseen space:
 
-1. **Map.** Depth from every rig camera present in ``obs`` is back-projected (``mapping.evidence``'s
+1. **Map.** Depth from the cameras the agent reads (``sensing``: 'rig', every rig camera on every
+   step, the FBE baseline as it always ran; 'forward', the sensing contract every other method
+   has: the forward camera on every step and the whole rig when it chooses a new frontier goal) is back-projected (``mapping.evidence``'s
    per-column evidence: points in a height band above the floor are obstacle hits, each
    image column's ray is free up to its nearest hit or its farthest point). A cell is occupied when
    its hits outweigh half its free sightings; it is *known* once seen at all. Small unseen holes
@@ -21,7 +23,7 @@ the nearest *frontier*, the boundary between seen free space and unseen space:
    ``turn_threshold_deg``, else move forward 0.25 m. Replan when the goal is reached, its frontier
    vanished, the path got blocked, or the goal's step budget ran out; a goal reached while its frontier
    remains (or given up on) is blacklisted.
-5. **Target.** With a detector, every observation is checked; once the target is detected, exploration
+5. **Target.** With a detector, every view the agent reads is checked; once the target is detected, exploration
    stops and the agent approaches it exactly as the ImagineNav agent does (``approach_target``: stand
    ``approach_distance`` from the target's observed surface points, face it, STOP). Without one (or
    when no reachable frontier remains) it STOPs once everything reachable is explored.
@@ -47,7 +49,7 @@ from imaginenav.controllers.geometric import GeometricController, GeometricContr
 from imaginenav.core.body import TURN_ANGLE_DEG
 from imaginenav.core.build import BuildContext, config_of
 from imaginenav.core.geometry import RelativePose
-from imaginenav.core.observations import CameraSpec, agent_pose, views_from_observations
+from imaginenav.core.observations import CameraSpec, agent_pose, check_sensing, views_from_observations
 from imaginenav.core.types import Action, CycleRecord
 from imaginenav.mapping.config import MapGridConfig, PathCostConfig, SteeringConfig, config_from
 from imaginenav.mapping.evidence import DepthInputError, rig_depth_evidence
@@ -133,8 +135,12 @@ class FBEAgentConfig:
     the rig does not see all around."""
     stop_when_explored: bool = True
     """STOP when no reachable frontier remains (False: turn in place until the env's step limit)."""
+    sensing: str = "forward"
+    """'forward': the forward camera each step, the whole rig (a panorama) when choosing a new
+    frontier goal, as every method reads; 'rig': every camera on every step (the ``fbe`` method)."""
 
     def __post_init__(self) -> None:
+        check_sensing(self.sensing, "FBEAgentConfig")
         self.grid = config_from(self.grid, fbe_grid_config)
         self.costs = config_from(self.costs, PathCostConfig)
         self.steering = config_from(self.steering, SteeringConfig)
@@ -218,6 +224,10 @@ class FrontierExplorationAgent:
         self._face_goal = np.zeros(2)
         self._face_turns = 0
         self._approach: Generator[int, Mapping[str, Any], None] | None = None
+        self._obs: Mapping[str, Any] = {}
+        """This step's observation (read again when a panorama is due mid-step)."""
+        self._panorama_read = False
+        """Whether this step's observation has been read on every camera."""
 
     def act(self, observations: Mapping[str, Any]) -> int:
         t0 = time.perf_counter()
@@ -240,26 +250,44 @@ class FrontierExplorationAgent:
             self.stats["collisions"] += 1
             self._mark_collision(position, pose.theta)
         self._last_position = position
-        self._integrate(obs, pose, position)
+        # A panorama before choosing a goal (the first step, or after a collision dropped the goal).
+        panorama = cfg.sensing == "rig" or (self.goal is None and self.status == "exploring" and self._spin_left == 0)
+        self._obs, self._panorama_read = obs, panorama
+        self._integrate(obs, pose, position, None if panorama else 1)
 
         if self.status == "stopped":
             return Action.STOP
         if self._approach is not None:
             return self._continue_approach(obs)
-        if self.detector is not None:
-            target = self._target(obs)
-            views = views_from_observations(obs, self.camera_spec)
-            detections = self.detector.detect(target, views)
-            if detections:
-                self.status = "approaching"
-                self._approach = self._start_approach(obs, target, detections, views)
-                return self._continue_approach(obs, first=True)
+        action = self._detect(obs, None if panorama else 1)
+        if action is not None:
+            return action
         if self.status == "explored":
             return self._explored_action()
         if self._spin_left > 0:
             self._spin_left -= 1
             return Action.TURN_LEFT
         return self._explore(pose, position)
+
+    def _detect(self, obs: Mapping[str, Any], cameras: int | None) -> int | None:
+        """Look for the target in the first ``cameras`` views (None: all); on a detection, start the approach."""
+        if self.detector is None:
+            return None
+        target = self._target(obs)
+        views = views_from_observations(obs, self.camera_spec, cameras)
+        detections = self.detector.detect(target, views)
+        if not detections:
+            return None
+        self.status = "approaching"
+        self._approach = self._start_approach(obs, target, detections, views)
+        return self._continue_approach(obs, first=True)
+
+    def _read_panorama(self, pose: RelativePose, position: np.ndarray) -> int | None:
+        """Read the whole rig (with forward sensing, before choosing a new goal); the approach's first
+        action when the target is in it."""
+        self._panorama_read = True
+        self._integrate(self._obs, pose, position, None)
+        return self._detect(self._obs, None)
 
     def _explore(self, pose: RelativePose, position: np.ndarray) -> int:
         cfg = self.config
@@ -298,6 +326,14 @@ class FrontierExplorationAgent:
                     self._finish_goal(goal, reason, window)
                 goal = None
         if goal is None:
+            if not self._panorama_read:
+                # Forward sensing: look all around before choosing the next goal.
+                action = self._read_panorama(pose, position)
+                if action is not None:
+                    return action
+                window = frontier_window(
+                    self.map, margin=1.0, close_holes=cfg.close_holes, wall_band=_WALL_BAND, min_frontier_size=cfg.min_frontier_size
+                )
             goal = self.goal = self._plan(position, window)
             if goal is None:
                 self.status = "explored"
@@ -313,10 +349,11 @@ class FrontierExplorationAgent:
         return Action.TURN_LEFT
 
     # ------------------------------------------------------------------ map
-    def _integrate(self, obs: Mapping[str, Any], pose: RelativePose, position: np.ndarray) -> None:
+    def _integrate(self, obs: Mapping[str, Any], pose: RelativePose, position: np.ndarray, cameras: int | None) -> None:
+        """Add the depth evidence of the first ``cameras`` rig cameras (None: every one)."""
         cfg = self.config
         try:
-            hits_xy, free_xy = rig_depth_evidence(obs, pose, self.camera_spec, cfg.grid)
+            hits_xy, free_xy = rig_depth_evidence(obs, pose, self.camera_spec, cfg.grid, cameras=cameras)
         except DepthInputError as error:
             raise FBEInputError(str(error)) from None
         self.map.add_step_evidence(hits_xy, free_xy, position, cfg.grid.agent_radius)

@@ -9,7 +9,11 @@ Each planning cycle:
 4. the planner picks one option (the imagined views, labelled, with their poses);
 5. the point-goal controller drives to the chosen waypoint.
 
-When the detector sees the target (checked on every observation), exploration stops: the agent
+Sensing (``core.observations``'s contract): the panorama is read at each planning cycle; while
+driving and approaching the agent reads its forward camera only (``sensing = "forward"``), or
+every camera on every step (``"rig"``).
+
+When the detector sees the target (checked on every view the agent reads), exploration stops: the agent
 approaches the target's observed surface (its points from depth) to about ``approach_distance``
 with it in view, and calls STOP. The agent only ever reads observations.
 """
@@ -26,7 +30,7 @@ import numpy as np
 
 from imaginenav.core.build import BuildContext, config_of
 from imaginenav.core.geometry import RelativePose, compose, relative_pose_to_goal, wrap_angle
-from imaginenav.core.observations import CameraSpec, agent_pose, views_from_observations
+from imaginenav.core.observations import CameraSpec, agent_pose, check_sensing, forward_view, views_from_observations
 from imaginenav.core.protocols import (
     Detection,
     Option,
@@ -46,6 +50,7 @@ __all__ = [
     "body_pose_of",
     "target_surface_points",
     "approach_target",
+    "driving_views",
 ]
 
 
@@ -84,6 +89,18 @@ class ImagineNavAgentConfig:
     """Keep every cycle's views in ``history`` (for run folders); eval may turn it off."""
     turn_angle_deg: float = 30.0
     """The env's turn step, for the turning panorama and facing the target."""
+    sensing: str = "forward"
+    """What the agent reads between panoramas: 'forward' (the forward camera while driving and
+    approaching, as the paper's agent, whose PointNav policy reads the front depth) or 'rig' (every
+    camera on every step; it then also sees behind itself while driving)."""
+
+    def __post_init__(self) -> None:
+        check_sensing(self.sensing, "ImagineNavAgentConfig")
+
+
+def driving_views(obs: Mapping[str, Any], camera_spec: CameraSpec, sensing: str) -> list[View]:
+    """The views an agent reads on a step between panoramas: the forward camera, or the whole rig."""
+    return forward_view(obs, camera_spec) if sensing == "forward" else views_from_observations(obs, camera_spec)
 
 
 def body_pose_of(view: View, pose: RelativePose) -> RelativePose:
@@ -223,7 +240,7 @@ class ImagineNavAgent:
                 if action is None:
                     break
                 obs = yield action
-                views_now = views_from_observations(obs, self.camera_spec)
+                views_now = driving_views(obs, self.camera_spec, cfg.sensing)
                 detections = self.detector.detect(target, views_now)
                 if detections:
                     record.controller = {"status": "target_seen", "steps": self._steps - steps_before}
@@ -284,7 +301,7 @@ class ImagineNavAgent:
         views: list[View] = []
         start_heading = agent_pose(obs).theta
         for k in range(cfg.num_views):
-            view = views_from_observations(obs, self.camera_spec)[0]
+            view = forward_view(obs, self.camera_spec)[0]
             view.heading_offset = wrap_angle(agent_pose(obs).theta - start_heading)
             views.append(view)
             if k < cfg.num_views - 1:
@@ -398,14 +415,14 @@ def approach_target(
                 if action is None:
                     break
                 obs = yield action
-        views = views_from_observations(obs, camera_spec)
+        views = driving_views(obs, camera_spec, cfg.sensing)
         new = detector.detect(target, views)
         if new:
             detections = new
         else:
             # Lost sight of it (occluded or behind): turn toward where it was seen.
             obs = yield from _face(obs, nearest, cfg.turn_angle_deg)
-            views = views_from_observations(obs, camera_spec)
+            views = driving_views(obs, camera_spec, cfg.sensing)
             new = detector.detect(target, views)
             if new:
                 detections = new

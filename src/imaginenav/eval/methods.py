@@ -19,6 +19,10 @@ method                 imagination  where2imagine  views
 ``uniform-warp``       yes          no             synthesized (``warp``) at 2 m
 ``imaginenav``         yes          yes            synthesized (``warp``)
 =====================  ===========  =============  ===========================
+
+Sensing (``core.observations``): every method reads the forward camera on each step and the whole
+rig at a panorama, except ``fbe``, the frontier baseline as it always ran (every camera on every
+step; ``fbe-forward`` is FBE under the common contract).
 """
 
 from __future__ import annotations
@@ -91,7 +95,8 @@ def _imaginenav_variant(proposer: str, synthesizer: str) -> MethodConfig:
 
 BASE_METHODS: dict[str, MethodConfig] = {
     "random": MethodConfig(agent="random"),
-    "fbe": MethodConfig(agent="fbe", detector="semantic"),
+    "fbe": MethodConfig(agent="fbe", detector="semantic", agent_options={"sensing": "rig"}),
+    "fbe-forward": MethodConfig(agent="fbe", detector="semantic", agent_options={"sensing": "forward"}),
     "no-imagination": _imaginenav_variant("none", "warp"),
     "uniform-oracle": _imaginenav_variant("uniform", "oracle"),
     "imaginenav-oracle": _imaginenav_variant("where2imagine", "oracle"),

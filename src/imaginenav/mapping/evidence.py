@@ -74,16 +74,18 @@ def depth_column_evidence(
 
 
 def rig_depth_evidence(
-    obs: Mapping[str, Any], pose: RelativePose, camera_spec: CameraSpec, config: MapGridConfig
+    obs: Mapping[str, Any], pose: RelativePose, camera_spec: CameraSpec, config: MapGridConfig, cameras: int | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
-    """``depth_column_evidence`` of every rig camera present in ``obs`` (``depth``, ``depth_k``) at the
-    agent's episode-frame ``pose``, concatenated: (obstacle points, seen-free points).
+    """``depth_column_evidence`` of every rig camera present in ``obs`` (``depth``, ``depth_k``; only
+    the first ``cameras`` when given, no other key is read) at the agent's episode-frame ``pose``,
+    concatenated: (obstacle points, seen-free points).
 
     Raises DepthInputError when ``obs`` has no ``depth`` or a depth image is not the CameraSpec's size.
     """
     position = episode_position(pose)
     hits_xy, free_xy = [], []
-    for k, offset in enumerate(camera_spec.rig_headings):
+    headings = camera_spec.rig_headings if cameras is None else camera_spec.rig_headings[: max(1, int(cameras))]
+    for k, offset in enumerate(headings):
         key = camera_key("depth", k)
         if key not in obs:
             if k == 0:
