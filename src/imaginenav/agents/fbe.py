@@ -60,6 +60,7 @@ from imaginenav.mapping.frontiers import (
     frontier_near,
     frontier_window,
     goal_invalid,
+    window_probe_is_clear,
 )
 from imaginenav.mapping.grid import OccupancyGrid
 from imaginenav.mapping.planning import grid_path, path_cost
@@ -69,7 +70,6 @@ from imaginenav.mapping.steering import (
     collision_points,
     forward_probe,
     forward_step_blocked,
-    probe_is_clear,
     steer_on_path,
 )
 
@@ -111,7 +111,7 @@ class FBEAgentConfig:
     approach: ImagineNavAgentConfig = field(default_factory=fbe_approach_config)
     """With a detector: the approach to the target (``approach_distance``, ``stop_tolerance``,
     ``max_approach_attempts``, ``min_waypoint_distance`` of ``agents.imaginenav.approach_target``);
-    its ``turn_angle_deg`` is this config's, its other fields are unused."""
+    its ``turn_angle_deg`` and ``sensing`` are this config's, its other fields are unused."""
     map_size: float = 40.0
     """Side of the square map centred on the start, metres (evidence beyond it is dropped)."""
     close_holes: bool = True
@@ -332,7 +332,11 @@ class FrontierExplorationAgent:
                 if action is not None:
                     return action
                 window = frontier_window(
-                    self.map, margin=1.0, close_holes=cfg.close_holes, wall_band=_WALL_BAND, min_frontier_size=cfg.min_frontier_size
+                    self.map,
+                    margin=1.0,
+                    close_holes=cfg.close_holes,
+                    wall_band=_WALL_BAND,
+                    min_frontier_size=cfg.min_frontier_size,
                 )
             goal = self.goal = self._plan(position, window)
             if goal is None:
@@ -442,11 +446,10 @@ class FrontierExplorationAgent:
             rest,
             self._last_action,
             cfg.steering,
-            lambda: probe_is_clear(
+            lambda: window_probe_is_clear(
                 self.map,
+                window,
                 forward_probe(position, pose.theta, cell_size=cfg.grid.cell_size, step=cfg.steering.forward_step),
-                window.clearance,
-                window.offset,
                 cfg.grid.agent_radius,
             ),
         )
@@ -487,7 +490,8 @@ class FrontierExplorationAgent:
     def _start_approach(self, obs: Mapping[str, Any], target: str, detections, views) -> Generator[int, Mapping[str, Any], None]:
         """The ImagineNav agent's approach-and-stop behaviour (``approach_target``), logged here."""
         cfg = self.config
-        settings = dataclasses.replace(cfg.approach, turn_angle_deg=cfg.turn_angle_deg)
+        # The approach reads the cameras as the agent does (its sensing, not the approach config's).
+        settings = dataclasses.replace(cfg.approach, turn_angle_deg=cfg.turn_angle_deg, sensing=cfg.sensing)
         controller = self.approach_controller or GeometricController(
             GeometricControllerConfig(
                 grid=dataclasses.replace(

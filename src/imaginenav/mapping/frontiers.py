@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage
 
 from imaginenav.mapping.grid import OccupancyGrid
-from imaginenav.mapping.planning import clearance_map, grid_distances, path_is_passable
+from imaginenav.mapping.planning import clearance_map, grid_distances
+from imaginenav.mapping.steering import step_is_clear
 
 __all__ = [
     "GOAL_CHECKS",
@@ -30,6 +31,8 @@ __all__ = [
     "frontier_near",
     "frontier_window",
     "goal_invalid",
+    "window_path_is_passable",
+    "window_probe_is_clear",
 ]
 
 _EIGHT_CONNECTED = ndimage.generate_binary_structure(2, 2)
@@ -46,10 +49,36 @@ class MapWindow:
     """Seen cells (with one-cell gaps closed when asked)."""
     free: np.ndarray
     """Seen and not occupied."""
-    clearance: np.ndarray
-    """Distance to the nearest occupied cell, metres."""
     frontier: np.ndarray
     """Labelled frontier clusters (0: none)."""
+    cell_size: float = 0.05
+    """Metres per cell."""
+    _clearance: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def clearance(self) -> np.ndarray:
+        """Distance to the nearest occupied cell, metres (computed on first use: a step that only
+        checks a few cells reads ``clearance_at`` instead)."""
+        if self._clearance is None:
+            self._clearance = clearance_map(self.occupied, self.cell_size)
+        return self._clearance
+
+    def clearance_at(self, row: np.ndarray, col: np.ndarray, up_to: float) -> np.ndarray:
+        """``clearance[row, col]`` where it is below ``up_to`` metres; elsewhere some value >= ``up_to``.
+
+        Without the whole clearance at hand, only the cells around the query (``up_to`` beyond
+        their bounding box) are transformed: an obstacle nearer than ``up_to`` to a queried cell
+        lies in that box, so every comparison with a threshold <= ``up_to`` comes out as on the whole window.
+        """
+        row, col = np.asarray(row, int), np.asarray(col, int)
+        if self._clearance is not None or not len(row):
+            return self.clearance[row, col]
+        margin = int(math.ceil(up_to / self.cell_size)) + 1
+        r0, c0 = max(int(row.min()) - margin, 0), max(int(col.min()) - margin, 0)
+        r1 = min(int(row.max()) + margin + 1, self.occupied.shape[0])
+        c1 = min(int(col.max()) + margin + 1, self.occupied.shape[1])
+        local = clearance_map(self.occupied[r0:r1, c0:c1], self.cell_size)
+        return local[row - r0, col - c0]
 
 
 def frontier_window(
@@ -69,8 +98,8 @@ def frontier_window(
         occupied=occupied,
         seen=seen,
         free=free,
-        clearance=clearance_map(occupied, grid.cell_size),
         frontier=frontier,
+        cell_size=grid.cell_size,
     )
 
 
@@ -239,12 +268,28 @@ def goal_invalid(
         elif check == "budget":
             failed = goal.steps >= goal.budget
         elif check == "blocked":
-            failed = not path_is_passable(grid, goal.path[goal.progress + 1 :], window.clearance, window.offset, agent_radius)
+            failed = not window_path_is_passable(grid, window, goal.path[goal.progress + 1 :], agent_radius)
         else:
             raise ValueError(f"unknown goal check {check!r}; known: {GOAL_CHECKS}")
         if failed:
             return check
     return None
+
+
+def window_path_is_passable(grid: OccupancyGrid, window: MapWindow, points: np.ndarray, agent_radius: float) -> bool:
+    """``planning.path_is_passable`` in a window, reading its clearance only around the path."""
+    if not len(points):
+        return True
+    row, col, ok = grid.window_index(points, window.offset, window.occupied.shape)
+    return bool(ok.all() and not (window.clearance_at(row, col, agent_radius) < agent_radius).any())
+
+
+def window_probe_is_clear(grid: OccupancyGrid, window: MapWindow, probe: np.ndarray, agent_radius: float) -> bool:
+    """``steering.probe_is_clear`` in a window, reading its clearance only around the probe."""
+    row, col, ok = grid.window_index(probe, window.offset, window.occupied.shape)
+    if not ok.all():
+        return True
+    return step_is_clear(window.clearance_at(row, col, agent_radius), agent_radius)
 
 
 def _dilate(mask: np.ndarray, size: int) -> np.ndarray:
