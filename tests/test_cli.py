@@ -233,8 +233,20 @@ def test_bad_input_is_one_line_and_exit_2_and_writes_nothing_outside(argv, expec
         (["run", "--planner", "os:getcwd", "--resolution", "32", "32"], "does not implement Planner"),
         (["run", "--proposer-opt", "foo=1", "--resolution", "32", "32"], "unknown option(s) ['foo']"),
         (["eval", "--episodes", "-1", "--methods", "random"], "--episodes must be at least 1"),
+        (["eval", "--methods", "imaginenav", "--planner", "semantic"], "--planner: --methods names"),
+        (["eval", "--methods", "random,fbe", "--proposer-opt", "margin=1"], "--proposer-opt: none of the methods"),
+        (["run", "--agent", "fbe", "--planner", "vlm"], "--planner: agent 'fbe' has no planner"),
+        (["run", "--agent-opt", "map_size=3"], "the imaginenav agent takes no --agent-opt"),
     ],
-    ids=["plugin-not-a-component", "unknown-proposer-option", "eval-episodes-neg"],
+    ids=[
+        "plugin-not-a-component",
+        "unknown-proposer-option",
+        "eval-episodes-neg",
+        "eval-methods-with-a-component-name",
+        "eval-methods-option-no-method-takes",
+        "run-component-the-agent-lacks",
+        "run-agent-option-imaginenav",
+    ],
 )
 def test_bad_component_input_is_one_line_on_a_real_dataset(argv, expected, builtin_dataset, tmp_path, capsys):
     from imaginenav.cli import main
@@ -285,3 +297,15 @@ def test_a_damaged_results_file_is_one_line_not_a_traceback(builtin_dataset, tmp
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("imaginenav: error:") and "results.jsonl" in err[0]
+
+
+@pytest.mark.parametrize("damage", [b"garbage", b""], ids=["garbled", "empty"])
+def test_eval_methods_use_a_given_checkpoint_and_refuse_a_damaged_one_before_any_job(builtin_dataset, tmp_path, capsys, damage):
+    corrupt = tmp_path / "corrupt.safetensors"
+    corrupt.write_bytes(damage)
+    out = tmp_path / "eval"
+    argv = ["eval", "--methods", "imaginenav,random", "--proposer-opt", f"checkpoint={corrupt}", "--episodes", "1"]
+    rc = main([*argv, "--dataset", str(builtin_dataset), "--out", str(out), "--no-progress"])
+    line = _assert_one_line_error(rc, capsys.readouterr().err)
+    assert str(corrupt) in line and "Where2Imagine checkpoint" in line
+    assert not out.exists()  # nothing written: not a run.json, not a results file

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from imaginenav.core.errors import InputError
-from imaginenav.core.flags import add_config_argument, add_dataclass_arguments, dataclass_from_args
+from imaginenav.core.flags import add_config_argument, add_dataclass_arguments, dataclass_from_args, given_flags
 
 logger = logging.getLogger("imaginenav")
 
@@ -134,9 +134,11 @@ def _cmd_world_gallery(args: argparse.Namespace) -> int:
 def _cmd_run(args: argparse.Namespace) -> int:
     from imaginenav.compose.build import check_names
     from imaginenav.compose.episode import run_episode_to_folder
-    from imaginenav.compose.options import EpisodeChoice, run_options_from_args
+    from imaginenav.compose.options import EpisodeChoice, check_flags_used, run_options_from_args
 
-    config = run_options_from_args(args).run_config()
+    options = run_options_from_args(args)
+    check_flags_used(options, given_flags(args))  # a flag the agent would not use is refused, not ignored
+    config = options.run_config()
     check_names(config)  # fail now, naming the choices, before any env is built
     choice = dataclass_from_args(EpisodeChoice, args)
     result = run_episode_to_folder(
@@ -167,7 +169,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 def _cmd_eval(args: argparse.Namespace) -> int:
     from imaginenav.eval.cli import eval_options_from_args, run_eval_command
 
-    return run_eval_command(*eval_options_from_args(args))
+    return run_eval_command(*eval_options_from_args(args), given=given_flags(args))
 
 
 def _command(sub: argparse._SubParsersAction, name: str, help_text: str, *, epilog: str | None = None) -> argparse.ArgumentParser:
@@ -178,7 +180,7 @@ def _command(sub: argparse._SubParsersAction, name: str, help_text: str, *, epil
 
 def build_parser() -> argparse.ArgumentParser:
     from imaginenav.compose.options import DemoOptions, EpisodeChoice, add_run_arguments, components_epilog
-    from imaginenav.eval.cli import add_eval_arguments
+    from imaginenav.eval.cli import METHOD_FLAGS_HELP, add_eval_arguments
 
     parser = argparse.ArgumentParser(prog="imaginenav", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("-v", "--verbose", action="count", default=1, help="more logging (-vv for debug)")
@@ -208,7 +210,12 @@ def build_parser() -> argparse.ArgumentParser:
     add_dataclass_arguments(demo, DemoOptions)
     demo.set_defaults(func=_cmd_demo)
 
-    ev = _command(sub, "eval", "evaluate methods on a split: parallel, resumable, with a report", epilog=components_epilog())
+    ev = _command(
+        sub,
+        "eval",
+        "evaluate methods on a split: parallel, resumable, with a report",
+        epilog=f"{METHOD_FLAGS_HELP}\n\n{components_epilog()}",
+    )
     add_config_argument(ev)
     add_eval_arguments(ev)
     ev.set_defaults(func=_cmd_eval)

@@ -9,7 +9,14 @@ from typing import Literal
 
 import pytest
 
-from imaginenav.core.flags import FlagsError, add_config_argument, add_dataclass_arguments, dataclass_from_args, field_docs
+from imaginenav.core.flags import (
+    FlagsError,
+    add_config_argument,
+    add_dataclass_arguments,
+    dataclass_from_args,
+    field_docs,
+    given_flags,
+)
 
 
 @dataclass
@@ -132,3 +139,17 @@ def test_yaml_config_and_one_line_errors(tmp_path, capsys: pytest.CaptureFixture
 def test_not_a_dataclass() -> None:
     with pytest.raises(FlagsError):
         add_dataclass_arguments(argparse.ArgumentParser(), int)
+
+
+def test_given_flags_tell_a_flag_set_to_its_default_from_one_left_out(tmp_path) -> None:
+    assert given_flags(_parser().parse_args([])) == frozenset()
+    args = _parser().parse_args(["--steps", "10", "--no-flip", "--out", "o"])  # two of them the defaults
+    assert given_flags(args) == {"steps", "flip", "out_dir"}
+    path = tmp_path / "c.json"
+    path.write_text(json.dumps({"loss": "mse"}))
+    assert given_flags(_parser().parse_args(["--config", str(path), "--rate", "0.5"])) == {"loss", "rate"}
+    # Through a subcommand too (argparse copies the subparser's namespace into its parent's).
+    top = argparse.ArgumentParser(prog="t")
+    sub = top.add_subparsers(dest="command")
+    add_dataclass_arguments(sub.add_parser("go"), _Config)
+    assert given_flags(top.parse_args(["go", "--name", "x"])) == {"name"}

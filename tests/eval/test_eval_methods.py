@@ -8,9 +8,12 @@ import argparse
 import pytest
 
 from imaginenav.compose.config import ComponentSpec
+from imaginenav.compose.options import UnusedFlagError
+from imaginenav.core.errors import InputError
+from imaginenav.core.flags import given_flags
 from imaginenav.eval.cli import _methods, _vlm_options, add_eval_arguments, eval_options_from_args
 from imaginenav.eval.jobs import EpisodeJob, config_fingerprint
-from imaginenav.eval.methods import BASE_METHODS, JobConfig, MethodConfig, resolve_methods
+from imaginenav.eval.methods import BASE_METHODS, JobConfig, MethodConfig, override_options, resolve_methods
 
 _IMAGINENAV = {"agent": "imaginenav", "planner": "semantic", "detector": "semantic", "controller": "geometric"}
 OLD_METHODS = {
@@ -43,12 +46,18 @@ def _options(*argv: str):
     return eval_options_from_args(parser.parse_args(list(argv)))
 
 
-def _job_configs(*argv: str) -> dict[str, dict]:
-    run, options = _options(*argv)
+def _job_configs(*argv: str, track_given: bool = False) -> dict[str, dict]:
+    """The job configs of ``imaginenav eval ARGV``; ``track_given``: pass on which flags were given,
+    as the command line does (else only flags that differ from their defaults count)."""
+    parser = argparse.ArgumentParser()
+    add_eval_arguments(parser)
+    namespace = parser.parse_args(list(argv))
+    run, options = eval_options_from_args(namespace)
     from pathlib import Path
 
     out = Path(options.out)
-    methods = _methods(run, options, _vlm_options(run, options, out, max(1, options.workers)))
+    given = given_flags(namespace) if track_given else None
+    methods = _methods(run, options, _vlm_options(run, options, out, max(1, options.workers)), given)
     return {
         name: JobConfig(
             method=m,
@@ -160,3 +169,74 @@ def test_unknown_keys_are_refused():
         MethodConfig.from_dict({"agent": "fbe", "detecter": "semantic"})
     with pytest.raises(ValueError, match="unknown key"):
         JobConfig.from_dict({"method": {"agent": "random"}, "dataset_root": "d", "resolutoin": [1, 1]})
+
+
+def test_component_options_override_every_method_that_has_the_kind_and_change_its_fingerprint():
+    plain = _job_configs("--table", "all")
+    tuned = _job_configs("--table", "all", "--planner-opt", "min_target_pixels=5", "--agent-opt", "map_size=200")
+    assert set(tuned) == set(plain) == set(OLD_METHODS)
+    for name, config in tuned.items():
+        method = config["method"]
+        if OLD_METHODS[name]["agent"] == "imaginenav":
+            assert method["planner_options"] == {"min_target_pixels": 5}, name
+            assert "agent_options" not in method, name
+        else:  # random and fbe have no planner; their agent takes --agent-opt
+            assert "planner_options" not in method and method["agent_options"] == {"map_size": 200}, name
+        assert config_fingerprint(config) != config_fingerprint(plain[name]), name  # a resume would be refused
+    # Options merge into a method's own (the vlm variant's client options stay; the given keys win).
+    vlm = _job_configs("--methods", "imaginenav", "--vlm-model", "m", "--planner-opt", "model=other", "--planner-opt", "x=1")
+    assert vlm["imaginenav-vlm"]["method"]["planner_options"] == {"cache_dir": "outputs/eval/vlm_cache", "model": "other", "x": 1}
+
+
+@pytest.mark.parametrize(
+    ("argv", "flag"),
+    [
+        (["--methods", "imaginenav", "--planner", "random"], "--planner"),
+        (["--methods", "imaginenav", "--proposer", "uniform", "--controller", "ver"], "--proposer, --controller"),
+        (["--table", "1", "--agent", "fbe"], "--agent"),
+        (["--methods", "random,fbe", "--planner-opt", "seed=1"], "--planner-opt"),
+        (["--methods", "uniform-warp", "--agent-opt", "map_size=1"], "--agent-opt"),
+    ],
+)
+def test_component_flags_a_method_would_not_use_are_refused_naming_the_flag(argv, flag):
+    with pytest.raises(UnusedFlagError) as info:
+        _job_configs(*argv)
+    message = str(info.value)
+    assert isinstance(info.value, InputError) and "\n" not in message and message.startswith(flag)
+
+
+def test_a_component_flag_given_with_its_default_value_is_still_refused_with_methods():
+    # --planner semantic is the default: only the command line's record of what was given tells it apart.
+    assert _job_configs("--methods", "imaginenav", "--planner", "semantic")  # the values alone cannot
+    with pytest.raises(UnusedFlagError, match="^--planner: --methods names"):
+        _job_configs("--methods", "imaginenav", "--planner", "semantic", track_given=True)
+    with pytest.raises(UnusedFlagError, match="^--planner: agent 'fbe' has no planner"):
+        _job_configs("--agent", "fbe", "--planner", "semantic", track_given=True)
+
+
+def test_override_options_leaves_the_methods_given_untouched():
+    methods = resolve_methods(["uniform-warp"])
+    before = methods["uniform-warp"].to_dict()
+    out = override_options(methods, {"proposer": {"margin": 0.5}})
+    assert methods["uniform-warp"].to_dict() == before
+    assert out["uniform-warp"].proposer_options == {"margin": 0.5}
+
+
+def test_the_run_record_hashes_the_checkpoint_given_and_refuses_a_damaged_one(tmp_path):
+    import shutil
+
+    from imaginenav.eval.cli import _checkpoints
+    from imaginenav.proposers.where2imagine import default_checkpoint_path
+    from imaginenav.where2imagine.checkpoint import CheckpointError
+
+    shipped = default_checkpoint_path()
+    copy = tmp_path / "mine.safetensors"
+    shutil.copyfile(shipped, copy)  # no .json beside it: the config embedded in the weights is read
+    assert _checkpoints(resolve_methods(["imaginenav", "random"])) == {"where2imagine": str(shipped)}
+    mine = override_options(resolve_methods(["imaginenav", "imaginenav-oracle"]), {"proposer": {"checkpoint": str(copy)}})
+    assert _checkpoints(mine) == {"where2imagine": str(copy)}
+    mixed = {**resolve_methods(["imaginenav"]), "mine": mine["imaginenav"]}
+    assert _checkpoints(mixed) == {"where2imagine:imaginenav": str(shipped), "where2imagine:mine": str(copy)}
+    copy.write_bytes(copy.read_bytes()[:100])  # a torn header
+    with pytest.raises(CheckpointError, match="cannot read Where2Imagine checkpoint"):
+        _checkpoints(mine)

@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import argparse
 import json
+from collections.abc import Collection
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from imaginenav.agents.imaginenav import ImagineNavAgentConfig
 from imaginenav.compose.config import ComponentSpec, RunConfig, sim_for
 from imaginenav.compose.registry import AGENT_COMPONENTS, AGENTS, COMPONENT_KINDS, ENVS, component_kind
+from imaginenav.core.errors import InputError
 from imaginenav.core.flags import add_dataclass_arguments, dataclass_from_args
 
 __all__ = [
@@ -26,6 +28,8 @@ __all__ = [
     "add_run_arguments",
     "run_options_from_args",
     "components_epilog",
+    "given_run_options",
+    "check_flags_used",
 ]
 
 
@@ -189,3 +193,48 @@ def run_options_from_args(namespace: argparse.Namespace) -> RunOptions:
         kind.name: parse_options(getattr(namespace, f"{kind.name}_opt", None)) for kind in COMPONENT_KINDS
     }
     return options
+
+
+class UnusedFlagError(InputError, ValueError):
+    """A flag that the command would not use (a component the agent has none of, an option of a
+    method that takes none): refused rather than ignored."""
+
+
+def given_run_options(options: RunOptions, given: Collection[str] | None = None) -> set[str]:
+    """The fields of ``options`` that were set: those named in ``given`` (the flags given, from
+    :func:`imaginenav.core.flags.given_flags`), those that differ from the defaults, and
+    ``agent_options`` / ``component_options:<kind>`` where options were given."""
+    defaults = RunOptions()
+    out = {str(name) for name in (given or ())}
+    out |= {
+        f
+        for f in RunOptions.__dataclass_fields__
+        if f not in ("component_options",) and getattr(options, f) != getattr(defaults, f)
+    }
+    out.discard("component_options")
+    if not options.agent_options:
+        out.discard("agent_options")
+    out |= {f"component_options:{kind}" for kind, opts in options.component_options.items() if opts}
+    return out
+
+
+def check_flags_used(options: RunOptions, given: Collection[str] | None = None) -> None:
+    """Refuse, naming the flag, what the chosen agent would not use: a component kind it has none
+    of (``--agent fbe --planner vlm``) or ``--agent-opt`` for the ImagineNav agent (whose loop is set by
+    ``--panorama`` and the component flags)."""
+    fields = given_run_options(options, given)
+    kinds = [kind.name for kind in COMPONENT_KINDS if options.uses_component(kind.name)]
+    for kind in COMPONENT_KINDS:
+        if options.uses_component(kind.name):
+            continue
+        for field_name, flag in ((kind.name, f"--{kind.name}"), (f"component_options:{kind.name}", f"--{kind.name}-opt")):
+            if field_name in fields:
+                raise UnusedFlagError(
+                    f"{flag}: agent {options.agent!r} has no {kind.name} (it uses: {', '.join(kinds) or 'no components'}); "
+                    f"leave {flag} out"
+                )
+    if options.agent == "imaginenav" and options.agent_options:
+        raise UnusedFlagError(
+            f"--agent-opt {sorted(options.agent_options)}: the imaginenav agent takes no --agent-opt (it is set by "
+            "--panorama and the component flags); --agent-opt is for --agent fbe, random or a package.module:Class"
+        )

@@ -7,6 +7,8 @@ the type comes from the annotation (``bool`` as ``--x/--no-x``, ``int``, ``float
 :func:`add_config_argument` adds ``--config FILE`` (YAML or JSON) to a parser: the file's keys are
 that parser's flags (``max_steps`` or ``max-steps``), applied where ``--config`` stands on the command
 line, so flags after it override the file. Unknown keys are an error naming them.
+:func:`given_flags` says which generated flags were set (on the command line or by the file), so
+that a command can refuse a flag it would not use even when its value equals the default.
 
 We wrote this instead of taking tyro, draccus or jsonargparse: the commands keep flag spellings that
 people and scripts already use (``--planner-opt k=v`` repeated, ``--resolution W H``, aliases such as
@@ -35,6 +37,7 @@ __all__ = [
     "dataclass_from_args",
     "add_config_argument",
     "load_config_file",
+    "given_flags",
 ]
 
 T = TypeVar("T")
@@ -61,6 +64,45 @@ def field_docs(cls: type) -> dict[str, str]:
                 if isinstance(value, ast.Constant) and isinstance(value.value, str):
                     docs[node.target.id] = " ".join(value.value.split())
     return docs
+
+
+_GIVEN_ATTRIBUTE = "_flags_given"
+"""The namespace attribute holding the destinations of the flags that were set (a set)."""
+
+
+def _mark_given(namespace: argparse.Namespace, dest: str) -> None:
+    given = getattr(namespace, _GIVEN_ATTRIBUTE, None)
+    if given is None:
+        given = set()
+        setattr(namespace, _GIVEN_ATTRIBUTE, given)  # a subparser's namespace is copied into its parent's
+    given.add(dest)
+
+
+def given_flags(namespace: argparse.Namespace | Mapping[str, Any]) -> frozenset[str]:
+    """The destinations of the generated flags that were set on the command line or by ``--config``
+    (the others hold their defaults)."""
+    values = vars(namespace) if isinstance(namespace, argparse.Namespace) else namespace
+    return frozenset(values.get(_GIVEN_ATTRIBUTE) or ())
+
+
+class _GivenStoreAction(argparse._StoreAction):
+    """argparse's store, noting that the flag was given."""
+
+    def __call__(
+        self, parser: argparse.ArgumentParser, namespace: argparse.Namespace, values: Any, option_string: str | None = None
+    ) -> None:
+        super().__call__(parser, namespace, values, option_string)
+        _mark_given(namespace, self.dest)
+
+
+class _GivenBooleanOptionalAction(argparse.BooleanOptionalAction):
+    """``--x/--no-x``, noting that the flag was given."""
+
+    def __call__(
+        self, parser: argparse.ArgumentParser, namespace: argparse.Namespace, values: Any, option_string: str | None = None
+    ) -> None:
+        super().__call__(parser, namespace, values, option_string)
+        _mark_given(namespace, self.dest)
 
 
 def _flag(name: str) -> str:
@@ -149,8 +191,9 @@ def add_dataclass_arguments(
         help_text = f"{help_text} (default: {default})" if help_text else f"(default: {default})"
         kwargs: dict[str, Any] = {"dest": dest, "default": default, "help": help_text.replace("%", "%%")}
         if spec.get("bool"):
-            kwargs["action"] = argparse.BooleanOptionalAction
+            kwargs["action"] = _GivenBooleanOptionalAction
         else:
+            kwargs["action"] = _GivenStoreAction
             kwargs["type"] = spec["type"]
             if "nargs" in spec:
                 kwargs["nargs"] = spec["nargs"]
@@ -272,6 +315,7 @@ def add_config_argument(parser: argparse.ArgumentParser) -> None:
                 for key, value in data.items():
                     dest = str(key).replace("-", "_")
                     setattr(namespace, dest, _convert(by_dest[dest], str(key), value, source))
+                    _mark_given(namespace, dest)
             except FlagsError as exc:
                 p.error(str(exc))
             setattr(namespace, self.dest, str(source))

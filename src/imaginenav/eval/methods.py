@@ -31,9 +31,18 @@ from typing import Any
 
 from imaginenav.agents.imaginenav import ImagineNavAgentConfig
 from imaginenav.compose.config import ComponentSpec, RunConfig, sim_for
+from imaginenav.compose.options import UnusedFlagError
 from imaginenav.compose.registry import COMPONENT_KINDS, component_kind
 
-__all__ = ["MethodConfig", "JobConfig", "BASE_METHODS", "TABLE2_METHODS", "TABLE1_METHODS", "resolve_methods"]
+__all__ = [
+    "MethodConfig",
+    "JobConfig",
+    "BASE_METHODS",
+    "TABLE2_METHODS",
+    "TABLE1_METHODS",
+    "resolve_methods",
+    "override_options",
+]
 
 
 def _from_mapping(cls: type, data: Mapping[str, Any], what: str) -> dict[str, Any]:
@@ -122,6 +131,39 @@ def resolve_methods(
                 raise ValueError(f"method {name!r} needs a VLM endpoint (--vlm-base-url / --vlm-model)")
             method = dataclasses.replace(method, planner="vlm", planner_options=dict(vlm))
         out[name] = dataclasses.replace(method, **dict(overrides or {}))
+    return out
+
+
+def override_options(
+    methods: Mapping[str, MethodConfig],
+    component_options: Mapping[str, Mapping[str, Any]] | None = None,
+    agent_options: Mapping[str, Any] | None = None,
+) -> dict[str, MethodConfig]:
+    """``methods`` with ``component_options[kind]`` merged into the options of every method that has
+    a component of that kind, and ``agent_options`` into those of every method whose agent is not
+    ImagineNav (the given keys win). Options that no method takes are refused, naming the flag
+    (``--planner-opt`` for ``--methods random,fbe``), rather than dropped."""
+    out = dict(methods)
+    for kind, options in (component_options or {}).items():
+        if not options:
+            continue
+        takers = [name for name, m in out.items() if getattr(m, component_kind(kind).name) is not None]
+        if not takers:
+            raise UnusedFlagError(f"--{kind}-opt: none of the methods ({', '.join(out)}) has a {kind}; leave --{kind}-opt out")
+        for name in takers:
+            merged = {**(getattr(out[name], f"{kind}_options") or {}), **copy.deepcopy(dict(options))}
+            change: dict[str, Any] = {f"{kind}_options": merged}
+            out[name] = dataclasses.replace(out[name], **change)
+    if agent_options:
+        takers = [name for name, m in out.items() if m.agent != "imaginenav"]
+        if not takers:
+            raise UnusedFlagError(
+                f"--agent-opt: the methods ({', '.join(out)}) all use the imaginenav agent, which takes no --agent-opt; "
+                "leave it out"
+            )
+        for name in takers:
+            merged = {**(out[name].agent_options or {}), **copy.deepcopy(dict(agent_options))}
+            out[name] = dataclasses.replace(out[name], agent_options=merged)
     return out
 
 

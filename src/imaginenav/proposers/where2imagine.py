@@ -26,7 +26,13 @@ from imaginenav.core.types import View
 from imaginenav.proposers.common import PullBackProposer
 from imaginenav.where2imagine.checkpoint import MissingCheckpointError
 
-__all__ = ["Where2ImagineProposer", "MissingCheckpointError", "default_checkpoint_path", "DEFAULT_CHECKPOINT_NAME"]
+__all__ = [
+    "Where2ImagineProposer",
+    "MissingCheckpointError",
+    "default_checkpoint_path",
+    "check_proposer_checkpoint",
+    "DEFAULT_CHECKPOINT_NAME",
+]
 
 log = logging.getLogger(__name__)
 
@@ -38,6 +44,29 @@ def default_checkpoint_path() -> Path:
     from importlib.resources import files
 
     return Path(str(files("imaginenav"))) / "checkpoints" / DEFAULT_CHECKPOINT_NAME
+
+
+def _weights_path(checkpoint: str | os.PathLike | None) -> Path:
+    """The weights file of ``checkpoint`` (None: the shipped one); refused, saying how to make one, when missing."""
+    from imaginenav.where2imagine.checkpoint import checkpoint_paths
+
+    path = Path(checkpoint) if checkpoint is not None else default_checkpoint_path()
+    weights, _ = checkpoint_paths(path)
+    if not weights.is_file():
+        raise MissingCheckpointError(
+            f"Where2Imagine checkpoint not found at {weights}; train one with "
+            f"`imaginenav where2imagine train --data-dir DATASET --out-dir OUT` and pass "
+            f"checkpoint=OUT/where2imagine_t11.safetensors (or choose the 'uniform' proposer)"
+        )
+    return weights
+
+
+def check_proposer_checkpoint(checkpoint: str | os.PathLike | None = None) -> Path:
+    """The weights file the proposer would load for ``checkpoint`` (its option; None: the shipped
+    one), checked without loading it: the error the proposer would raise, before a long run starts."""
+    from imaginenav.where2imagine.checkpoint import check_checkpoint
+
+    return check_checkpoint(_weights_path(checkpoint))
 
 
 class Where2ImagineProposer(PullBackProposer):
@@ -58,16 +87,9 @@ class Where2ImagineProposer(PullBackProposer):
     ) -> None:
         import torch
 
-        from imaginenav.where2imagine.checkpoint import checkpoint_paths, load_checkpoint
+        from imaginenav.where2imagine.checkpoint import load_checkpoint
 
-        path = Path(checkpoint) if checkpoint is not None else default_checkpoint_path()
-        weights, _ = checkpoint_paths(path)
-        if not weights.is_file():
-            raise MissingCheckpointError(
-                f"Where2Imagine checkpoint not found at {weights}; train one with "
-                f"`imaginenav where2imagine train --data-dir DATASET --out-dir OUT` and pass "
-                f"checkpoint=OUT/where2imagine_t11.safetensors (or choose the 'uniform' proposer)"
-            )
+        weights = _weights_path(checkpoint)
         if threads:
             torch.set_num_threads(int(threads))
         self.device = torch.device(device)

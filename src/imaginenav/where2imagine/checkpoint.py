@@ -32,6 +32,7 @@ __all__ = [
     "save_checkpoint",
     "load_checkpoint",
     "read_checkpoint_config",
+    "check_checkpoint",
 ]
 
 log = logging.getLogger(__name__)
@@ -120,6 +121,26 @@ def read_checkpoint_config(path: str | os.PathLike) -> dict[str, Any]:
         raise CheckpointError(f"checkpoint {weights_path} has no {config_path.name} beside it and no embedded config")
     log.warning("no %s beside %s; using the config embedded in the weights", config_path.name, weights_path.name)
     return json.loads(metadata["config"])
+
+
+def check_checkpoint(path: str | os.PathLike) -> Path:
+    """The weights path of a checkpoint checked without loading its weights (its file is there, its
+    config reads and names this format, its safetensors header opens); else the
+    :class:`CheckpointError` that loading it would raise. Cheap: for checking before a long run."""
+    weights_path, _ = checkpoint_paths(path)
+    config = read_checkpoint_config(weights_path)
+    if config.get("format") != CHECKPOINT_FORMAT:
+        raise CheckpointError(
+            f"{weights_path} is not a Where2Imagine checkpoint (format {config.get('format')!r}, expected {CHECKPOINT_FORMAT!r})"
+        )
+    from safetensors import safe_open
+
+    try:
+        with safe_open(str(weights_path), framework="pt") as handle:
+            handle.keys()
+    except Exception as exc:  # safetensors raises its own error types for corrupt headers
+        raise CheckpointError(f"cannot read Where2Imagine checkpoint {weights_path}: {exc}") from exc
+    return weights_path
 
 
 def load_checkpoint(path: str | os.PathLike, *, device: str | torch.device = "cpu") -> tuple[Where2ImagineNet, dict[str, Any]]:
