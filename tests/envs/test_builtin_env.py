@@ -129,3 +129,42 @@ def test_an_episode_starting_off_the_navigable_floor_is_refused_not_moved(builti
                 env.reset(episode_id=first.episode_id)
         finally:
             env.close()
+
+
+def test_an_episode_whose_goal_view_points_are_all_off_the_floor_is_refused_not_snapped(builtin_dataset):
+    import copy
+
+    from imaginenav.world.episodes import DatasetError, read_dataset
+
+    dataset = read_dataset(builtin_dataset, "val")
+    first = dataset.episodes[0]
+    goals = dataset.goals_for(first.scene_id, first.object_category)
+    points = [vp.agent_state.position for g in goals for vp in g.view_points]
+    assert len(points) > 1
+    sim = SimConfig(sensor=SensorConfig(width=16, height=16))
+
+    def env_with(move) -> BuiltinNavEnv:
+        moved = copy.deepcopy(goals)
+        for i, vp in enumerate(vp for g in moved for vp in g.view_points):
+            vp.agent_state.position = move(i, list(vp.agent_state.position))
+        edited = copy.deepcopy(dataset)
+        edited.goals_by_category[first.goals_key] = moved
+        return BuiltinNavEnv(BuiltinEnvConfig(dataset_root=str(builtin_dataset), split="val", sim=sim), dataset=edited)
+
+    for move in (
+        lambda i, p: [500.0, p[1], 500.0],  # outside the house
+        lambda i, p: [p[0], p[1] + 3.0, p[2]],  # above the floor (on the next storey, were there one)
+    ):
+        env = env_with(move)
+        try:
+            with pytest.raises(DatasetError, match=rf"episode {first.episode_id} .*goal '{first.object_category}': none of its"):
+                env.reset(episode_id=first.episode_id)
+        finally:
+            env.close()
+    # Some view points off the grid (a coarser grid than the dataset's) are snapped as before.
+    env = env_with(lambda i, p: p if i == 0 else [500.0, p[1], 500.0])
+    try:
+        env.reset(episode_id=first.episode_id)
+        assert np.isfinite(env.get_metrics()["distance_to_goal"])
+    finally:
+        env.close()

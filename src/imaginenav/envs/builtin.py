@@ -126,6 +126,7 @@ class BuiltinNavEnv:
             episode = dataclasses.replace(episode, object_category=goal, info={**info, "goal_override": True})
         scene = self.scenes.get(episode.scene_id)
         _check_start(episode, scene)
+        _check_goal(episode, scene, self.dataset)
         self._episode = episode
         self._scene = scene
         yaw = yaw_from_quat(episode.start_rotation)
@@ -324,8 +325,8 @@ class BuiltinNavEnv:
         self.scenes.close()
 
 
-START_HEIGHT_TOLERANCE = 0.5
-"""How far (metres) an episode's start may lie above or below the floor it stands on."""
+FLOOR_HEIGHT_TOLERANCE = 0.5
+"""How far (metres) an episode's start or a goal's view point may lie above or below the floor."""
 
 
 def _check_start(episode: ObjectNavEpisode, scene: BuiltinScene) -> None:
@@ -335,10 +336,35 @@ def _check_start(episode: ObjectNavEpisode, scene: BuiltinScene) -> None:
     grid = scene.grid
     if position.shape != (3,) or not np.all(np.isfinite(position)):
         raise DatasetFormatError(f"episode {episode.episode_id}: start_position {episode.start_position!r} is not three numbers")
-    if not grid.is_navigable(position) or abs(position[1] - grid.floor_y) > START_HEIGHT_TOLERANCE:
+    if not grid.is_navigable(position) or abs(position[1] - grid.floor_y) > FLOOR_HEIGHT_TOLERANCE:
         raise DatasetFormatError(
             f"episode {episode.episode_id} ({episode.scene_id}): start_position {position.round(3).tolist()} is not on "
             f"the house's navigable floor (floor at y = {grid.floor_y:.2f} m); fix or drop the episode"
+        )
+
+
+def _check_goal(episode: ObjectNavEpisode, scene: BuiltinScene, dataset: ObjectNavDataset) -> None:
+    """An episode whose goal has no view point on the navigable grid is refused: the goal would
+    otherwise be snapped to the nearest navigable cell, and success measured at a place the dataset
+    does not name. (A few view points off the grid are normal, from a coarser grid or a wider agent
+    than the dataset's: they are snapped, as habitat snaps to its navmesh.)"""
+    category = episode.object_category
+    where = f"episode {episode.episode_id} ({episode.scene_id}): goal {category!r}"
+    points = scene.goal_view_points(dataset, category)
+    if len(points) == 0:
+        raise DatasetFormatError(f"{where} has no view points in goals_by_category; fix or drop the episode")
+    if not np.all(np.isfinite(points)):
+        raise DatasetFormatError(f"{where} has view points that are not numbers; fix or drop the episode")
+    grid = scene.grid
+    cells = grid.world_to_cell(points)
+    inside = grid.in_bounds(cells)
+    on_floor = np.zeros(len(points), bool)
+    on_floor[inside] = grid.navigable[cells[inside, 0], cells[inside, 1]]
+    on_floor &= np.abs(points[:, 1] - grid.floor_y) <= FLOOR_HEIGHT_TOLERANCE
+    if not on_floor.any():
+        raise DatasetFormatError(
+            f"{where}: none of its {len(points)} view points is on the house's navigable floor (floor at y = "
+            f"{grid.floor_y:.2f} m; the first is at {points[0].round(3).tolist()}); fix or drop the episode"
         )
 
 
