@@ -122,13 +122,29 @@ def test_aggregate_by_category():
 def test_markdown_table_has_the_paper_columns():
     text = to_markdown(aggregate(_results()))
     lines = text.strip().splitlines()
-    assert lines[0] == "| Method | SR (%) | SPL (%) | SoftSPL (%) | DTG (m) | Steps | N |"
+    assert lines[0] == "| Method | SR (%) | SPL (%) | SoftSPL (%) | DTG (m) | Steps | N | VLM fallbacks (%) |"
     assert lines[1].startswith("|---|---:|")
     row_a = lines[2].split(" | ")
-    assert row_a[0] == "| a" and row_a[1].startswith("30.0 [") and row_a[-1] == "10 |"
+    # No VLM decision in these rows: the fallback share is a dash, not 0.
+    assert row_a[0] == "| a" and row_a[1].startswith("30.0 [") and row_a[-2] == "10" and row_a[-1] == "— |"
     assert len(lines) == 4
     plain = to_markdown(aggregate(_results()), ["method", "SR"], ci=False)
     assert plain.splitlines()[2] == "| a | 30.0 |"
+
+
+def test_fallback_share_counts_vlm_decisions_only_and_is_a_dash_without_any():
+    rows = [
+        {"method": "vlm", "success": 1, "vlm_decisions": 6, "vlm_fallbacks": 6},
+        {"method": "vlm", "success": 0, "vlm_decisions": 2, "vlm_fallbacks": 0},
+        {"method": "vlm", "status": "error", "vlm_decisions": 9, "vlm_fallbacks": 0},  # errors count for nothing
+        {"method": "semantic", "success": 1, "vlm_decisions": 0, "vlm_fallbacks": 0, "planner_fallbacks": 3},
+        {"method": "old", "success": 1},  # a row written before decisions were counted
+    ]
+    table = {row["method"]: row for row in aggregate(rows)}
+    assert table["vlm"]["Fallbacks"] == pytest.approx(75.0) and table["vlm"]["vlm_decisions"] == 8
+    assert table["semantic"]["Fallbacks"] is None and table["old"]["Fallbacks"] is None
+    cells = {line.split(" | ")[0]: line.split(" | ")[-1] for line in to_markdown(list(table.values())).splitlines()[2:]}
+    assert cells == {"| vlm": "75.0 |", "| semantic": "— |", "| old": "— |"}
 
 
 def test_csv_round_trip(tmp_path):

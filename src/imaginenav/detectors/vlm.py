@@ -7,14 +7,15 @@ round trips each cycle at about the same image tokens (tokens grow with pixels e
 model can compare the views before it commits to one. The price is a coarser pixel (the model
 localises within a tile of a grid); the agent only uses it to aim its approach and read the depth.
 
-A reply that cannot be parsed is asked again once with a correction; still bad, or a failed request:
-no detection, and the problem is kept in :attr:`VLMDetector.last_record`.
+A reply that cannot be parsed is asked again once with a correction; still bad, a failed request, or
+one the client refused (circuit open, time budget spent): no detection, and the problem is kept in
+:attr:`VLMDetector.last_record`. What the record keeps of a reply passes through the client's redaction.
 """
 
 from __future__ import annotations
 
 import logging
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -130,7 +131,7 @@ class VLMDetector(TargetDetector):
         try:
             reply = self.client.chat(prompt, [image], system=system)
             exchange.add(reply)
-            parsed, problem = self._parse(reply.text, len(views), width, height, exchange, 1)
+            parsed, problem = self._parse(reply.text, len(views), width, height, exchange, 1, self.client.redact)
             if parsed is None and self.config.reask:
                 correction = render_template(
                     self._correction,
@@ -140,7 +141,7 @@ class VLMDetector(TargetDetector):
                 )
                 reply = self.client.chat(prompt, [image], system=system, followups=[(reply.text, correction)])
                 exchange.add(reply)
-                parsed, _ = self._parse(reply.text, len(views), width, height, exchange, 2)
+                parsed, _ = self._parse(reply.text, len(views), width, height, exchange, 2, self.client.redact)
         except VLMRequestError as exc:
             exchange.add_failure(exc)
             parsed = None
@@ -149,7 +150,7 @@ class VLMDetector(TargetDetector):
             self.failures += 1
             logger.warning("VLM detector got no usable answer for %r: %s", target, "; ".join(exchange.errors))
         else:
-            record.reason = parsed.reason
+            record.reason = self.client.redact(parsed.reason)
             if parsed.visible and parsed.view is not None and parsed.pixel is not None:
                 record.detections = [self._to_detection(parsed, views[parsed.view], width, height)]
         self.last_record = record
@@ -157,14 +158,15 @@ class VLMDetector(TargetDetector):
 
     @staticmethod
     def _parse(
-        text: str, num_views: int, width: int, height: int, exchange: ExchangeLog, number: int
+        text: str, num_views: int, width: int, height: int, exchange: ExchangeLog, number: int, redact: Callable[[str], str]
     ) -> tuple[ParsedDetection | None, str]:
-        """The parsed reply, or None and the problem (also recorded in ``exchange``)."""
+        """The parsed reply, or None and the problem (redacted, also recorded in ``exchange``)."""
         try:
             return parse_detection_reply(text, num_views, width, height), ""
         except ReplyParseError as exc:
-            exchange.errors.append(f"reply {number}: {exc.reason}")
-            return None, exc.reason
+            problem = redact(exc.reason)
+            exchange.errors.append(f"reply {number}: {problem}")
+            return None, problem
 
     @staticmethod
     def _to_detection(parsed: ParsedDetection, view: View, tile_w: int, tile_h: int) -> Detection:

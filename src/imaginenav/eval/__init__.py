@@ -14,6 +14,7 @@
   each with a percentile-bootstrap 95% interval; markdown and CSV tables.
 - :mod:`imaginenav.eval.report`: one self-contained HTML page with tables, plots and trajectories.
 - :mod:`imaginenav.eval.runinfo`: ``run.json`` (config, seeds, git revision, checkpoint hashes).
+- :mod:`imaginenav.eval.vlm_probe`: each VLM endpoint asked once before a run (a dead one stops it).
 - :mod:`imaginenav.eval.cli`: ``imaginenav eval``.
 
 Example::
@@ -33,6 +34,6 @@ Example::
     print(to_markdown(aggregate(results)))
     write_report("runs/val", results, title="ImagineNav, val")
 
-Imports: ``core``, and ``compose`` (which builds the runs); the runner, results and executors import
+Imports: ``core``, ``compose`` (which builds the runs) and ``vlm`` (the endpoint probe); the runner, results and executors import
 neither an agent, a simulator nor a GL context: the episode function does, in each worker.
 """

@@ -9,6 +9,11 @@ An aggregate row holds its group keys, ``N`` (episodes without error), ``errors`
 metric column ``C`` (``SR``, ``SPL``, ``SoftSPL``, ``DTG``, ``Steps``): ``C`` (mean), ``C_lo``,
 ``C_hi`` (percentile-bootstrap 95% interval) and ``C_n`` (episodes that had the value). SR, SPL and
 SoftSPL are in percent, as in the paper's tables.
+
+``Fallbacks`` is the share (%) of the group's VLM planner decisions that were recorded fallbacks
+(per-episode keys ``vlm_decisions`` and ``vlm_fallbacks``), None (shown "—") where no decision was a
+VLM's: an evaluation against a dead endpoint shows 100 there instead of passing for a VLM row.
+``vlm_decisions`` is their count.
 """
 
 from __future__ import annotations
@@ -46,8 +51,9 @@ METRICS: tuple[MetricSpec, ...] = (
     MetricSpec("Steps", "num_steps", 1.0, "Steps"),
 )
 METRIC_BY_COLUMN = {m.column: m for m in METRICS}
-PAPER_COLUMNS: tuple[str, ...] = ("method", "SR", "SPL", "SoftSPL", "DTG", "Steps", "N")
-"""The main table: Method | SR | SPL, then SoftSPL, distance to goal, steps and episode count."""
+PAPER_COLUMNS: tuple[str, ...] = ("method", "SR", "SPL", "SoftSPL", "DTG", "Steps", "N", "Fallbacks")
+"""The main table: Method | SR | SPL, then SoftSPL, distance to goal, steps, episode count and the
+share of VLM decisions that fell back."""
 CATEGORY_COLUMNS: tuple[str, ...] = ("method", "object_category", "SR", "SPL", "N")
 """The per-category table."""
 COLUMN_LABELS = {
@@ -55,6 +61,7 @@ COLUMN_LABELS = {
     "object_category": "Category",
     "N": "N",
     "errors": "Errors",
+    "Fallbacks": "VLM fallbacks (%)",
     **{m.column: m.label for m in METRICS},
 }
 
@@ -101,6 +108,12 @@ def _finite_number(value: Any) -> float | None:
     return None
 
 
+def _count(value: Any) -> int:
+    """A per-episode count (missing in rows written before it was counted: 0)."""
+    number = _finite_number(value)
+    return int(number) if number is not None and number > 0 else 0
+
+
 def aggregate(
     results: Iterable[dict], by: Sequence[str] = ("method",), *, n_boot: int = 2000, alpha: float = 0.05, seed: int = 0
 ) -> list[dict]:
@@ -129,6 +142,10 @@ def aggregate(
             else:
                 agg[spec.column] = agg[f"{spec.column}_lo"] = agg[f"{spec.column}_hi"] = None
             agg[f"{spec.column}_n"] = len(vals)
+        decisions = sum(_count(r.get("vlm_decisions")) for r in ok)
+        fallbacks = sum(_count(r.get("vlm_fallbacks")) for r in ok)
+        agg["Fallbacks"] = 100.0 * fallbacks / decisions if decisions else None
+        agg["vlm_decisions"] = decisions
         out.append(agg)
     return out
 

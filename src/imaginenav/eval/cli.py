@@ -64,6 +64,8 @@ class EvalOptions:
     """Cap on estimated VLM cost for the run."""
     dry_run: bool = False
     """Print the job count and VLM cost estimate, call nothing."""
+    vlm_probe: bool = True
+    """Ask each VLM endpoint once before the run and stop if it is down (--no-vlm-probe: skip)."""
     progress: bool = True
     """Show a progress bar."""
 
@@ -195,6 +197,10 @@ def evaluate(run: RunOptions, options: EvalOptions) -> dict[str, Any]:
             dry_run_estimate(vlm_episodes, vlm or {}) if vlm else {"vlm_episodes": 0, "calls": 0, "estimated_cost_usd": 0.0}
         )
         return {"dry_run": True, "jobs": len(jobs), "methods": list(methods), **estimate}
+    if options.vlm_probe:
+        from imaginenav.eval.vlm_probe import probe_vlm_endpoints
+
+        probe_vlm_endpoints(methods)  # A dead endpoint stops the run here, before anything is written.
     out.mkdir(parents=True, exist_ok=True)
     record = {
         "methods": {n: m.to_dict() for n, m in methods.items()},

@@ -70,10 +70,24 @@ def run_episode(job: EpisodeJob) -> dict[str, Any]:
 
 
 def _usage(history: list[Any]) -> dict[str, Any]:
-    """VLM calls (cached ones cost nothing), tokens and estimated cost of this episode."""
-    totals = {"vlm_calls": 0, "vlm_cached_calls": 0, "vlm_tokens": 0, "vlm_cost_usd": 0.0, "planner_fallbacks": 0}
+    """VLM calls (cached ones cost nothing), tokens and estimated cost of this episode; its planner
+    fallbacks, and its VLM decisions (those whose usage is a VLM exchange's) and how many fell back."""
+    totals = {
+        "vlm_calls": 0,
+        "vlm_cached_calls": 0,
+        "vlm_tokens": 0,
+        "vlm_cost_usd": 0.0,
+        "planner_fallbacks": 0,
+        "vlm_decisions": 0,
+        "vlm_fallbacks": 0,
+    }
     for rec in history:
         usage = rec.decision.get("usage") or {}
+        # A VLM planner's decision carries its exchange's counters (ExchangeLog.usage), even one
+        # refused without a call (circuit open); other planners' usage has none.
+        if "api_calls" in usage:
+            totals["vlm_decisions"] += 1
+            totals["vlm_fallbacks"] += int(bool(rec.decision.get("fallback")))
         totals["vlm_calls"] += int(usage.get("api_calls", 0))
         totals["vlm_cached_calls"] += int(usage.get("cached_calls", 0))
         totals["vlm_tokens"] += int(usage.get("total_tokens", 0))

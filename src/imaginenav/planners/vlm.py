@@ -6,7 +6,10 @@ choice should first be based on discovering navigation targets, followed by the 
 unexplored areas...") and the answer format ``{"Reason": ..., "Choice": k}`` with options numbered
 from 1. A reply that cannot be parsed, or names no option, is asked again once with a short
 correction; if that fails too, or the server fails after the client's retries, the planner makes a
-recorded fallback choice: the option with the most free space ahead in its view's depth.
+recorded fallback choice: the option with the most free space ahead in its view's depth. A call the
+client refuses without sending (circuit open, a VLM time budget spent) falls back at once, its
+reason recorded ("circuit open", ...). The reply is untrusted text: what the decision keeps of it
+(the reason, a parse error quoting it) passes through the client's redaction of the API key.
 
 Configuration errors (:class:`~imaginenav.vlm.client.VLMConfigError`) and a reached budget
 (:class:`~imaginenav.vlm.client.VLMBudgetExceeded`) are raised, not hidden behind fallbacks: both
@@ -27,7 +30,7 @@ from imaginenav.core.build import BuildContext
 from imaginenav.core.errors import PlannerInputError
 from imaginenav.core.protocols import Option, Planner
 from imaginenav.core.types import Decision, View
-from imaginenav.vlm.client import ExchangeLog, VLMClient, VLMConfig, VLMRequestError, load_prompt
+from imaginenav.vlm.client import ExchangeLog, VLMClient, VLMConfig, VLMRequestError, VLMUnavailable, load_prompt
 from imaginenav.vlm.components import goal_display_name, render_template, vlm_component_config
 from imaginenav.vlm.parsing import ReplyParseError, parse_choice_reply
 from imaginenav.vlm.stitch import format_pose_label, pose_numbers, stitch_options
@@ -153,30 +156,35 @@ class VLMPlanner(Planner):
             try:
                 return self._decision(parse_choice_reply(reply.text, len(options)), exchange)
             except ReplyParseError as exc:
-                exchange.errors.append(f"reply 1: {exc.reason}")
-                logger.info("VLM reply unusable (%s)%s", exc.reason, "; asking again" if self.config.reask else "")
+                problem = self.client.redact(exc.reason)
+                exchange.errors.append(f"reply 1: {problem}")
+                logger.info("VLM reply unusable (%s)%s", problem, "; asking again" if self.config.reask else "")
                 if not self.config.reask:
-                    return self._fallback(options, exchange, f"bad reply ({exc.reason})")
+                    return self._fallback(options, exchange, f"bad reply ({problem})")
                 correction = render_template(
-                    self._correction, self.config.correction_template, problem=exc.reason, num_options=len(options)
+                    self._correction, self.config.correction_template, problem=problem, num_options=len(options)
                 )
             reply = self.client.chat(prompt, [image], system=system, followups=[(reply.text, correction)])
             exchange.add(reply)
             try:
                 return self._decision(parse_choice_reply(reply.text, len(options)), exchange)
             except ReplyParseError as exc:
-                exchange.errors.append(f"reply 2: {exc.reason}")
-                return self._fallback(options, exchange, f"bad reply after a re-ask ({exc.reason})")
+                problem = self.client.redact(exc.reason)
+                exchange.errors.append(f"reply 2: {problem}")
+                return self._fallback(options, exchange, f"bad reply after a re-ask ({problem})")
+        except VLMUnavailable as exc:  # Refused without a request: fall back at once.
+            exchange.add_failure(exc)
+            return self._fallback(options, exchange, exc.reason)
         except VLMRequestError as exc:
             exchange.add_failure(exc)
             status = f", HTTP {exc.status_code}" if exc.status_code else ""
             return self._fallback(options, exchange, f"VLM request failed ({exc.kind}{status})")
 
-    @staticmethod
-    def _decision(parsed: Any, exchange: ExchangeLog) -> Decision:
+    def _decision(self, parsed: Any, exchange: ExchangeLog) -> Decision:
         return Decision(
             choice=parsed.choice,
-            reason=parsed.reason,
+            # Redacted again after parsing: JSON escapes ("\u0073k-...") can spell a key the raw text hid.
+            reason=self.client.redact(parsed.reason),
             raw={"replies": exchange.replies, "errors": exchange.errors},
             fallback=False,
             usage=exchange.usage,

@@ -6,8 +6,18 @@ connection errors and 5xx; no retry on other 4xx), an optional on-disk reply cac
 (:class:`~imaginenav.vlm.cache.VLMCache`), per-client counters of calls, tokens and estimated cost,
 and caps on calls and cost that raise :class:`VLMBudgetExceeded`.
 
+Time is bounded three ways: a total deadline per call (``call_deadline_s``: attempts, reads and the
+waits between them together, enforced on the socket by :mod:`imaginenav.vlm.deadline`), a circuit
+breaker shared by the process's clients of one endpoint (``circuit_failures`` failed calls in a row
+refuse calls for ``circuit_cooldown_s``), and wall-time budgets per client (one client per episode)
+and per run (:mod:`imaginenav.vlm.guard`). A call refused by the breaker or a spent budget raises
+:class:`VLMUnavailable` at once, without a request; the planner records it as a fallback.
+
 The API key is read from the environment variable named by ``VLMConfig.api_key_env`` and handed only
-to the SDK; it never appears in a repr, a log line or an error message (messages are redacted).
+to the SDK; it never appears in a repr, a log line or an error message (messages are redacted). What
+the server sends is untrusted: reply text passes through the same redaction (:meth:`VLMClient.redact`)
+as error bodies before anyone sees it, and so do the prompts, so that a server echoing the key
+cannot get it into a record, a report or the log.
 
 Example (a local server such as vLLM serving Qwen2-VL)::
 
@@ -37,6 +47,8 @@ import numpy as np
 from PIL import Image
 
 from imaginenav.vlm.cache import CachedReply, VLMCache, cache_key
+from imaginenav.vlm.deadline import CallDeadline, deadline_http_client
+from imaginenav.vlm.guard import EndpointGuard, WallTimeBudget, endpoint_guard
 
 __all__ = [
     "VLMConfig",
@@ -48,6 +60,7 @@ __all__ = [
     "VLMConfigError",
     "VLMRequestError",
     "VLMBudgetExceeded",
+    "VLMUnavailable",
     "encode_image",
     "estimate_cost",
     "estimate_image_tokens",
@@ -81,7 +94,22 @@ class VLMConfig:
     """Name of the environment variable holding the API key (the key itself is never in config).
     For a local server (``base_url`` set) a missing variable is allowed and a placeholder is sent."""
     timeout_s: float = 30.0
-    """Seconds before one request attempt is abandoned (then retried)."""
+    """Seconds one socket operation (connect, a read, a write) may wait before the attempt is
+    abandoned (then retried); the whole call is bounded by ``call_deadline_s``."""
+    call_deadline_s: float | None = 90.0
+    """Most seconds one call may take in all: every attempt, read and wait between retries (a
+    server trickling bytes cannot stretch it); None: only ``timeout_s`` per operation."""
+    circuit_failures: int | None = 5
+    """Consecutive failed calls to the endpoint after which calls are refused at once for
+    ``circuit_cooldown_s`` (the planner falls back, reason "circuit open"); None: never."""
+    circuit_cooldown_s: float = 60.0
+    """Seconds the circuit stays open; then one call is tried, and a failure opens it again."""
+    episode_time_budget_s: float | None = None
+    """Wall time this client may spend in calls (run and eval build one per episode); once spent,
+    calls are refused at once and decisions fall back (recorded); None: no limit."""
+    run_time_budget_s: float | None = None
+    """Wall time all of this process's clients of the endpoint may spend in calls (in eval: per
+    worker process); once spent, calls are refused and decisions fall back; None: no limit."""
     max_retries: int = 3
     """Retries after the first attempt, on 429, timeouts, connection errors and 5xx."""
     backoff_base_s: float = 1.0
@@ -118,6 +146,14 @@ class VLMConfig:
             raise VLMConfigError(f"max_retries must be >= 0, got {self.max_retries}")
         if self.timeout_s <= 0:
             raise VLMConfigError(f"timeout_s must be positive, got {self.timeout_s}")
+        for name in ("call_deadline_s", "episode_time_budget_s", "run_time_budget_s"):
+            value = getattr(self, name)
+            if value is not None and not (isinstance(value, (int, float)) and value > 0):
+                raise VLMConfigError(f"{name} must be positive (or None for no limit), got {value!r}")
+        if self.circuit_failures is not None and self.circuit_failures < 1:
+            raise VLMConfigError(f"circuit_failures must be >= 1 (or None: never open), got {self.circuit_failures}")
+        if self.circuit_cooldown_s < 0:
+            raise VLMConfigError(f"circuit_cooldown_s must be >= 0, got {self.circuit_cooldown_s}")
         if self.max_tokens < 1:
             raise VLMConfigError(f"max_tokens must be >= 1, got {self.max_tokens}")
         if not self.api_key_env or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", self.api_key_env):
@@ -143,9 +179,28 @@ class VLMRequestError(VLMError):
     def __init__(self, message: str, *, kind: str, status_code: int | None = None, attempts: int = 1) -> None:
         super().__init__(message)
         self.kind = kind
-        """"timeout", "connection", "rate_limit", "server", "client" or "malformed"."""
+        """"timeout", "connection", "rate_limit", "server", "client" or "malformed"; for
+        :class:`VLMUnavailable` "circuit_open", "episode_time_budget" or "run_time_budget"."""
         self.status_code = status_code
         self.attempts = attempts
+
+
+class VLMUnavailable(VLMRequestError):
+    """A call refused before any request: the circuit is open, or a wall-time budget is spent."""
+
+    REASONS = {
+        "circuit_open": "circuit open",
+        "episode_time_budget": "the episode's VLM time budget is spent",
+        "run_time_budget": "the run's VLM time budget is spent",
+    }
+
+    def __init__(self, message: str, *, kind: str) -> None:
+        super().__init__(message, kind=kind, attempts=0)
+
+    @property
+    def reason(self) -> str:
+        """A short, stable reason for a decision record ("circuit open", ...)."""
+        return self.REASONS.get(self.kind, self.kind)
 
 
 @dataclass
@@ -176,7 +231,9 @@ class VLMUsageStats:
     cached_calls: int = 0
     """Replies served from the cache."""
     failed_calls: int = 0
-    """Calls that ended in :class:`VLMRequestError`."""
+    """Calls that ended in :class:`VLMRequestError` after sending."""
+    refused_calls: int = 0
+    """Calls refused without a request (:class:`VLMUnavailable`: circuit open, budget spent)."""
     attempts: int = 0
     """HTTP requests sent, retries included."""
     prompt_tokens: int = 0
@@ -223,6 +280,8 @@ class ExchangeLog:
 
     def add_failure(self, error: VLMRequestError) -> None:
         self.errors.append(str(error))
+        if isinstance(error, VLMUnavailable):  # Refused before sending: no call was made.
+            return
         self.usage["calls"] += 1
         self.usage["api_calls"] += 1
         self.usage["attempts"] += error.attempts
@@ -325,6 +384,17 @@ class VLMClient:
         self._secret: str | None = os.environ.get(self.config.api_key_env) or None
         if self._secret is None and self.config.base_url is None and self.cache is None:
             raise VLMConfigError(self._missing_key_message())
+        self._deadline = CallDeadline()
+        self.episode_budget = WallTimeBudget(self.config.episode_time_budget_s)
+        """Wall time this client's calls may still spend (``episode_time_budget_s``)."""
+        self.guard: EndpointGuard = endpoint_guard(
+            self.base_url,
+            self.config.model,
+            failures_to_open=self.config.circuit_failures,
+            cooldown_s=self.config.circuit_cooldown_s,
+            run_budget_s=self.config.run_time_budget_s,
+        )
+        """The circuit breaker and run budget shared with the process's other clients of this endpoint."""
 
     def __repr__(self) -> str:
         return (
@@ -362,6 +432,7 @@ class VLMClient:
                 api_key=self._secret or KEY_PLACEHOLDER,
                 timeout=self.config.timeout_s,
                 max_retries=0,  # Our own loop retries, with our backoff and our counters.
+                http_client=deadline_http_client(self._deadline, self.config.timeout_s),
             )
         return self._sdk_client
 
@@ -397,11 +468,16 @@ class VLMClient:
 
         ``followups`` are ``(assistant_reply, user_message)`` pairs appended after the first turn (a
         re-ask shows the model its own answer and a correction). Raises :class:`VLMRequestError` when
-        the request fails for good, :class:`VLMBudgetExceeded` when a cap is reached.
+        the request fails for good (:class:`VLMUnavailable` when it was refused without a request:
+        circuit open, time budget spent), :class:`VLMBudgetExceeded` when a cap is reached. The
+        reply's text is redacted (:meth:`redact`), and so are the texts sent.
         """
         config = self.config
         start = time.perf_counter()
         arrays = [_as_rgb_array(image, index) for index, image in enumerate(images)]
+        prompt = self.redact(prompt)
+        system = self.redact(system) if system else system
+        followups = [(self.redact(assistant), self.redact(user)) for assistant, user in followups]
         texts = [prompt] + [text for pair in followups for text in pair]
         key = None
         if self.cache is not None:
@@ -422,7 +498,7 @@ class VLMClient:
                     self.stats.cached_calls += 1
                 logger.debug("VLM cache hit %s (model %s)", key[:12], config.model)
                 return VLMReply(
-                    text=stored.text,
+                    text=self.redact(stored.text),
                     usage=dict(stored.usage),
                     cached=True,
                     latency_s=latency,
@@ -432,9 +508,22 @@ class VLMClient:
                 )
         with self._lock:
             self._check_budget()
+        self._refuse_if_unavailable()
         sdk = self._sdk()
         messages = self._messages(prompt, arrays, system, followups)
-        text, usage, attempts = self._send_with_retries(sdk, messages)
+        deadline = self._call_deadline()  # From now: importing the SDK and encoding images are not the server's time.
+        sent = time.monotonic()
+        try:
+            text, usage, attempts = self._send_with_retries(sdk, messages, deadline)
+        except VLMRequestError:
+            self.guard.breaker.record(ok=False)
+            raise
+        else:
+            self.guard.breaker.record(ok=True)
+        finally:
+            elapsed = time.monotonic() - sent
+            self.episode_budget.charge(elapsed)
+            self.guard.run_budget.charge(elapsed)
         latency = time.perf_counter() - start
         cost = self.cost_of(usage)
         with self._lock:
@@ -470,6 +559,43 @@ class VLMClient:
             cost_usd=cost,
         )
 
+    def _refuse_if_unavailable(self) -> None:
+        """:class:`VLMUnavailable` when the circuit is open or a time budget is spent."""
+        config = self.config
+        refusal: VLMUnavailable | None = None
+        cooldown = self.guard.breaker.cooldown_left()
+        if cooldown is not None:
+            refusal = VLMUnavailable(
+                f"VLM call not sent: circuit open after {self.guard.breaker.consecutive_failures} failed calls in a row "
+                f"to {self.base_url}; calls resume in {cooldown:.0f} s",
+                kind="circuit_open",
+            )
+        elif self.episode_budget.exhausted():
+            refusal = VLMUnavailable(
+                f"VLM call not sent: this episode's VLM time budget of {config.episode_time_budget_s} s is spent",
+                kind="episode_time_budget",
+            )
+        elif self.guard.run_budget.exhausted():
+            refusal = VLMUnavailable(
+                f"VLM call not sent: the run's VLM time budget of {config.run_time_budget_s} s is spent",
+                kind="run_time_budget",
+            )
+        if refusal is not None:
+            with self._lock:
+                self.stats.refused_calls += 1
+            logger.debug("%s", refusal)
+            raise refusal
+
+    def _call_deadline(self) -> float | None:
+        """The ``time.monotonic()`` deadline of a call sent now: the call deadline, cut to the budgets left."""
+        config = self.config
+        limits = [
+            left
+            for left in (config.call_deadline_s, self.episode_budget.remaining(), self.guard.run_budget.remaining())
+            if left is not None
+        ]
+        return time.monotonic() + min(limits) if limits else None
+
     def _messages(
         self, prompt: str, arrays: Sequence[np.ndarray], system: str | None, followups: Sequence[tuple[str, str]]
     ) -> list[dict[str, Any]]:
@@ -487,7 +613,9 @@ class VLMClient:
             messages.append({"role": "user", "content": user_text})
         return messages
 
-    def _send_with_retries(self, sdk: Any, messages: list[dict[str, Any]]) -> tuple[str, dict[str, int], int]:
+    def _send_with_retries(
+        self, sdk: Any, messages: list[dict[str, Any]], deadline: float | None
+    ) -> tuple[str, dict[str, int], int]:
         import openai
 
         config = self.config
@@ -495,12 +623,13 @@ class VLMClient:
         failure: VLMRequestError | None = None
         for attempt in range(1, total_attempts + 1):
             try:
-                response = sdk.chat.completions.create(
-                    model=config.model,
-                    messages=messages,
-                    temperature=config.temperature,
-                    max_tokens=config.max_tokens,
-                )
+                with self._deadline.until(deadline):
+                    response = sdk.chat.completions.create(
+                        model=config.model,
+                        messages=messages,
+                        temperature=config.temperature,
+                        max_tokens=config.max_tokens,
+                    )
                 return (*self._read_response(response, attempt), attempt)
             except VLMRequestError as exc:
                 failure = exc
@@ -513,8 +642,11 @@ class VLMClient:
             except openai.APIError as exc:
                 kind, status, retryable, retry_after = _classify(exc)
                 message = self.redact(f"{type(exc).__name__}: {exc}")
-                if retryable and attempt < total_attempts:
-                    delay = self._backoff(attempt, retry_after)
+                may_retry = retryable and attempt < total_attempts
+                delay = self._backoff(attempt, retry_after) if may_retry else 0.0
+                # A retry that would start after the call's deadline is not made.
+                out_of_time = deadline is not None and time.monotonic() + delay >= deadline
+                if may_retry and not out_of_time:
                     logger.warning(
                         "VLM request failed (%s%s), retry %d/%d in %.2f s",
                         kind,
@@ -526,8 +658,9 @@ class VLMClient:
                     self._sleep(delay)
                     continue
                 status_text = f" (HTTP {status})" if status else ""
+                deadline_text = " (no time left before the call's deadline)" if may_retry else ""
                 failure = VLMRequestError(
-                    f"VLM request failed after {attempt} attempt(s): {kind}{status_text}: {message}",
+                    f"VLM request failed after {attempt} attempt(s): {kind}{status_text}{deadline_text}: {message}",
                     kind=kind,
                     status_code=status,
                     attempts=attempt,
@@ -561,7 +694,7 @@ class VLMClient:
             text = message.content if message is not None else None
             if text is None:
                 refusal = getattr(message, "refusal", None)
-                logger.warning("VLM reply has no content%s", f" (refusal: {refusal})" if refusal else "")
+                logger.warning("VLM reply has no content%s", f" (refusal: {self.redact(str(refusal))})" if refusal else "")
                 text = ""
             raw_usage = getattr(response, "usage", None)
             usage = {
@@ -579,7 +712,31 @@ class VLMClient:
                 kind="malformed",
                 attempts=attempts,
             ) from None
-        return str(text), usage
+        return self.redact(str(text)), usage
+
+    def probe(self, timeout_s: float = 10.0) -> None:
+        """Ask the endpoint for its model list once (``GET /models``: free, nothing generated).
+
+        Returns when the server answers (a 404 counts: some servers do not list models); raises
+        :class:`VLMRequestError` (kind "connection", "timeout", "server", or "client" for 401/403)
+        when it cannot be used. No retries, no cache, no breaker: a run asks this once first.
+        """
+        import openai
+
+        sdk = self._sdk()
+        try:
+            with self._deadline.until(time.monotonic() + timeout_s):
+                sdk.with_options(timeout=timeout_s).models.list()
+        except openai.APIError as exc:
+            kind, status, _, _ = _classify(exc)
+            if status == 404:
+                return
+            status_text = f" (HTTP {status})" if status else ""
+            message = self.redact(f"{type(exc).__name__}: {exc}")
+            failure = VLMRequestError(f"{kind}{status_text}: {message}", kind=kind, status_code=status)
+        else:
+            return
+        raise failure
 
 
 def _classify(exc: Exception) -> tuple[str, int | None, bool, float | None]:

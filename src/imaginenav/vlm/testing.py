@@ -24,6 +24,19 @@ A script entry is one of:
 
 When the script runs out the server answers ``when_exhausted`` (default: HTTP 500 "script exhausted").
 
+Misbehaving servers, for the client's time and secret guarantees (each a ``Reply`` field; the module
+constants are ready-made entries, e.g. ``ScriptedChatServer(when_exhausted=HANG)``):
+
+- ``HANG`` (``hang=True``): accept the request and never answer (until the server closes);
+- ``Reply(..., trickle_s=0.5)``: send the whole response, status line first, one byte every 0.5 s;
+- ``DROP`` (``drop=True``): close the connection without a response;
+- ``Reply(text="... $api_key ...", echo_key=True)``: echo the bearer token the client sent;
+- ``int`` entries such as ``503``: the 5xx mode;
+- :func:`refused_url`: a base URL on which nothing listens (connections are refused).
+
+``GET /v1/models`` (what ``VLMClient.probe`` asks) answers ``models_reply`` (default: a one-model
+list) without touching the script; those requests are kept in ``model_list_requests``.
+
 From a shell, for ``imaginenav run --planner vlm --vlm-base-url ...`` in another terminal::
 
     python -m imaginenav.vlm.testing --port 8000 --reply '{"Reason": "scripted", "Choice": 1}'
@@ -35,10 +48,12 @@ from __future__ import annotations
 
 import argparse
 import base64
+import dataclasses
 import http.server
 import io
 import json
 import logging
+import socket
 import threading
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
@@ -49,6 +64,9 @@ __all__ = [
     "ReceivedRequest",
     "ScriptedChatServer",
     "ScriptEntry",
+    "HANG",
+    "DROP",
+    "refused_url",
     "message_texts",
     "image_urls",
     "decode_data_url",
@@ -79,6 +97,20 @@ class Reply:
     """The reply's token usage; None: ``DEFAULT_USAGE``."""
     body: str | None = None
     """Send this verbatim as the response body instead (malformed or unusual replies), with ``status``."""
+    hang: bool = False
+    """Never answer (the request waits until the server closes): a server that is up but stuck."""
+    trickle_s: float | None = None
+    """Send the response one byte every this many seconds (status line, headers and body)."""
+    drop: bool = False
+    """Close the connection without any response."""
+    echo_key: bool = False
+    """Replace ``$api_key`` in ``text``, ``error`` and ``body`` by the bearer token the request sent."""
+
+
+HANG = Reply(hang=True)
+"""A request that is never answered."""
+DROP = Reply(drop=True)
+"""A connection closed without a response."""
 
 
 ScriptEntry = str | int | Reply | Callable[[dict], str | int | Reply]
@@ -131,7 +163,11 @@ class ScriptedChatServer:
         """Entries not answered yet (append to it, or use ``add``/``reply``/``fail``)."""
         self.when_exhausted = None if when_exhausted is None else _checked(when_exhausted)
         self.received: list[ReceivedRequest] = []
-        """Every request received, in order."""
+        """Every chat-completions request (every POST) received, in order."""
+        self.models_reply: Reply | None = None
+        """The answer to ``GET /v1/models``; None: a list naming the model "scripted"."""
+        self.model_list_requests: list[ReceivedRequest] = []
+        """Every ``GET`` received (model-list probes), in order."""
         self._port = port
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -210,16 +246,20 @@ class ScriptedChatServer:
             logger.warning("scripted chat server: the script function failed: %s", error)
             return Reply(status=500, error=f"script function failed: {error}")
 
-    def _answer(self, path: str, headers: dict[str, str], raw_body: bytes) -> tuple[int, dict[str, str], bytes]:
-        """Record a request and make its (status, headers, body) answer."""
+    def _answer(self, path: str, headers: dict[str, str], raw_body: bytes) -> tuple[Reply, bytes]:
+        """Record a request and make its reply and response body (the reply says how to send it)."""
         body = json.loads(raw_body or b"{}")
         with self._lock:
             self.received.append(ReceivedRequest(path=path, headers=headers, body=body))
         reply = self._next_reply(body)
         if reply.delay_s:
             self._stop.wait(reply.delay_s)
+        if reply.hang:
+            self._stop.wait()
         if path != "/v1/chat/completions":
             reply = Reply(status=404, error=f"no route {path}")
+        if reply.echo_key:
+            reply = _with_key(reply, headers)
         if reply.body is not None:
             payload = reply.body
         elif reply.status == 200:
@@ -235,7 +275,28 @@ class ScriptedChatServer:
             )
         else:
             payload = json.dumps({"error": {"message": reply.error, "type": "scripted"}})
-        return reply.status, dict(reply.headers), payload.encode()
+        return reply, payload.encode()
+
+    def _answer_get(self, path: str, headers: dict[str, str]) -> tuple[Reply, bytes]:
+        """The answer to a GET (``/v1/models``: ``models_reply``), recorded."""
+        with self._lock:
+            self.model_list_requests.append(ReceivedRequest(path=path, headers=headers, body={}))
+            reply = self.models_reply
+        if path != "/v1/models":
+            reply = Reply(status=404, error=f"no route {path}")
+        if reply is None:
+            return Reply(), json.dumps({"object": "list", "data": [{"id": "scripted", "object": "model", "owned_by": "test"}]}).encode()
+        if reply.delay_s:
+            self._stop.wait(reply.delay_s)
+        if reply.hang:
+            self._stop.wait()
+        if reply.echo_key:
+            reply = _with_key(reply, headers)
+        if reply.body is not None:
+            return reply, reply.body.encode()
+        if reply.status == 200:
+            return reply, json.dumps({"object": "list", "data": []}).encode()
+        return reply, json.dumps({"error": {"message": reply.error, "type": "scripted"}}).encode()
 
     def _handler_class(self) -> type[http.server.BaseHTTPRequestHandler]:
         server = self
@@ -247,19 +308,62 @@ class ScriptedChatServer:
             def do_POST(self) -> None:
                 raw_body = self.rfile.read(int(self.headers.get("Content-Length", 0)))
                 headers = {k.lower(): v for k, v in self.headers.items()}
-                status, extra_headers, payload = server._answer(self.path, headers, raw_body)
+                self._send(*server._answer(self.path, headers, raw_body))
+
+            def do_GET(self) -> None:
+                headers = {k.lower(): v for k, v in self.headers.items()}
+                self._send(*server._answer_get(self.path, headers))
+
+            def _send(self, reply: Reply, payload: bytes) -> None:
+                if reply.drop or (reply.hang and server._stop.is_set()):
+                    self.close_connection = True  # No response at all.
+                    return
                 try:
-                    self.send_response(status)
+                    if reply.trickle_s is not None:
+                        self._trickle(reply, payload)
+                        return
+                    self.send_response(reply.status)
                     self.send_header("Content-Type", "application/json")
                     self.send_header("Content-Length", str(len(payload)))
-                    for name, value in extra_headers.items():
+                    for name, value in reply.headers.items():
                         self.send_header(name, value)
                     self.end_headers()
                     self.wfile.write(payload)
                 except (BrokenPipeError, ConnectionResetError):  # The client gave up (it timed out).
-                    pass
+                    self.close_connection = True
+
+            def _trickle(self, reply: Reply, payload: bytes) -> None:
+                lines = [f"HTTP/1.1 {reply.status} scripted", "Content-Type: application/json", f"Content-Length: {len(payload)}"]
+                lines += [f"{name}: {value}" for name, value in reply.headers.items()]
+                raw = ("\r\n".join(lines) + "\r\n\r\n").encode() + payload
+                self.close_connection = True
+                for index in range(len(raw)):
+                    if index and server._stop.wait(reply.trickle_s):
+                        return  # The server is closing.
+                    self.wfile.write(raw[index : index + 1])
+                    self.wfile.flush()
 
         return Handler
+
+
+def _with_key(reply: Reply, headers: Mapping[str, str]) -> Reply:
+    """``reply`` with ``$api_key`` replaced by the request's bearer token."""
+    token = headers.get("authorization", "").removeprefix("Bearer ").strip()
+    return dataclasses.replace(
+        reply,
+        text=reply.text.replace("$api_key", token),
+        error=reply.error.replace("$api_key", token),
+        body=None if reply.body is None else reply.body.replace("$api_key", token),
+        echo_key=False,
+    )
+
+
+def refused_url() -> str:
+    """A ``/v1`` base URL on 127.0.0.1 where nothing listens (a port just freed): connections are refused."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    return f"http://127.0.0.1:{port}/v1"
 
 
 # -- reading back what a request sent ------------------------------------------------------------------
