@@ -17,12 +17,13 @@ from imaginenav.vlm.client import (
     VLMConfig,
     VLMConfigError,
     VLMRequestError,
+    VLMUnavailable,
     encode_image,
     estimate_cost,
     estimate_image_tokens,
     load_prompt,
 )
-from imaginenav.vlm.testing import Reply, decode_data_url, image_urls
+from imaginenav.vlm.testing import DROP, HANG, Reply, decode_data_url, image_urls, refused_url
 
 # Every test runs with the fake key in KEY_ENV (the ``fake_key`` fixture of tests/conftest.py).
 pytestmark = pytest.mark.usefixtures("fake_key")
@@ -265,3 +266,110 @@ def test_load_prompt_shipped_and_from_path(tmp_path):
     assert load_prompt(str(path)) == "find the $goal"
     with pytest.raises(FileNotFoundError, match="choose_view.txt"):
         load_prompt("no_such_prompt.txt")
+
+
+# -- time bounds and hostile servers ------------------------------------------------------------------
+
+
+def test_circuit_opens_after_consecutive_failures_and_refuses_without_a_request(server, make_client):
+    server.when_exhausted = 503
+    client = make_client(max_retries=0, circuit_failures=2, circuit_cooldown_s=600.0)
+    for _ in range(2):
+        with pytest.raises(VLMRequestError) as info:
+            client.chat("q")
+        assert not isinstance(info.value, VLMUnavailable) and info.value.kind == "server"
+    with pytest.raises(VLMUnavailable) as info:
+        client.chat("q")
+    assert (info.value.kind, info.value.reason, info.value.attempts) == ("circuit_open", "circuit open", 0)
+    assert "2 failed calls in a row" in str(info.value)
+    assert len(server.requests) == 2 and client.stats.refused_calls == 1 and client.stats.failed_calls == 2
+    # Another client of the endpoint (the next episode's) finds it open too.
+    with pytest.raises(VLMUnavailable):
+        make_client(max_retries=0, circuit_failures=2, circuit_cooldown_s=600.0).chat("q")
+    assert len(server.requests) == 2
+    # After the cool-down one trial call goes; its success closes the circuit.
+    client.guard.breaker.opened_at -= 601.0
+    server.when_exhausted = "fine"
+    assert client.chat("q").text == "fine" and client.chat("q").text == "fine"
+    assert len(server.requests) == 4
+
+
+def test_episode_time_budget_cuts_the_call_then_refuses_the_next(server, make_client):
+    server.when_exhausted = HANG
+    client = make_client(timeout_s=30.0, max_retries=3, call_deadline_s=60.0, episode_time_budget_s=0.4)
+    with pytest.raises(VLMRequestError) as info:
+        client.chat("q")
+    assert info.value.kind == "timeout" and info.value.attempts == 1  # the call got what was left: 0.4 s
+    assert client.episode_budget.exhausted()
+    with pytest.raises(VLMUnavailable) as info:
+        client.chat("q")
+    assert info.value.kind == "episode_time_budget" and "budget" in info.value.reason
+    assert len(server.requests) == 1
+    # A new client (the next episode) has a budget of its own.
+    fresh = make_client(timeout_s=30.0, call_deadline_s=60.0, episode_time_budget_s=0.4)
+    server.when_exhausted = "ok"
+    assert fresh.chat("q").text == "ok"
+
+
+def test_run_time_budget_is_shared_by_the_processes_clients_of_the_endpoint(server, make_client):
+    server.when_exhausted = HANG
+    first = make_client(timeout_s=30.0, max_retries=0, run_time_budget_s=0.3, circuit_failures=None)
+    with pytest.raises(VLMRequestError):
+        first.chat("q")
+    second = make_client(timeout_s=30.0, max_retries=0, run_time_budget_s=0.3, circuit_failures=None)
+    with pytest.raises(VLMUnavailable) as info:
+        second.chat("q")
+    assert info.value.kind == "run_time_budget"
+    assert len(server.requests) == 1
+
+
+def test_budget_settings_are_checked():
+    for field, value in (("call_deadline_s", 0), ("episode_time_budget_s", -1.0), ("run_time_budget_s", "1")):
+        with pytest.raises(VLMConfigError, match=field):
+            VLMConfig(base_url="http://x/v1", **{field: value})
+    with pytest.raises(VLMConfigError, match="circuit_failures"):
+        VLMConfig(base_url="http://x/v1", circuit_failures=0)
+
+
+def test_a_reply_echoing_the_key_is_redacted_before_anyone_sees_it(server, caplog, make_client, fake_key):
+    caplog.set_level(logging.DEBUG)
+    server.add(Reply(text='{"Reason": "I was called with $api_key", "Choice": 1}', echo_key=True))
+    server.add(Reply(status=500, error="bad key $api_key", echo_key=True))
+    client = make_client(max_retries=0)
+    reply = client.chat(f"a prompt quoting {fake_key}", followups=[(f"my {fake_key}", "again")])
+    assert reply.text == '{"Reason": "I was called with ***", "Choice": 1}'
+    sent = json.dumps(server.requests[0])
+    assert fake_key not in sent and "a prompt quoting ***" in sent  # the prompts are redacted too
+    with pytest.raises(VLMRequestError) as info:
+        client.chat("q")
+    assert "bad key ***" in str(info.value)
+    assert server.received[0].headers["authorization"] == f"Bearer {fake_key}"  # the key did go out ...
+    assert fake_key not in caplog.text + str(info.value)  # ... and came back nowhere
+
+
+def test_a_refused_connection_and_a_dropped_one_are_connection_failures(server, make_client, key_env):
+    refused = VLMClient(VLMConfig(base_url=refused_url(), model="m", api_key_env=key_env, max_retries=1, backoff_base_s=0.01))
+    with pytest.raises(VLMRequestError) as info:
+        refused.chat("q")
+    assert (info.value.kind, info.value.attempts) == ("connection", 2)
+    server.when_exhausted = DROP
+    with pytest.raises(VLMRequestError) as info:
+        make_client(max_retries=0).chat("q")
+    assert info.value.kind == "connection"
+
+
+def test_probe_asks_for_the_model_list_once_and_says_when_the_endpoint_cannot_be_used(server, make_client, key_env):
+    client = make_client()
+    client.probe()
+    assert [r.path for r in server.model_list_requests] == ["/v1/models"] and server.requests == []
+    server.models_reply = Reply(status=404)  # a server that lists no models is still up
+    client.probe()
+    for reply, kind in ((Reply(status=401, error="bad key"), "client"), (Reply(status=503), "server"), (HANG, "timeout")):
+        server.models_reply = reply
+        with pytest.raises(VLMRequestError) as info:
+            client.probe(timeout_s=0.3)
+        assert info.value.kind == kind
+    down = VLMClient(VLMConfig(base_url=refused_url(), model="m", api_key_env=key_env))
+    with pytest.raises(VLMRequestError) as info:
+        down.probe()
+    assert info.value.kind == "connection"

@@ -99,3 +99,54 @@ def test_vlm_client_round_trip_and_reading_back_what_it_sent():
         decode_data_url("https://example.com/a.png")
     with pytest.raises(RuntimeError, match="not started"):
         _ = server.url  # closed on leaving the block
+
+
+# -- misbehaving modes ---------------------------------------------------------------------------------
+
+
+def test_trickled_response_is_a_whole_valid_response_sent_byte_by_byte():
+    with ScriptedChatServer([Reply(text="slow", trickle_s=0.001, headers={"X-Mode": "trickle"})]) as server:
+        status, body, headers = post(server.url, chat_body())
+    assert status == 200 and headers["X-Mode"] == "trickle"
+    assert body["choices"][0]["message"]["content"] == "slow"
+
+
+def test_echo_puts_the_bearer_token_into_the_reply_and_the_error():
+    script = [Reply(text="key=$api_key", echo_key=True), Reply(status=500, error="bad $api_key", echo_key=True)]
+    with ScriptedChatServer(script) as server:
+        request = urllib.request.Request(
+            server.url + "/chat/completions",
+            data=json.dumps(chat_body()).encode(),
+            headers={"Content-Type": "application/json", "Authorization": "Bearer sk-echo-123"},
+        )
+        with urllib.request.urlopen(request, timeout=5) as response:
+            assert json.loads(response.read())["choices"][0]["message"]["content"] == "key=sk-echo-123"
+        with pytest.raises(urllib.error.HTTPError) as info:
+            urllib.request.urlopen(request, timeout=5)
+        assert json.loads(info.value.read())["error"]["message"] == "bad sk-echo-123"
+
+
+def test_dropped_and_hanging_requests_get_no_response_and_close_ends_a_hang():
+    from imaginenav.vlm.testing import DROP, HANG
+
+    with ScriptedChatServer([DROP, HANG]) as server:
+        with pytest.raises((urllib.error.URLError, ConnectionError)):
+            post(server.url, chat_body())
+        with pytest.raises((TimeoutError, urllib.error.URLError)):
+            post(server.url, chat_body(), timeout=0.3)
+    assert len(server.requests) == 2
+
+
+def test_model_list_is_answered_apart_from_the_script():
+    with ScriptedChatServer(["only entry"]) as server:
+        with urllib.request.urlopen(server.url + "/models", timeout=5) as response:
+            listed = json.loads(response.read())
+        assert [m["id"] for m in listed["data"]] == ["scripted"]
+        assert server.script == ["only entry"] and len(server.model_list_requests) == 1 and server.requests == []
+
+
+def test_refused_url_refuses_connections():
+    from imaginenav.vlm.testing import refused_url
+
+    with pytest.raises(urllib.error.URLError):
+        urllib.request.urlopen(refused_url() + "/models", timeout=5)
