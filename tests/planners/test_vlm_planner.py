@@ -17,7 +17,7 @@ from imaginenav.core.protocols import Option, Planner
 from imaginenav.core.types import Intrinsics, View
 from imaginenav.planners.vlm import VLMPlanner, VLMPlannerConfig, free_space_ahead
 from imaginenav.vlm.client import VLMBudgetExceeded, VLMConfig
-from imaginenav.vlm.testing import Reply, decode_data_url, image_urls, message_texts
+from imaginenav.vlm.testing import HANG, Reply, decode_data_url, image_urls, message_texts
 
 # Every test runs with the fake key in KEY_ENV (the ``fake_key`` fixture of tests/conftest.py).
 pytestmark = pytest.mark.usefixtures("fake_key")
@@ -273,3 +273,106 @@ def test_free_space_ahead_counts_max_range_as_free_and_ignores_holes():
     assert free_space_ahead(view) == pytest.approx(1.0)
     depth[:] = np.nan
     assert free_space_ahead(view) == 0.0
+
+
+# -- time bounds and hostile servers ------------------------------------------------------------------
+
+
+def test_open_circuit_falls_back_at_once_with_the_reason_recorded(server, options, make_planner):
+    server.when_exhausted = 503
+    planner = make_planner(max_retries=0, circuit_failures=1, circuit_cooldown_s=600.0)
+    first = planner.choose("bed", options)
+    assert first.fallback and "VLM request failed (server, HTTP 503)" in first.reason
+    second = planner.choose("bed", options)
+    assert second.fallback and second.reason.startswith("fallback: circuit open; option 4 has the most free space")
+    assert second.choice == 3 and "circuit open after 1 failed calls in a row" in second.raw["errors"][0]
+    assert second.usage["api_calls"] == 0 and second.usage["attempts"] == 0
+    assert len(server.requests) == 1
+
+
+def test_a_reply_echoing_the_key_leaves_no_trace_of_it_in_the_decision_or_log(server, options, make_planner, fake_key, caplog):
+    caplog.set_level(logging.DEBUG)
+    server.add(Reply(text='{"Reason": "$api_key", "Choice": 9}', echo_key=True))  # bad: asked again, quoting it
+    server.add(Reply(text='{"Reason": "door, $api_key", "Choice": 2}', echo_key=True))
+    decision = make_planner().choose("bed", options)
+    assert (decision.choice, decision.fallback, decision.reason) == (1, False, "door, ***")
+    assert fake_key not in json.dumps(server.requests[1])  # the re-ask quotes the redacted reply
+    assert fake_key not in json.dumps(decision.raw) + caplog.text
+
+
+def _vlm_episode_config(root, server, key_env, max_steps: int, **vlm):
+    from imaginenav.compose.config import ComponentSpec, RunConfig, sim_for
+
+    planner = {"base_url": server.url, "model": "test-vlm", "api_key_env": key_env, **vlm}
+    return RunConfig(
+        dataset_root=str(root),
+        split="val",
+        sim=sim_for(resolution=(64, 64), max_steps=max_steps),
+        proposer=ComponentSpec("uniform"),
+        synthesizer=ComponentSpec("oracle"),
+        planner=ComponentSpec("vlm", planner),
+        detector=ComponentSpec("semantic"),
+        controller=ComponentSpec("geometric"),
+    )
+
+
+def _hidden_goal_episode(root) -> str:
+    from imaginenav.world.episodes import read_dataset
+
+    hidden = [e for e in read_dataset(root, "val").episodes if not e.info.get("goal_visible_from_start", True)]
+    assert hidden, "the fixture dataset has no episode whose goal is out of sight at the start"
+    return str(hidden[0].episode_id)
+
+
+@pytest.mark.gl
+def test_an_episode_against_a_hanging_server_falls_back_every_time_and_stops_calling(builtin_dataset, server, key_env):
+    """60 steps against a server that never answers: each call ends at its 0.5 s deadline (not after
+    3 x 30 s of read timeouts), the circuit opens after 3 failures, every later decision falls back
+    at once ("circuit open"): about 1.5 s of waiting in all, where the defaults before cost minutes
+    a decision."""
+    from imaginenav.compose.episode import run_episode
+
+    server.when_exhausted = HANG
+    config = _vlm_episode_config(
+        builtin_dataset,
+        server,
+        key_env,
+        60,
+        timeout_s=30.0,
+        max_retries=2,
+        call_deadline_s=0.5,
+        circuit_failures=3,
+        circuit_cooldown_s=3600.0,
+    )
+    run = run_episode(config, episode_id=_hidden_goal_episode(builtin_dataset), record_images=False)
+    try:
+        decisions = [c.decision for c in run.agent.history if c.decision.get("choice") is not None]
+        asked = [d for d in decisions if d["reason"] != "only one option"]
+        assert len(asked) >= 4, f"too few planning cycles to see the circuit open: {[d['reason'] for d in decisions]}"
+        assert all(d["fallback"] for d in asked)
+        assert all("VLM request failed (timeout)" in d["reason"] for d in asked[:3])
+        assert all(d["reason"].startswith("fallback: circuit open;") for d in asked[3:])
+        assert len(server.requests) == 3  # one attempt per failed call: no time was left to retry
+        assert sum(d["usage"]["api_calls"] for d in asked) == 3
+        assert run.metrics["num_steps"] <= 60
+    finally:
+        run.close()
+
+
+@pytest.mark.gl
+def test_a_server_echoing_the_key_gets_it_into_no_run_file_nor_the_log(
+    builtin_dataset, server, key_env, fake_key, tmp_path, caplog
+):
+    from imaginenav.compose.episode import run_episode_to_folder
+
+    caplog.set_level(logging.DEBUG)
+    server.when_exhausted = Reply(text='{"Reason": "key $api_key looks good", "Choice": 1}', echo_key=True)
+    config = _vlm_episode_config(builtin_dataset, server, key_env, 40)
+    done = run_episode_to_folder(config, episode_id=_hidden_goal_episode(builtin_dataset), out_dir=tmp_path / "run")
+    assert server.requests, "the planner never asked the server"
+    events = (done.folder / "events.jsonl").read_text()
+    assert "key *** looks good" in events  # the reason was kept, redacted
+    for path in done.folder.rglob("*"):
+        if path.is_file() and path.suffix in (".jsonl", ".json", ".html", ".txt"):
+            assert fake_key not in path.read_text(), path
+    assert fake_key not in caplog.text

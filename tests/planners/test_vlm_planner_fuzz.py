@@ -19,7 +19,9 @@ from imaginenav.vlm.client import VLMClient, VLMConfig, VLMReply, VLMRequestErro
 
 from .test_vlm_planner import make_options  # noqa: E402
 
-FUZZ = settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+FUZZ = settings(
+    max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture]
+)
 KEY = "sk-fuzz-0123456789abcdefSECRET"
 
 

@@ -87,7 +87,15 @@ def test_the_deadline_covers_retries_and_their_waits(server, key_env):
     server.when_exhausted = 503
     sleeps = []
     client = VLMClient(
-        VLMConfig(base_url=server.url, model="m", api_key_env=key_env, max_retries=3, backoff_base_s=2.0, backoff_max_s=2.0, call_deadline_s=1.0),
+        VLMConfig(
+            base_url=server.url,
+            model="m",
+            api_key_env=key_env,
+            max_retries=3,
+            backoff_base_s=2.0,
+            backoff_max_s=2.0,
+            call_deadline_s=1.0,
+        ),
         sleep=sleeps.append,
     )
     with pytest.raises(VLMRequestError) as info:

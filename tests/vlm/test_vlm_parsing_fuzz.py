@@ -72,7 +72,7 @@ replies = (
     | wrapped(choice_objects())
     | wrapped(json_values.map(lambda v: json.dumps(v, allow_nan=True)))
     | deep_nesting()
-    | st.text(alphabet="{}[]\":,\\ 0123456789`", max_size=400)
+    | st.text(alphabet='{}[]":,\\ 0123456789`', max_size=400)
 )
 
 
@@ -90,7 +90,8 @@ def test_choice_parser_gives_a_valid_choice_or_a_parse_error(text, num_options):
 
 @FUZZ
 @given(
-    text=replies | wrapped(st.fixed_dictionaries({"Visible": json_values, "View": choice_values, "Pixel": json_values}).map(json.dumps)),
+    text=replies
+    | wrapped(st.fixed_dictionaries({"Visible": json_values, "View": choice_values, "Pixel": json_values}).map(json.dumps)),
     num_views=st.integers(min_value=1, max_value=6),
 )
 def test_detection_parser_gives_a_valid_detection_or_a_parse_error(text, num_views):

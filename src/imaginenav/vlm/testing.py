@@ -285,7 +285,9 @@ class ScriptedChatServer:
         if path != "/v1/models":
             reply = Reply(status=404, error=f"no route {path}")
         if reply is None:
-            return Reply(), json.dumps({"object": "list", "data": [{"id": "scripted", "object": "model", "owned_by": "test"}]}).encode()
+            return Reply(), json.dumps(
+                {"object": "list", "data": [{"id": "scripted", "object": "model", "owned_by": "test"}]}
+            ).encode()
         if reply.delay_s:
             self._stop.wait(reply.delay_s)
         if reply.hang:
