@@ -29,6 +29,16 @@ freshly initialised ResNet-18 at the default input size, saved to a temporary ch
 waypoints are not), and the output says so. The proposer is also timed at input sizes
 ``--sizes`` (fresh models, the same panoramas), so that the input-size choice is measured.
 
+Against the pinned baseline (``--baseline``, default ``/work/wt-baseline``, the code before the
+"episodes five times cheaper" issue, commit 62f3fac): the first ``--size-panoramas`` panoramas of
+the timed cycles are saved, and ``benchmarks/cycle_replay.py`` replays them (``--compare-cycles``
+cycles, the same checkpoint, targets and category table) in child processes, alternately with the
+baseline's ``src`` and with this checkout's on ``PYTHONPATH``, ``--compare-rounds`` times each.
+``baseline_total_ms`` and ``replay_total_ms`` are the medians of the rounds' totals (proposals +
+imagination + planner, the same replay on both sides), ``speedup_vs_baseline`` their ratio
+(target >= 2); ``choices_agree`` says whether both sides' planners chose the same views.
+``--baseline none`` skips it.
+
 Thread limits (torch, OpenMP, BLAS, llvmpipe) are set from ``--threads`` before numpy, torch or a
 GL context load. The last line of output is one JSON object with every figure.
 """
@@ -40,6 +50,8 @@ import json
 import logging
 import os
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -52,6 +64,10 @@ TARGET_TOTAL_MS = 200.0
 """The issue's target for proposals + imagination + planner on 2 cores."""
 STAGES = ("panorama", "detector", "proposals", "imagination", "planner", "control")
 TOTAL_STAGES = ("proposals", "imagination", "planner")
+TARGET_SPEEDUP = 2.0
+"""The issue's target for ``speedup_vs_baseline`` (pinned baseline over this code, same run)."""
+DEFAULT_BASELINE = "/work/wt-baseline"
+REPLAY_SCRIPT = Path(__file__).with_name("cycle_replay.py")
 
 
 def _fresh_checkpoint(folder: Path, input_size: int, backbone: str = "resnet18") -> Path:
@@ -130,6 +146,7 @@ def run(args: argparse.Namespace, tmp: Path) -> dict:
 
     timings: dict[str, list[float]] = {stage: [] for stage in STAGES}
     panoramas = []
+    panorama_targets: list[str] = []
     next_action = Action.TURN_LEFT
     for cycle in range(args.warmup + args.cycles):
         if env.episode_over:
@@ -164,9 +181,15 @@ def run(args: argparse.Namespace, tmp: Path) -> dict:
             timings[stage].append(seconds)
         if len(panoramas) < args.size_panoramas:
             panoramas.append(views)
+            panorama_targets.append(target)
     num_views = len(views)
     view_shape = list(views[0].rgb.shape)
+    category_table = dict(env.category_table)
     env.close()
+    comparison = {}
+    if args.baseline != "none":
+        inputs = _save_panoramas(tmp / "panoramas.npz", panoramas, panorama_targets, category_table, spec.camera_height)
+        comparison = _compare_with_baseline(args, inputs, checkpoint)
 
     stage_ms = {stage: _median_ms(samples) for stage, samples in timings.items()}
     # The spread, since a shared machine makes some cycles much slower than the median.
@@ -200,6 +223,7 @@ def run(args: argparse.Namespace, tmp: Path) -> dict:
     }
 
     return {
+        **comparison,
         "stage_ms": stage_ms,
         "stage_p90_ms": stage_p90_ms,
         "total_ms": total_ms,
@@ -229,6 +253,78 @@ def run(args: argparse.Namespace, tmp: Path) -> dict:
     }
 
 
+def _save_panoramas(path: Path, panoramas: list, targets: list[str], table: dict[str, int], camera_height: float) -> Path:
+    """The recorded panoramas as plain arrays, for ``cycle_replay.py`` (see its docstring)."""
+    import numpy as np
+
+    intr = panoramas[0][0].intrinsics
+    np.savez(
+        path,
+        rgb=np.array([[v.rgb for v in views] for views in panoramas]),
+        depth=np.array([[v.depth for v in views] for views in panoramas]),
+        semantic=np.array([[v.semantic for v in views] for views in panoramas]),
+        category=np.array([[v.category for v in views] for views in panoramas]),
+        camera_to_world=np.array([[v.camera_to_world for v in views] for views in panoramas]),
+        heading_offset=np.array([[v.heading_offset for v in views] for views in panoramas]),
+        intrinsics=np.array([intr.width, intr.height, intr.fx, intr.fy, intr.cx, intr.cy], dtype=float),
+        depth_range=np.array(panoramas[0][0].depth_range, dtype=float),
+        camera_height=np.array(camera_height),
+        category_names=np.array(list(table)),
+        category_ids=np.array(list(table.values())),
+        targets=np.array(targets),
+    )
+    return path
+
+
+def _replay(args: argparse.Namespace, inputs: Path, checkpoint: Path, src: Path) -> dict:
+    """``cycle_replay.py`` in a child process with ``src`` (a checkout's ``src``) on ``PYTHONPATH``."""
+    env = {**os.environ, "PYTHONPATH": str(src)}
+    command = [sys.executable, str(REPLAY_SCRIPT), str(inputs), "--checkpoint", str(checkpoint)]
+    command += ["--cycles", str(args.compare_cycles), "--warmup", str(args.warmup), "--threads", str(args.threads)]
+    done = subprocess.run(command, env=env, capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        raise RuntimeError(f"cycle_replay.py with {src} failed ({done.returncode}): {done.stderr[-2000:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def _compare_with_baseline(args: argparse.Namespace, inputs: Path, checkpoint: Path) -> dict:
+    """Baseline and this code replaying the same panoramas, alternately, ``--compare-rounds`` each."""
+    baseline_src = Path(args.baseline) / "src"
+    if not (baseline_src / "imaginenav").is_dir():
+        raise SystemExit(
+            f"no pinned baseline checkout at {args.baseline} (expected {baseline_src}/imaginenav); --baseline none skips it"
+        )
+    ours_src = Path(__file__).resolve().parents[1] / "src"
+    rounds: dict[str, list[dict]] = {"baseline": [], "ours": []}
+    for _ in range(args.compare_rounds):
+        rounds["baseline"].append(_replay(args, inputs, checkpoint, baseline_src))
+        rounds["ours"].append(_replay(args, inputs, checkpoint, ours_src))
+
+    def summary(side: list[dict]) -> dict:
+        return {
+            "total_ms": round(statistics.median(r["total_ms"] for r in side), 2),
+            "stage_ms": {s: round(statistics.median(r["stage_ms"][s] for r in side), 2) for s in TOTAL_STAGES},
+            "round_totals_ms": [r["total_ms"] for r in side],
+        }
+
+    baseline, ours = summary(rounds["baseline"]), summary(rounds["ours"])
+    return {
+        "baseline_total_ms": baseline["total_ms"],
+        "replay_total_ms": ours["total_ms"],
+        "speedup_vs_baseline": round(baseline["total_ms"] / ours["total_ms"], 2),
+        "target_speedup": TARGET_SPEEDUP,
+        "meets_speedup_target": baseline["total_ms"] / ours["total_ms"] >= TARGET_SPEEDUP,
+        "baseline_stage_ms": baseline["stage_ms"],
+        "replay_stage_ms": ours["stage_ms"],
+        "baseline_round_totals_ms": baseline["round_totals_ms"],
+        "replay_round_totals_ms": ours["round_totals_ms"],
+        "choices_agree": rounds["baseline"][0]["choices"] == rounds["ours"][0]["choices"],
+        "baseline_code": rounds["baseline"][0]["code"],
+        "compare_cycles": args.compare_cycles,
+        "compare_rounds": args.compare_rounds,
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--threads", type=int, default=2, help="threads for torch, OpenMP, BLAS and llvmpipe")
@@ -242,6 +338,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--split", default="val")
     parser.add_argument("--houses", type=int, default=2, help="houses of the temporary dataset")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--baseline", default=DEFAULT_BASELINE, help="the pinned baseline checkout ('none': skip the comparison)")
+    parser.add_argument("--compare-cycles", type=int, default=20, help="replayed cycles per side and round (median taken)")
+    parser.add_argument("--compare-rounds", type=int, default=2, help="alternating rounds of baseline and this code")
     args = parser.parse_args(argv)
     if args.threads < 1 or args.cycles < 1:
         parser.error("--threads and --cycles must be positive")
@@ -269,6 +368,12 @@ def main(argv: list[str] | None = None) -> int:
         f"  total (*)    {result['total_ms']:8.1f} ms   target {TARGET_TOTAL_MS:.0f} ms: "
         f"{'met' if result['meets_target'] else 'NOT met'}"
     )
+    if "speedup_vs_baseline" in result:
+        print(
+            f"same panoramas replayed, proposals + imagination + planner: baseline {result['baseline_total_ms']:.1f} ms "
+            f"{result['baseline_stage_ms']}, this code {result['replay_total_ms']:.1f} ms {result['replay_stage_ms']}: "
+            f"speedup {result['speedup_vs_baseline']:.2f} (target {TARGET_SPEEDUP:.0f}; choices agree: {result['choices_agree']})"
+        )
     print("proposer by input size (predict = network only, propose = with resize and pull-back):")
     for size, row in result["proposer_by_input_size_ms"].items():
         print(f"  {size:>4} px   predict {row['predict_ms']:7.1f} ms   propose {row['propose_ms']:7.1f} ms")

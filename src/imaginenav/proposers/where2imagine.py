@@ -15,7 +15,7 @@ import logging
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -25,6 +25,9 @@ from imaginenav.core.protocols import Proposal
 from imaginenav.core.types import View
 from imaginenav.proposers.common import PullBackProposer
 from imaginenav.where2imagine.checkpoint import MissingCheckpointError
+
+if TYPE_CHECKING:
+    import torch
 
 __all__ = ["Where2ImagineProposer", "MissingCheckpointError", "default_checkpoint_path", "DEFAULT_CHECKPOINT_NAME"]
 
@@ -59,6 +62,7 @@ class Where2ImagineProposer(PullBackProposer):
         import torch
 
         from imaginenav.where2imagine.checkpoint import checkpoint_paths, load_checkpoint
+        from imaginenav.where2imagine.model import inference_network
 
         path = Path(checkpoint) if checkpoint is not None else default_checkpoint_path()
         weights, _ = checkpoint_paths(path)
@@ -72,6 +76,7 @@ class Where2ImagineProposer(PullBackProposer):
             torch.set_num_threads(int(threads))
         self.device = torch.device(device)
         self.model, self.config = load_checkpoint(weights, device=self.device)
+        self._inference_net = inference_network(self.model)
         self.checkpoint_path = weights
         self.input_size = int(self.config["input_size"])
         # Resize as the training shards were made (PIL to the dataset's size); the model resizes on.
@@ -100,14 +105,36 @@ class Where2ImagineProposer(PullBackProposer):
         }
 
     def predict(self, views: Sequence[View]) -> list[RelativePose]:
-        """The network's poses for the views, before any pull-back."""
+        """The network's poses for the views, before any pull-back: one forward over all the views."""
+        import torch
+
         from imaginenav.where2imagine.model import resize_rgb
 
         if not views:
             return []
+        # PIL per view: the resize the training shards were made with (a batched resize would differ).
         batch = np.stack([resize_rgb(v.rgb, self.image_size) for v in views])
-        poses = self.model.predict(batch).cpu().numpy().astype(float)
-        return [RelativePose(float(dx), float(dy), float(theta)) for dx, dy, theta in poses]
+        with torch.inference_mode():
+            poses = self.model.denormalize_targets(self._inference_net(self._network_input(batch)).float())
+        return [RelativePose(float(dx), float(dy), float(theta)) for dx, dy, theta in poses.cpu().numpy().astype(float)]
+
+    def _network_input(self, batch: np.ndarray) -> torch.Tensor:
+        """uint8 ``(B, H, W, 3)`` to the normalised channels-last input. At the model's input size the
+        normalisation runs in numpy (the same float32 operations as ``prepare_images``), as a few small
+        torch ops each cost a parallel region, where a descheduled thread stalls the other."""
+        import torch
+
+        if batch.shape[1] != self.input_size or batch.shape[2] != self.input_size:
+            images = self.model.prepare_images(torch.from_numpy(batch))
+            return images.contiguous(memory_format=torch.channels_last)
+        mean = self.model.image_mean.reshape(-1).cpu().numpy()
+        std = self.model.image_std.reshape(-1).cpu().numpy()
+        x = batch.astype(np.float32)
+        x /= np.float32(255.0)
+        x -= mean
+        x /= std
+        # (B, H, W, 3) memory seen as (B, 3, H, W): channels-last strides, no copy.
+        return torch.from_numpy(x).permute(0, 3, 1, 2).to(self.device)
 
     def propose(self, views: Sequence[View]) -> list[Proposal]:
         raw = self.predict(views)

@@ -51,6 +51,10 @@ logger = logging.getLogger(__name__)
 _NEAR_PLANE = 0.05
 """Points nearer than this to the target camera (or behind it) are not projected, metres."""
 
+_IN_PLANE_CHESSBOARD = np.zeros((3, 3, 3), dtype=bool)
+_IN_PLANE_CHESSBOARD[1] = True
+"""Structuring element of the hole fill over a (views, H, W) stack: 8-neighbours in the image plane only."""
+
 
 class WarpInputError(ValueError):
     """A view or pose given to the warp synthesizer is malformed."""
@@ -108,21 +112,28 @@ class WarpSynthesizer(ViewSynthesizer):
     def __init__(self, config: WarpConfig | None = None) -> None:
         self.config = config or WarpConfig()
         self._ray_cache: dict[Intrinsics, tuple[np.ndarray, np.ndarray]] = {}
-        self._index_cache: dict[tuple[int, int, str], np.ndarray] = {}
 
     # -- public API -----------------------------------------------------------------------------
 
     def imagine(self, view: View, pose: RelativePose) -> View:
         """The view from ``pose`` (in ``view``'s camera body frame), warped from ``view``."""
-        self._validate(view, pose)
-        target_pose = target_camera_pose(view.camera_to_world, pose)
-        return self._warp(view, pose, target_pose)
+        return self.imagine_batch([view], [pose])[0]
 
     def imagine_batch(self, views: Sequence[View], poses: Sequence[RelativePose]) -> list[View]:
-        """``imagine`` for each (view, pose) pair."""
+        """``imagine`` for each (view, pose) pair, the views warped together (one pass per group of views
+        with the same intrinsics, depth range and label channels: a rig's panorama is one group)."""
         if len(views) != len(poses):
             raise WarpInputError(f"imagine_batch got {len(views)} views but {len(poses)} poses")
-        return [self.imagine(view, pose) for view, pose in zip(views, poses)]
+        groups: dict[tuple[Any, ...], list[int]] = {}
+        for i, (view, pose) in enumerate(zip(views, poses)):
+            self._validate(view, pose)
+            key = (view.intrinsics, tuple(view.depth_range), view.semantic is not None, view.category is not None)
+            groups.setdefault(key, []).append(i)
+        imagined: list[View | None] = [None] * len(views)
+        for members in groups.values():
+            for i, image in zip(members, self._warp([views[i] for i in members], [poses[i] for i in members])):
+                imagined[i] = image
+        return [image for image in imagined if image is not None]
 
     # -- internals ------------------------------------------------------------------------------
 
@@ -155,14 +166,24 @@ class WarpSynthesizer(ViewSynthesizer):
             self._ray_cache[intrinsics] = rays
         return rays
 
-    def _warp(self, view: View, pose: RelativePose, target_pose: np.ndarray) -> View:
+    def _warp(self, views: Sequence[View], poses: Sequence[RelativePose]) -> list[View]:
+        """Warp views that share intrinsics, depth range and channels, all in one set of array passes.
+
+        Every array is flat over (view, source pixel): entry ``k * n + p`` is pixel ``p`` of view ``k``, and
+        a target pixel's linear index is offset the same way, so that one z-buffer serves all the views
+        (a view's points only ever land in its own block). Invalid entries go to a dummy pixel ``total``,
+        cheaper than compacting them.
+        """
         cfg = self.config
-        intr = view.intrinsics
+        intr = views[0].intrinsics
         h, w = intr.height, intr.width
         n = h * w
-        min_depth, max_depth = view.depth_range
+        count = len(views)
+        total = count * n
+        min_depth, max_depth = views[0].depth_range
+        target_poses = [target_camera_pose(view.camera_to_world, pose) for view, pose in zip(views, poses)]
 
-        depth = np.asarray(view.depth, dtype=np.float32).ravel()
+        depth = np.stack([np.asarray(view.depth, dtype=np.float32).reshape(n) for view in views])  # (count, n)
         far = depth >= np.float32(max_depth - cfg.far_tolerance)
         valid = np.isfinite(depth) & (depth > 0)
         if not cfg.keep_far_pixels:
@@ -170,104 +191,114 @@ class WarpSynthesizer(ViewSynthesizer):
         z = np.where(valid, np.minimum(depth, np.float32(max_depth)), np.float32(1.0))
         x_over_z, y_over_z = self._rays(intr)
 
-        # Source camera coordinates (OpenGL: looks down -z), then into the target camera. Arrays stay
-        # full size (one entry per source pixel); invalid entries go to a dummy pixel ``n``, cheaper than
-        # compacting them again and again.
-        r = (np.linalg.inv(target_pose) @ np.asarray(view.camera_to_world, dtype=float)).astype(np.float32)
+        # Source camera coordinates (OpenGL: looks down -z), then into each target camera; the
+        # per-view coefficients are (count, 1) columns broadcast along the pixels.
+        r = np.stack(
+            [np.linalg.inv(target) @ np.asarray(view.camera_to_world, dtype=float) for view, target in zip(views, target_poses)]
+        ).astype(np.float32)[:, :, :, None]
         xs = x_over_z * z
         ys = y_over_z * z
-        xt = r[0, 0] * xs + r[0, 1] * ys - r[0, 2] * z + r[0, 3]
-        yt = r[1, 0] * xs + r[1, 1] * ys - r[1, 2] * z + r[1, 3]
-        zt = r[2, 2] * z - r[2, 0] * xs - r[2, 1] * ys - r[2, 3]  # target z-depth (the camera looks down -z)
+        xt = r[:, 0, 0] * xs + r[:, 0, 1] * ys - r[:, 0, 2] * z + r[:, 0, 3]
+        yt = r[:, 1, 0] * xs + r[:, 1, 1] * ys - r[:, 1, 2] * z + r[:, 1, 3]
+        zt = r[:, 2, 2] * z - r[:, 2, 0] * xs - r[:, 2, 1] * ys - r[:, 2, 3]  # target z-depth (looking down -z)
         valid &= zt > _NEAR_PLANE
         inv_z = np.float32(1.0) / np.where(valid, zt, np.float32(1.0))
         # Continuous pixel coordinates minus 0.5: pixel i's centre sits at i.
         u = (np.float32(intr.fx) * xt) * inv_z + np.float32(intr.cx - 0.5)
         v = np.float32(intr.cy - 0.5) - (np.float32(intr.fy) * yt) * inv_z
-        np.clip(u, -2.0, w + 1.0, out=u)  # far outside: clamped, they fail the bounds test below
-        np.clip(v, -2.0, h + 1.0, out=v)
-
-        lin, dist2 = self._splat(u, v, valid, w, h)
+        # Only the points whose 2x2 footprint can touch the image go on (a forward move sends much of
+        # the periphery out of the frame); ``points`` are their flat (view, pixel) indices.
+        points = np.flatnonzero(valid & (u >= -1.0) & (u < w) & (v >= -1.0) & (v < h))
+        lin, dist2 = self._splat(u.reshape(total)[points], v.reshape(total)[points], points - points % n, w, h, total)
         n_offsets = lin.shape[0]
-        lin = lin.ravel()
 
         # Two passes: the nearest depth per pixel, then among the points on that surface (within
         # ``surface_tolerance`` of it) the one nearest the pixel centre, by a packed (distance, index) key.
-        zz = np.broadcast_to(zt, (n_offsets, n)).ravel()
-        nearest = np.full(n + 1, np.inf, dtype=np.float32)
+        zz = np.broadcast_to(zt.reshape(total)[points], (n_offsets, points.size))
+        nearest = np.full(total + 1, np.inf, dtype=np.float32)
         np.minimum.at(nearest, lin, zz)
-        lin = np.where(zz > nearest[lin] * np.float32(1.0 + cfg.surface_tolerance), n, lin)
-        index_bits = max(24, int(n).bit_length())
+        lin = np.where(zz > nearest[lin] * np.float32(1.0 + cfg.surface_tolerance), total, lin)
+        index_bits = max(24, int(total).bit_length())
         key_dtype = np.uint32 if index_bits + 8 <= 32 else np.uint64
-        dist_q = np.minimum(dist2.ravel() * np.float32(255.0 / 1.125), np.float32(255.0)).astype(key_dtype)
-        key = (dist_q << key_dtype(index_bits)) | self._point_indices(n, n_offsets, key_dtype)
+        dist_q = np.minimum(dist2 * np.float32(255.0 / 1.125), np.float32(255.0)).astype(key_dtype)
+        key = (dist_q << key_dtype(index_bits)) | points.astype(key_dtype)
         empty = np.iinfo(key_dtype).max
-        zbuffer = np.full(n + 1, empty, dtype=key_dtype)
+        zbuffer = np.full(total + 1, empty, dtype=key_dtype)
         np.minimum.at(zbuffer, lin, key)
-        zbuffer = zbuffer[:n]
+        zbuffer = zbuffer[:total]
         hit = zbuffer != empty
-        # Winner per target pixel as a source index; holes point at a padding entry ``n``.
-        winner = np.where(hit, zbuffer & key_dtype((1 << index_bits) - 1), key_dtype(n)).astype(np.intp)
-        hole_fraction = 1.0 - float(np.count_nonzero(hit)) / n
+        # Winner per target pixel as a flat source index; holes point at a padding entry ``total``.
+        winner = np.where(hit, zbuffer & key_dtype((1 << index_bits) - 1), key_dtype(total)).astype(np.intp)
+        hits_per_view = np.count_nonzero(hit.reshape(count, n), axis=1)
+        hole_fraction = 1.0 - hits_per_view / n
 
         # Gather every channel through the winners (colours packed into one uint32 per pixel).
-        depth_src = np.empty(n + 1, dtype=np.float32)
-        depth_src[:n] = np.where(far, np.float32(max_depth), zt)
-        depth_src[n] = max_depth
-        rgba = np.empty((n + 1, 4), dtype=np.uint8)
-        rgba[:n, :3] = np.asarray(view.rgb, dtype=np.uint8).reshape(-1, 3)
-        rgba[:n, 3] = 0
-        rgba[n] = (*cfg.hole_color, 0)
+        depth_src = np.empty(total + 1, dtype=np.float32)
+        depth_src[:total] = np.where(far, np.float32(max_depth), zt).reshape(total)
+        depth_src[total] = max_depth
+        rgba = np.empty((total + 1, 4), dtype=np.uint8)
+        rgba[:total, :3] = np.stack([np.asarray(view.rgb, dtype=np.uint8) for view in views]).reshape(total, 3)
+        rgba[:total, 3] = 0
+        rgba[total] = (*cfg.hole_color, 0)
         gathered = {"depth": depth_src[winner], "rgb": rgba.view(np.uint32).ravel()[winner]}
         for name in ("semantic", "category"):
-            channel = getattr(view, name)
-            if channel is not None:
-                padded = np.zeros(n + 1, dtype=np.int32)
-                padded[:n] = np.asarray(channel).ravel()
+            if getattr(views[0], name) is not None:
+                padded = np.zeros(total + 1, dtype=np.int32)
+                padded[:total] = np.stack([np.asarray(getattr(view, name)).reshape(n) for view in views]).ravel()
                 gathered[name] = padded[winner]
 
-        unfilled_fraction = 0.0
-        if hole_fraction > 0.0:
-            if not hit.any():
-                logger.debug("warp: no source pixel lands in the target view (pose %s)", pose)
-            unfilled_fraction = self._fill_holes(hit.reshape(h, w), gathered)
+        hit = hit.reshape(count, h, w)
+        unfilled_fraction = np.zeros(count)
+        if np.any(hits_per_view < n):
+            for k in np.flatnonzero(hits_per_view == 0):
+                logger.debug("warp: no source pixel lands in the target view (pose %s)", poses[k])
+            unfilled_fraction = self._fill_holes(hit, gathered)
 
-        out_depth = np.clip(gathered["depth"], min_depth, max_depth).reshape(h, w)
-        out_rgb = np.ascontiguousarray(gathered["rgb"].view(np.uint8).reshape(h, w, 4)[:, :, :3])
-        meta = {
-            "synthesizer": self.name,
-            "pose": pose.to_dict(),
-            "source_camera_to_world": np.asarray(view.camera_to_world, dtype=float).copy(),
-            "source_heading_offset": float(view.heading_offset),
-            "source_meta": dict(view.meta),
-            "hole_fraction": hole_fraction,
-            "unfilled_fraction": unfilled_fraction,
-            "warped_mask": hit.reshape(h, w),
-        }
+        out_depth = np.clip(gathered["depth"], min_depth, max_depth).reshape(count, h, w)
+        out_rgb = np.ascontiguousarray(gathered["rgb"].view(np.uint8).reshape(count, h, w, 4)[..., :3])
         semantic = gathered.get("semantic")
         category = gathered.get("category")
-        return View(
-            rgb=out_rgb,
-            depth=out_depth,
-            intrinsics=intr,
-            camera_to_world=target_pose,
-            semantic=None if semantic is None else semantic.reshape(h, w),
-            category=None if category is None else category.reshape(h, w),
-            depth_range=view.depth_range,
-            heading_offset=float(view.heading_offset + pose.theta),
-            meta=meta,
-        )
+        semantic = None if semantic is None else semantic.reshape(count, h, w)
+        category = None if category is None else category.reshape(count, h, w)
+        imagined = []
+        for k, (view, pose) in enumerate(zip(views, poses)):
+            meta = {
+                "synthesizer": self.name,
+                "pose": pose.to_dict(),
+                "source_camera_to_world": np.asarray(view.camera_to_world, dtype=float).copy(),
+                "source_heading_offset": float(view.heading_offset),
+                "source_meta": dict(view.meta),
+                "hole_fraction": float(hole_fraction[k]),
+                "unfilled_fraction": float(unfilled_fraction[k]),
+                "warped_mask": hit[k],
+            }
+            imagined.append(
+                View(
+                    rgb=out_rgb[k],
+                    depth=out_depth[k],
+                    intrinsics=intr,
+                    camera_to_world=target_poses[k],
+                    semantic=None if semantic is None else semantic[k],
+                    category=None if category is None else category[k],
+                    depth_range=view.depth_range,
+                    heading_offset=float(view.heading_offset + pose.theta),
+                    meta=meta,
+                )
+            )
+        return imagined
 
-    def _splat(self, u: np.ndarray, v: np.ndarray, valid: np.ndarray, w: int, h: int) -> tuple[np.ndarray, np.ndarray]:
-        """Target pixel (``h * w`` where none) and squared distance to its centre, per footprint slot."""
-        n = u.size
+    def _splat(
+        self, u: np.ndarray, v: np.ndarray, offset: np.ndarray, w: int, h: int, total: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Flat target pixel (``total`` where none) and squared distance to its centre, per footprint slot
+        (``(slots, points)`` arrays); ``offset`` is each point's view block start (``view * h * w``)."""
         if self.config.splat_radius <= 0.5:
             pu = np.floor(u + 0.5)
             pv = np.floor(v + 0.5)
             du, dv = u - pu, v - pv
             pu, pv = pu.astype(np.intp), pv.astype(np.intp)
-            ok = valid & (pu >= 0) & (pu < w) & (pv >= 0) & (pv < h)
-            return np.where(ok, pv * w + pu, n)[None], (du * du + dv * dv)[None]
+            ok = (pu >= 0) & (pu < w) & (pv >= 0) & (pv < h)
+            return np.where(ok, offset + pv * w + pu, total)[None], (du * du + dv * dv)[None]
         radius = np.float32(self.config.splat_radius)
         base_u = np.floor(u)
         base_v = np.floor(v)
@@ -275,46 +306,50 @@ class WarpSynthesizer(ViewSynthesizer):
         frac_v = v - base_v
         base_u = base_u.astype(np.intp)
         base_v = base_v.astype(np.intp)
-        base_lin = base_v * w + base_u
+        base_lin = offset + base_v * w + base_u
         # Per axis: may the footprint use the base pixel (offset 0) and the next one (offset 1)?
         u_ok = ((base_u >= 0) & (frac_u <= radius), (base_u + 1 < w) & (frac_u >= 1 - radius))
         v_ok = ((base_v >= 0) & (frac_v <= radius), (base_v + 1 < h) & (frac_v >= 1 - radius))
-        u_ok = (u_ok[0] & (base_u < w), u_ok[1] & (base_u + 1 >= 0))
-        v_ok = (valid & v_ok[0] & (base_v < h), valid & v_ok[1] & (base_v + 1 >= 0))
         off_u = (frac_u * frac_u, (1 - frac_u) ** 2)
         off_v = (frac_v * frac_v, (1 - frac_v) ** 2)
-        lin = np.empty((4, n), dtype=np.intp)
-        dist2 = np.empty((4, n), dtype=np.float32)
-        for k, (du, dv) in enumerate(((0, 0), (1, 0), (0, 1), (1, 1))):
-            lin[k] = np.where(u_ok[du] & v_ok[dv], base_lin + (dv * w + du), n)
+        lin = np.empty((4, u.size), dtype=np.intp)
+        dist2 = np.empty((4, u.size), dtype=np.float32)
+        for k, (du, dv) in enumerate(((0, 0), (1, 0), (0, 1), (1, 1))):  # the 2x2 footprint's slots
+            lin[k] = np.where(u_ok[du] & v_ok[dv], base_lin + (dv * w + du), total)
             dist2[k] = off_u[du] + off_v[dv]
         return lin, dist2
 
-    def _point_indices(self, n: int, repeats: int, dtype: type) -> np.ndarray:
-        """``arange(n)`` tiled ``repeats`` times in ``dtype`` (cached: it is the same every call)."""
-        cache_key = (n, repeats, np.dtype(dtype).str)
-        indices = self._index_cache.get(cache_key)
-        if indices is None:
-            indices = np.tile(np.arange(n, dtype=dtype), repeats)
-            self._index_cache[cache_key] = indices
-        return indices
+    def _fill_holes(self, hit: np.ndarray, gathered: dict[str, np.ndarray]) -> np.ndarray:
+        """Fill holes in place from the nearest warped pixel of the same view; the fraction left neutral
+        per view.
 
-    def _fill_holes(self, hit: np.ndarray, gathered: dict[str, np.ndarray]) -> float:
-        """Fill holes in place from the nearest warped pixel; returns the fraction left neutral.
-
-        Nearest in the chessboard metric (``distance_transform_cdt``, about 3x cheaper than the
-        Euclidean one); holes farther than ``max_fill_px`` keep the neutral colour and ids 0 but take
-        the nearest depth (the edge extended).
+        ``hit`` is (views, H, W). Nearest in the chessboard metric (``distance_transform_cdt``, about 3x
+        cheaper than the Euclidean one), one transform over the stack with a structuring element in the
+        image plane only (so no view fills from another); holes farther than ``max_fill_px`` keep the
+        neutral colour and ids 0 but take the nearest depth (the edge extended). A view no point reached
+        stays as it is (neutral, max depth).
         """
-        if not hit.any():
-            return 1.0
-        distance, (near_v, near_u) = ndimage.distance_transform_cdt(~hit, metric="chessboard", return_indices=True)
-        nearest = (near_v * hit.shape[1] + near_u).ravel()
-        far_hole = (distance > self.config.max_fill_px).ravel()
+        count, h, w = hit.shape
+        empty_views = ~hit.reshape(count, -1).any(axis=1)
+        unfilled = np.where(empty_views, 1.0, 0.0)
+        if empty_views.all():
+            return unfilled
+        distance, (near_k, near_v, near_u) = ndimage.distance_transform_cdt(
+            ~hit, metric=_IN_PLANE_CHESSBOARD, return_indices=True
+        )
+        nearest = ((near_k * h + near_v) * w + near_u).reshape(-1)
+        # Distances of an empty view's pixels are -1 (no feature reached): leave them alone.
+        far_hole = (distance > self.config.max_fill_px) | empty_views[:, None, None]
+        nearest = np.where(
+            empty_views[:, None, None], np.arange(count * h * w).reshape(count, h, w), nearest.reshape(count, h, w)
+        )
+        nearest = nearest.reshape(-1)
+        far_flat = far_hole.reshape(-1)
         for name, channel in gathered.items():
             filled = channel[nearest]
-            gathered[name] = filled if name == "depth" else np.where(far_hole, channel, filled)
-        return float(np.count_nonzero(far_hole)) / hit.size
+            gathered[name] = filled if name == "depth" else np.where(far_flat, channel, filled)
+        unfilled[~empty_views] = np.count_nonzero(far_hole[~empty_views].reshape(-1, h * w), axis=1) / (h * w)
+        return unfilled
 
 
 # -- building from options (compose registry entry) --

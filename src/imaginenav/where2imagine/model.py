@@ -28,6 +28,7 @@ __all__ = [
     "IMAGE_STD",
     "Where2ImagineNet",
     "build_backbone",
+    "inference_network",
     "resize_rgb",
     "parameter_count",
 ]
@@ -170,6 +171,27 @@ class Where2ImagineNet(nn.Module):
             "image_mean": [float(v) for v in self.image_mean.reshape(-1).tolist()],
             "image_std": [float(v) for v in self.image_std.reshape(-1).tolist()],
         }
+
+
+def inference_network(model: Where2ImagineNet) -> nn.Module:
+    """A copy of ``model.net`` made for CPU inference: each batch norm folded into its convolution
+    (``torch.fx``), the weights in channels-last order, eval mode. The same function as ``model.net``
+    in eval mode (to float rounding), with fewer passes over the activations; the model is untouched.
+
+    Feed it :meth:`Where2ImagineNet.prepare_images` output (or any NCHW batch); channels-last input
+    saves a layout conversion. A backbone ``torch.fx`` cannot trace is only copied and reordered.
+    """
+    import copy
+    import logging
+
+    from torch.fx.experimental import optimization
+
+    net = copy.deepcopy(model.net).eval()
+    try:
+        net = optimization.fuse(net)
+    except Exception as exc:  # a traced-graph failure: the unfused copy is still correct
+        logging.getLogger(__name__).debug("batch norms not folded for %s: %s", model.backbone_name, exc)
+    return net.to(memory_format=torch.channels_last).eval()
 
 
 def resize_rgb(rgb: np.ndarray, size: int) -> np.ndarray:
