@@ -73,8 +73,8 @@ def test_where2imagine_proposer_batches_views_and_pulls_back(constant_checkpoint
     assert isinstance(proposer, WaypointProposer) and proposer.input_size == 32
     views = _panorama(wall_at=(3,))
     calls = []
-    forward = proposer.model.forward
-    proposer.model.forward = lambda x: calls.append(x.shape) or forward(x)
+    forward = proposer.inference_net.forward
+    proposer.inference_net.forward = lambda x: calls.append(x.shape) or forward(x)
     proposals = proposer.propose(views)
     assert calls == [(6, 3, 32, 32)]  # one forward pass over the six views
     assert [p.pulled_back for p in proposals] == [False, False, False, True, False, False]
@@ -87,6 +87,27 @@ def test_where2imagine_proposer_batches_views_and_pulls_back(constant_checkpoint
         else:
             assert pose.as_tuple() == pytest.approx(raw.as_tuple())
     assert proposer.describe()["T"] == 11 and len(proposer.describe()["sha256"]) == 64
+
+
+def test_where2imagine_inference_network_predicts_what_the_model_predicts(tmp_path):
+    """The folded, channels-last network with numpy normalisation gives the loaded model's poses."""
+    torch.manual_seed(3)
+    model = Where2ImagineNet("resnet18", 32, target_mean=[0.1, 1.5, 0.0], target_std=[0.4, 0.6, 0.3])
+    with torch.no_grad():
+        model.net.fc.weight.normal_(std=0.5)  # a head that passes differences between images on
+        for module in model.net.modules():  # batch norms with statistics, so that folding them matters
+            if isinstance(module, torch.nn.BatchNorm2d):
+                module.running_mean.uniform_(-0.2, 0.2)
+                module.running_var.uniform_(0.5, 2.0)
+    proposer = Where2ImagineProposer(save_checkpoint(model, tmp_path / "w2i_random"), device="cpu")
+    views = _panorama(wall_at=(2,))
+    from imaginenav.where2imagine.model import resize_rgb
+
+    batch = np.stack([resize_rgb(v.rgb, proposer.image_size) for v in views])
+    want = proposer.model.predict(batch).numpy()
+    got = np.array([pose.as_tuple() for pose in proposer.predict(views)])
+    assert np.abs(want - got).max() < 1e-4
+    assert np.ptp(want, axis=0).max() > 1e-3  # the views do give different poses
 
 
 def test_missing_checkpoint_says_how_to_train_one(tmp_path):

@@ -10,7 +10,14 @@ import pytest
 
 from imaginenav.core.geometry import RelativePose, camera_to_world
 from imaginenav.core.types import Intrinsics, View
-from imaginenav.proposers.common import free_distance, pull_back_to_free, to_body_frame, to_camera_frame
+from imaginenav.proposers.common import (
+    free_distance,
+    free_distances,
+    pull_back_all_to_free,
+    pull_back_to_free,
+    to_body_frame,
+    to_camera_frame,
+)
 
 INTR = Intrinsics.from_hfov(64, 64, 79.0)
 CAMERA_HEIGHT = 0.88
@@ -110,3 +117,20 @@ def test_camera_and_body_frames():
     wall = _view(np.full((64, 64), 1.2), heading_offset=math.radians(120.0))
     pose, pulled = pull_back_to_free(wall, RelativePose(0.0, 2.0, 0.0))
     assert pulled and pose.dy == pytest.approx(0.9, abs=0.02)
+
+
+def test_free_distances_of_a_panorama_match_one_view_at_a_time():
+    """The batched free distances (one pass over the views, float32) agree with each view alone, and
+    keep the per-view answers: out of the field of view None, an empty room the range, a wall its distance."""
+    views = [_wall(1.2), _floor_only(), _view(np.full((64, 64), 2.0), yaw=0.4, pitch=-0.2), _wall(3.0)]
+    bearings = [0.1, -0.3, 0.2, 1.2]  # the last one outside the 79 degree field of view
+    batched = free_distances(views, bearings)
+    alone = [free_distance(view, bearing) for view, bearing in zip(views, bearings)]
+    assert batched[3] is None and alone[3] is None
+    assert batched[1] == pytest.approx(5.0)
+    assert batched[0] == pytest.approx(1.2 / math.cos(0.1), rel=0.05)
+    for got, want in zip(batched[:3], alone[:3]):
+        assert got == pytest.approx(want, abs=1e-5)
+    pulled = pull_back_all_to_free(views, [RelativePose(0.0, 2.0, 0.1), RelativePose(0.0, 0.0, 0.3)] * 2, margin=0.3)
+    assert pulled[0][1] and pulled[0][0].distance == pytest.approx(free_distance(views[0], 0.0) - 0.3, abs=1e-5)
+    assert pulled[1] == (RelativePose(0.0, 0.0, 0.3), False)  # no move: nothing to check

@@ -260,3 +260,37 @@ def test_oracle_renders_true_view_and_agrees_with_warp() -> None:
     both = visible_in_both(source_pose, truth.camera_to_world) & warped.meta["warped_mask"]
     assert both.mean() > 0.4
     assert (warped.category == truth.category)[both].mean() > 0.95
+
+
+def test_batch_warps_each_view_as_alone_without_leaking_between_views() -> None:
+    """One pass over several views (two intrinsics groups, one view no point reaches) gives what each
+    view warped by itself gives: the z-buffer and the hole fill stay inside a view's block."""
+    poses = [
+        RelativePose(0.0, 0.5, 0.0),
+        RelativePose(0.3, 0.2, math.radians(25.0)),
+        RelativePose(0.0, 0.0, math.pi),  # turned around: no source point lands in view
+        RelativePose(-0.2, 0.4, math.radians(-30.0)),
+    ]
+    views = [make_view(camera_to_world(SOURCE_POSITION, SOURCE_YAW + k * 0.7, 0.0, CAMERA_HEIGHT)) for k in range(4)]
+    small = Intrinsics.from_hfov(128, 128, 79.0)
+    views[3] = views[3].with_(
+        rgb=views[3].rgb[::2, ::2].copy(),
+        depth=views[3].depth[::2, ::2].copy(),
+        semantic=views[3].semantic[::2, ::2].copy(),
+        category=views[3].category[::2, ::2].copy(),
+        intrinsics=small,
+    )
+    synth = WarpSynthesizer()
+    batched = synth.imagine_batch(views, poses)
+    alone = [WarpSynthesizer().imagine(view, pose) for view, pose in zip(views, poses)]
+    assert batched[2].meta["hole_fraction"] == 1.0 and batched[2].meta["unfilled_fraction"] == 1.0
+    assert (batched[2].rgb == 128).all() and (batched[2].category == 0).all()
+    assert batched[3].rgb.shape == (128, 128, 3)
+    for got, want in zip(batched, alone):
+        for name in ("rgb", "depth", "semantic", "category"):
+            assert np.array_equal(getattr(got, name), getattr(want, name)), name
+        assert np.array_equal(got.meta["warped_mask"], want.meta["warped_mask"])
+        assert got.meta["hole_fraction"] == want.meta["hole_fraction"]
+        assert got.meta["unfilled_fraction"] == want.meta["unfilled_fraction"]
+        assert np.allclose(got.camera_to_world, want.camera_to_world)
+    assert 0.0 < batched[1].meta["hole_fraction"] < 1.0  # a turn and a step: some holes, filled

@@ -76,7 +76,8 @@ class Where2ImagineProposer(PullBackProposer):
             torch.set_num_threads(int(threads))
         self.device = torch.device(device)
         self.model, self.config = load_checkpoint(weights, device=self.device)
-        self._inference_net = inference_network(self.model)
+        # The network as it runs here: batch norms folded, channels-last (``model`` stays as loaded).
+        self.inference_net = inference_network(self.model)
         self.checkpoint_path = weights
         self.input_size = int(self.config["input_size"])
         # Resize as the training shards were made (PIL to the dataset's size); the model resizes on.
@@ -115,7 +116,7 @@ class Where2ImagineProposer(PullBackProposer):
         # PIL per view: the resize the training shards were made with (a batched resize would differ).
         batch = np.stack([resize_rgb(v.rgb, self.image_size) for v in views])
         with torch.inference_mode():
-            poses = self.model.denormalize_targets(self._inference_net(self._network_input(batch)).float())
+            poses = self.model.denormalize_targets(self.inference_net(self._network_input(batch)).float())
         return [RelativePose(float(dx), float(dy), float(theta)) for dx, dy, theta in poses.cpu().numpy().astype(float)]
 
     def _network_input(self, batch: np.ndarray) -> torch.Tensor:
