@@ -23,6 +23,7 @@ import json
 import os
 import statistics
 import time
+from typing import Any
 
 STAGES = ("proposals", "imagination", "planner")
 _THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "LP_NUM_THREADS", "NUMEXPR_NUM_THREADS")
@@ -73,7 +74,7 @@ def replay(path: str, checkpoint: str, cycles: int, warmup: int, threads: int) -
         views, target = panoramas[cycle % len(panoramas)], targets[cycle % len(panoramas)]
         t0 = time.perf_counter()
         # The baseline returns poses, this code ``Proposal`` s (a pose and whether it was pulled back).
-        poses = [getattr(p, "pose", p) for p in proposer.propose(views)]
+        poses: list[Any] = [getattr(p, "pose", p) for p in proposer.propose(views)]
         t1 = time.perf_counter()
         imagined = synthesizer.imagine_batch(views, poses)
         t2 = time.perf_counter()

@@ -145,7 +145,7 @@ def run(args: argparse.Namespace, tmp: Path) -> dict:
     detector, controller = agent.detector, agent.controller
 
     timings: dict[str, list[float]] = {stage: [] for stage in STAGES}
-    panoramas = []
+    panoramas: list[list] = []
     panorama_targets: list[str] = []
     next_action = Action.TURN_LEFT
     for cycle in range(args.warmup + args.cycles):

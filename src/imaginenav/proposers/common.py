@@ -175,7 +175,7 @@ def _free_distances_alike(
     blocking = valid & (height >= obstacle_band[0]) & (height <= obstacle_band[1]) & (along > 0) & (off_ray <= agent_radius)
     nearest = np.where(blocking, along, np.inf).min(axis=(1, 2))
     nearest = np.where(np.isfinite(nearest), nearest, hi)
-    any_valid = valid.any(axis=(1, 2))  # no geometry at all: free up to the range, heading or not
+    any_valid = np.asarray(valid.any(axis=(1, 2)))  # no geometry at all: free up to the range, heading or not
     return [
         None if not in_fov[k] else hi if not any_valid[k] else float(nearest[k]) if headed[k] else None for k in range(len(views))
     ]

@@ -78,6 +78,9 @@ class Where2ImagineProposer(PullBackProposer):
         self.model, self.config = load_checkpoint(weights, device=self.device)
         # The network as it runs here: batch norms folded, channels-last (``model`` stays as loaded).
         self.inference_net = inference_network(self.model)
+        model_config = self.model.config()
+        self._image_mean = np.asarray(model_config["image_mean"], dtype=np.float32)
+        self._image_std = np.asarray(model_config["image_std"], dtype=np.float32)
         self.checkpoint_path = weights
         self.input_size = int(self.config["input_size"])
         # Resize as the training shards were made (PIL to the dataset's size); the model resizes on.
@@ -128,12 +131,10 @@ class Where2ImagineProposer(PullBackProposer):
         if batch.shape[1] != self.input_size or batch.shape[2] != self.input_size:
             images = self.model.prepare_images(torch.from_numpy(batch))
             return images.contiguous(memory_format=torch.channels_last)
-        mean = self.model.image_mean.reshape(-1).cpu().numpy()
-        std = self.model.image_std.reshape(-1).cpu().numpy()
         x = batch.astype(np.float32)
         x /= np.float32(255.0)
-        x -= mean
-        x /= std
+        x -= self._image_mean
+        x /= self._image_std
         # (B, H, W, 3) memory seen as (B, 3, H, W): channels-last strides, no copy.
         return torch.from_numpy(x).permute(0, 3, 1, 2).to(self.device)
 

@@ -250,8 +250,8 @@ class WarpSynthesizer(ViewSynthesizer):
         hit = hit.reshape(count, h, w)
         unfilled_fraction = np.zeros(count)
         if np.any(hits_per_view < n):
-            for k in np.flatnonzero(hits_per_view == 0):
-                logger.debug("warp: no source pixel lands in the target view (pose %s)", poses[k])
+            for empty in np.flatnonzero(hits_per_view == 0).tolist():
+                logger.debug("warp: no source pixel lands in the target view (pose %s)", poses[empty])
             unfilled_fraction = self._fill_holes(hit, gathered)
 
         out_depth = np.clip(gathered["depth"], min_depth, max_depth).reshape(count, h, w)
@@ -314,9 +314,9 @@ class WarpSynthesizer(ViewSynthesizer):
         off_v = (frac_v * frac_v, (1 - frac_v) ** 2)
         lin = np.empty((4, u.size), dtype=np.intp)
         dist2 = np.empty((4, u.size), dtype=np.float32)
-        for k, (du, dv) in enumerate(((0, 0), (1, 0), (0, 1), (1, 1))):  # the 2x2 footprint's slots
-            lin[k] = np.where(u_ok[du] & v_ok[dv], base_lin + (dv * w + du), total)
-            dist2[k] = off_u[du] + off_v[dv]
+        for slot, (du, dv) in enumerate(((0, 0), (1, 0), (0, 1), (1, 1))):  # the 2x2 footprint's slots
+            lin[slot] = np.where(u_ok[du] & v_ok[dv], base_lin + (dv * w + du), total)
+            dist2[slot] = off_u[du] + off_v[dv]
         return lin, dist2
 
     def _fill_holes(self, hit: np.ndarray, gathered: dict[str, np.ndarray]) -> np.ndarray:
@@ -330,7 +330,7 @@ class WarpSynthesizer(ViewSynthesizer):
         stays as it is (neutral, max depth).
         """
         count, h, w = hit.shape
-        empty_views = ~hit.reshape(count, -1).any(axis=1)
+        empty_views = np.asarray(~hit.reshape(count, -1).any(axis=1))
         unfilled = np.where(empty_views, 1.0, 0.0)
         if empty_views.all():
             return unfilled
