@@ -73,8 +73,12 @@ def _job_configs(*argv: str, track_given: bool = False) -> dict[str, dict]:
     }
 
 
+NEW_METHODS = {"fbe-forward": {"agent": "fbe", "detector": "semantic", "agent_options": {"sensing": "forward"}}}
+"""Methods added since (FBE under the common sensing contract)."""
+
+
 def test_named_methods_have_their_old_json_form():
-    assert {name: m.to_dict() for name, m in BASE_METHODS.items()} == OLD_METHODS
+    assert {name: m.to_dict() for name, m in BASE_METHODS.items()} == {**OLD_METHODS, **NEW_METHODS}
     assert all(MethodConfig.from_dict(d) == BASE_METHODS[name] for name, d in OLD_METHODS.items())
 
 

@@ -135,9 +135,10 @@ class FBEAgentConfig:
     the rig does not see all around."""
     stop_when_explored: bool = True
     """STOP when no reachable frontier remains (False: turn in place until the env's step limit)."""
-    sensing: str = "forward"
-    """'forward': the forward camera each step, the whole rig (a panorama) when choosing a new
-    frontier goal, as every method reads; 'rig': every camera on every step (the ``fbe`` method)."""
+    sensing: str = "rig"
+    """'rig': every camera on every step (FBE as it always ran: the ``fbe`` method); 'forward': the
+    forward camera each step and the whole rig (a panorama) when choosing a new frontier goal, the
+    contract every other method reads by (the ``fbe-forward`` method)."""
 
     def __post_init__(self) -> None:
         check_sensing(self.sensing, "FBEAgentConfig")
