@@ -7,7 +7,9 @@ Usage::
     .venv/bin/python benchmarks/sim_speed.py --dataset data/builtin --split val
 
 What it measures: ``BuiltinNavEnv`` with one camera, rendering RGB, depth and the semantic (instance
-and category id) channels on every step, against ``MiniWorld-FourRooms-v0`` (``env.step``, which
+and category id) channels on every step (the env's observation is a ``LazyObservation`` that renders
+on first read, so each timed step reads the forward camera's ``rgb``, ``depth``, ``semantic`` and
+``category`` entries; ``env.step`` alone would render nothing), against ``MiniWorld-FourRooms-v0`` (``env.step``, which
 renders its RGB observation, plus ``env.unwrapped.render_depth()`` on every step), at the same
 square resolutions. Our env walks default houses from ``--houses`` seeds (a dataset made in a
 temporary folder unless ``--dataset`` is given), ``--steps / --houses`` steps in each; both envs are
@@ -51,11 +53,13 @@ from pathlib import Path  # noqa: E402
 
 logger = logging.getLogger("sim_speed")
 
-TARGET_RATIO_256 = 3.0
+TARGET_RATIO_256 = 6.0
 """The issue's target: at least this many times Miniworld's steps/s at 256x256."""
 WARMUP_STEPS = 10
 """Untimed steps after a house is loaded (shader compile, first allocations)."""
 MINIWORLD_ENV_ID = "MiniWorld-FourRooms-v0"
+FORWARD_CAMERA_KEYS = ("rgb", "depth", "semantic", "category")
+"""The forward camera's entries read on every step of ours (what renders them)."""
 
 
 class RandomWalk:
@@ -130,19 +134,25 @@ def measure_ours(dataset_root: str, split: str, size: int, steps: int, seed: int
         try:
             for _ in range(WARMUP_STEPS):
                 move = walk.next(False)
-                env.step(actions[move])
+                obs = env.step(actions[move])
+                for key in FORWARD_CAMERA_KEYS:
+                    obs[key]
             render.seconds = try_step.seconds = 0.0
             start = time.perf_counter()
             for _ in range(per_house):
                 before = env.agent_state.position.copy()
                 move = walk.next(blocked)
                 t0 = time.perf_counter()
-                env.step(actions[move])
+                obs = env.step(actions[move])
+                for key in FORWARD_CAMERA_KEYS:
+                    obs[key]
                 t1 = time.perf_counter()
                 env_step_s += t1 - t0
                 blocked = move == "forward" and float(np.linalg.norm(env.agent_state.position - before)) < 1e-6
                 if env.episode_over:
-                    env.reset(episode_id=episode_id)
+                    obs = env.reset(episode_id=episode_id)
+                    for key in FORWARD_CAMERA_KEYS:
+                        obs[key]
                     reset_s += time.perf_counter() - t1
                     resets += 1
             seconds += time.perf_counter() - start

@@ -5,6 +5,11 @@ is needed. Each camera is drawn once into one framebuffer with several render ta
 R32F z-depth, RG32I instance and category ids, and a depth buffer) and read back straight into the
 returned arrays.
 
+One clear per frame: every target clears to zero in the same call, so llvmpipe folds the clear
+into the frame's tile pass instead of running a pass of its own for a second framebuffer. A drawn
+fragment's depth is at least the near plane (positive), so a zero left in the depth target means
+"no geometry" and is set to ``max_depth`` on readback (as habitat reads empty space).
+
 Speed: llvmpipe pays for every triangle it sets up and for every fragment it shades, so
 
 * the triangle soup is split at construction into chunks on a grid over the floor plane (x, z),
@@ -386,9 +391,6 @@ class Renderer:
         self._fbo = ctx.framebuffer(
             color_attachments=[self._color_target, self._depth_target, self._id_target], depth_attachment=self._depth_buffer
         )
-        # A second framebuffer over the depth target alone, so it can be cleared to max_depth (no
-        # geometry reads as the far limit, as habitat) while colour and ids clear to zero.
-        self._depth_clear_fbo = ctx.framebuffer(color_attachments=[self._depth_target])
         self._fbo.use()
         ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         ctx.cull_face = "back"
@@ -524,7 +526,6 @@ class Renderer:
                 "_vbo",
                 "_patterns",
                 "_fbo",
-                "_depth_clear_fbo",
                 "_color_target",
                 "_depth_target",
                 "_id_target",
@@ -586,8 +587,8 @@ class Renderer:
     def _render_one(self, camera_to_world: np.ndarray, heading_offset: float) -> View:
         world_to_camera = _invert_affine(camera_to_world)
         world_to_clip = self._projection @ world_to_camera
+        # Every target to zero in one clear (the module docstring says why depth is fixed up below).
         self._fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-        self._depth_clear_fbo.clear(self._depth_range[1], 0.0, 0.0, 0.0)
         self._fbo.use()
         # Column-major for GL: the transpose's bytes in C order.
         self._uniform_world_to_clip.write(world_to_clip.T.astype(np.float32).tobytes())
@@ -601,6 +602,7 @@ class Renderer:
         depth = np.empty((h, w), np.float32)
         self._fbo.read_into(rgb, components=3, attachment=0, dtype="f1")
         self._fbo.read_into(depth, components=1, attachment=1, dtype="f4")
+        depth[depth == 0.0] = self._depth_range[1]  # nothing drawn there: the far limit
         self._fbo.read_into(self._ids_scratch, components=2, attachment=2, dtype="i4")
         semantic = np.ascontiguousarray(self._ids_scratch[:, :, 0])
         category = np.ascontiguousarray(self._ids_scratch[:, :, 1])
