@@ -559,13 +559,17 @@ class Renderer:
         return pose
 
     def _draw_ranges(self, world_to_clip: np.ndarray, camera_position: np.ndarray) -> list[tuple[int, int]]:
+        # A few dozen to a few hundred chunks: the cost is numpy's per-call overhead, so this keeps
+        # to few calls (no np.r_, in-place arithmetic).
         if not len(self._chunk_first):
             return []
         if self._cull:
             # Frustum planes from the clip matrix (Gribb & Hartmann); inside is a.x + d >= 0.
             planes = _FRUSTUM_ROWS @ world_to_clip
+            normals = planes[:, :3].T
             # A box is outside a plane when even its corner farthest along the normal is behind it.
-            reach = self._chunk_center @ planes[:, :3].T + self._chunk_half @ np.abs(planes[:, :3]).T
+            reach = self._chunk_center @ normals
+            reach += self._chunk_half @ np.abs(normals)
             visible = np.flatnonzero((reach >= -planes[:, 3]).all(axis=1))
             if not len(visible):
                 return []
@@ -573,16 +577,22 @@ class Renderer:
             visible = self._all_chunks
         # By draw class, then front to back (squared distance from the camera to each box), so the
         # early depth test spares the shading of most hidden fragments.
-        gap = np.maximum(np.abs(self._chunk_center[visible] - camera_position) - self._chunk_half[visible], 0.0)
-        key = (gap * gap).sum(axis=1) + self._chunk_class_offset[visible]
+        gap = np.abs(self._chunk_center[visible] - camera_position)
+        gap -= self._chunk_half[visible]
+        np.maximum(gap, 0.0, out=gap)
+        gap *= gap
+        key = gap.sum(axis=1)
+        key += self._chunk_class_offset[visible]
         visible = visible[np.argsort(key, kind="stable")]
         # Merge chunks that follow each other in the buffer into single draws.
         firsts = self._chunk_first[visible]
         ends = self._chunk_end[visible]
-        breaks = np.flatnonzero(firsts[1:] != ends[:-1]) + 1
-        run_first = firsts[np.r_[0, breaks]].tolist()
-        run_end = ends[np.r_[breaks - 1, len(visible) - 1]].tolist()
-        return [(f, e - f) for f, e in zip(run_first, run_end)]
+        run_start = np.empty(len(visible) + 1, bool)
+        run_start[0] = run_start[-1] = True
+        np.not_equal(firsts[1:], ends[:-1], out=run_start[1:-1])
+        run_first = firsts[run_start[:-1]]
+        run_count = ends[run_start[1:]] - run_first
+        return list(zip(run_first.tolist(), run_count.tolist()))
 
     def _render_one(self, camera_to_world: np.ndarray, heading_offset: float) -> View:
         world_to_camera = _invert_affine(camera_to_world)
