@@ -4,7 +4,15 @@
 observation contract (``imaginenav.core.observations``), the habitat-style episode API (``max_steps``,
 ``episodes``, ``reset(episode_id=..., goal=...)``) and the metrics, over a short episode; and, for an
 env that is a ``SceneIntrospection``, its top-down map, trajectory, world poses and goal view points.
-It raises ``AssertionError`` naming the first thing that is wrong. ``check_gym_env`` runs
+It raises ``AssertionError`` naming the first thing that is wrong.
+
+Both kinds of observation pass the same checks: a plain dict (Habitat, a robot driver) and a
+``LazyObservation`` (the built-in env). For every kind, an observation kept and read after later
+steps holds what it held at its own step: the start's rig equals ``render_episode_pose`` at the
+origin, and a mid-episode observation equals the one a replay of the same actions reads at once
+(no buffer is overwritten, no lazy entry is rendered at a later pose). For a ``LazyObservation``
+also: listing its keys (``in``, iteration, ``len``) renders nothing, camera 0 read alone does not
+render the rest of the rig, and a group once rendered is not rendered again. ``check_gym_env`` runs
 Gymnasium's own ``check_env`` on the Gymnasium face.
 """
 
@@ -12,12 +20,13 @@ from __future__ import annotations
 
 import inspect
 import math
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
 from imaginenav.core.geometry import wrap_angle, yaw_from_quat
-from imaginenav.core.observations import agent_pose, camera_key, episode_position
+from imaginenav.core.observations import LazyObservation, agent_pose, camera_key, episode_position
 from imaginenav.core.types import Action
 from imaginenav.envs.base import EpisodeSpec, GoalChangeError, NavEnv, SceneIntrospection, TopDownMap
 
@@ -40,6 +49,9 @@ NAV_ENV_MEMBERS = (
     "close",
 )
 _ABSENT = object()
+CAMERA_CHANNELS = ("rgb", "depth", "semantic", "category")
+REPLAY_ACTIONS = (int(Action.TURN_LEFT), int(Action.MOVE_FORWARD), int(Action.TURN_RIGHT))
+"""Actions to the mid-episode observation that ``_check_kept_observation`` keeps (then one more step)."""
 
 
 def _check_members(env: Any) -> None:
@@ -48,7 +60,7 @@ def _check_members(env: Any) -> None:
     assert not missing, f"{type(env).__name__} lacks NavEnv members {missing}"
 
 
-def _check_obs(env: NavEnv, obs: dict[str, np.ndarray]) -> None:
+def _check_obs(env: NavEnv, obs: Mapping[str, Any]) -> None:
     spec = env.camera_spec
     h, w = spec.intrinsics.height, spec.intrinsics.width
     for k in range(len(spec.rig_headings)):
@@ -68,6 +80,88 @@ def _check_obs(env: NavEnv, obs: dict[str, np.ndarray]) -> None:
     assert -math.pi - 1e-5 <= float(obs["compass"][0]) <= math.pi + 1e-5, "compass outside [-pi, pi]"
     assert obs["objectgoal"].shape == (1,) and np.issubdtype(obs["objectgoal"].dtype, np.integer), "objectgoal must be (1,) int"
     assert int(obs["objectgoal"][0]) in set(env.category_table.values()), "objectgoal id not in the category table"
+
+
+def _camera_entries(env: NavEnv, obs: Any, cameras: range | None = None) -> dict[str, np.ndarray]:
+    """Copies of every camera entry ``obs`` has (all rig cameras, or ``cameras``), reading them."""
+    ks = range(len(env.camera_spec.rig_headings)) if cameras is None else cameras
+    keys = [camera_key(c, k) for k in ks for c in CAMERA_CHANNELS]
+    return {key: np.array(obs[key]) for key in keys if key in obs}
+
+
+def _check_lazy_listing(env: NavEnv, obs: LazyObservation) -> None:
+    """Keys are listed without rendering; camera 0 alone renders camera 0 alone; once is enough."""
+    spec = env.camera_spec
+    cameras = len(spec.rig_headings)
+    assert obs.renders == 0, "a LazyObservation was rendered before anything read it"
+    listed = list(obs)
+    assert len(obs) == len(listed) == len(set(listed)), "a LazyObservation's len() or iteration repeats or misses keys"
+    needed = [camera_key(c, k) for k in range(cameras) for c in ("rgb", "depth")]
+    missing = [key for key in needed if key not in obs or key not in listed]
+    assert not missing, f"a LazyObservation does not list {missing}"
+    camera_keys = [key for key in listed if any(key == camera_key(c, k) for k in range(cameras) for c in CAMERA_CHANNELS)]
+    assert obs.renders == 0 and not any(obs.is_rendered(key) for key in camera_keys), (
+        "listing a LazyObservation's keys (in, iteration, len) rendered camera entries"
+    )
+    obs["rgb"]
+    assert obs.renders == 1, f"reading camera 0's rgb rendered {obs.renders} groups, not one"
+    zero = {camera_key(c, 0) for c in CAMERA_CHANNELS}
+    rendered = [key for key in camera_keys if key not in zero and obs.is_rendered(key)]
+    assert not rendered, f"reading camera 0 alone also rendered {rendered[:4]} (the rest of the rig)"
+    assert all(obs.is_rendered(key) for key in camera_keys if key in zero), (
+        "reading camera 0's rgb left its other channels unrendered"
+    )
+    for key in camera_keys:
+        obs[key]
+    total = obs.renders
+    for key in camera_keys:
+        obs[key]
+    assert obs.renders == total, "reading a LazyObservation's entries a second time rendered them again"
+
+
+def _check_same_entries(kept: dict[str, np.ndarray], fresh: dict[str, np.ndarray], what: str) -> None:
+    assert kept.keys() == fresh.keys(), f"{what}: entries {sorted(kept)} != {sorted(fresh)}"
+    for key in kept:
+        assert np.array_equal(kept[key], fresh[key]), f"{what}: {key!r} differs"
+
+
+def _check_start_rig(env: NavEnv, first: Any) -> None:
+    """``first`` (the reset's observation, read only now, after later steps) against
+    ``render_episode_pose`` at the origin: rgb of every camera (and, for a LazyObservation, whose
+    entries come from that renderer, every channel)."""
+    spec = env.camera_spec
+    entries = _camera_entries(env, first)
+    views = env.render_episode_pose([0.0, 0.0, 0.0], 0.0, heading_offsets=tuple(spec.rig_headings))
+    assert len(views) == len(spec.rig_headings), "render_episode_pose gave a view count other than the rig's"
+    lazy = isinstance(first, LazyObservation)
+    for k, view in enumerate(views):
+        rendered: dict[str, np.ndarray | None] = {
+            "rgb": view.rgb,
+            "depth": view.depth[..., None],
+            "semantic": None if view.semantic is None else view.semantic[..., None],
+            "category": None if view.category is None else view.category[..., None],
+        }
+        for channel in CAMERA_CHANNELS if lazy else ("rgb",):
+            key, expected = camera_key(channel, k), rendered[channel]
+            if key not in entries or expected is None:
+                continue
+            assert np.array_equal(entries[key], expected), (
+                f"the start's {key!r}, read after later steps, differs from render_episode_pose at the start"
+            )
+
+
+def _check_kept_observation(env: NavEnv, episode_id: str) -> None:
+    """An observation kept and read after later steps equals the one a replay reads at once."""
+    env.reset(episode_id=episode_id)
+    for action in REPLAY_ACTIONS[:-1]:
+        kept = env.step(action)
+    env.step(REPLAY_ACTIONS[-1])
+    env.step(int(Action.MOVE_FORWARD))
+    late = _camera_entries(env, kept)
+    env.reset(episode_id=episode_id)
+    for action in REPLAY_ACTIONS[:-1]:
+        fresh = env.step(action)
+    _check_same_entries(late, _camera_entries(env, fresh), "an observation read after two later steps vs read at once")
 
 
 def check_scene_introspection(env: SceneIntrospection, episode: EpisodeSpec, obs: dict[str, np.ndarray], num_steps: int) -> None:
@@ -126,7 +220,7 @@ def check_nav_env(env: NavEnv, steps: int = 6) -> None:
     assert episodes, "episodes is empty"
     obs = env.reset()
     assert isinstance(env, NavEnv), "not a NavEnv"
-    _check_obs(env, obs)
+    first = obs  # kept unread: its rig is read after later steps (_check_start_rig)
     assert not env.episode_over, "episode over right after reset"
     assert np.allclose(obs["gps"], 0.0, atol=1e-4) and abs(float(obs["compass"][0])) < 1e-4, "gps/compass not zero at the start"
     episode = env.current_episode
@@ -140,6 +234,8 @@ def check_nav_env(env: NavEnv, steps: int = 6) -> None:
     # A left turn changes the compass by +turn (CCW positive) and leaves gps unchanged.
     before = obs
     obs = env.step(int(Action.TURN_LEFT))
+    if isinstance(obs, LazyObservation):
+        _check_lazy_listing(env, obs)
     _check_obs(env, obs)
     turn = float(obs["compass"][0]) - float(before["compass"][0])
     assert turn > 0, "turn_left must increase the compass (CCW positive)"
@@ -147,6 +243,8 @@ def check_nav_env(env: NavEnv, steps: int = 6) -> None:
     for _ in range(steps):
         obs = env.step({"action": int(Action.MOVE_FORWARD)})
         _check_obs(env, obs)
+    _check_start_rig(env, first)
+    _check_obs(env, first)
     obs = env.step(int(Action.STOP))
     assert env.episode_over, "STOP did not end the episode"
     metrics = env.get_metrics()
@@ -167,6 +265,7 @@ def check_nav_env(env: NavEnv, steps: int = 6) -> None:
     assert env.current_episode.episode_id == episode.episode_id, "reset(episode_id=...) started another episode"
     views = env.render_episode_pose([0.0, 0.0, 0.0], 0.0)
     assert np.array_equal(views[0].rgb, first["rgb"]), "render_episode_pose at the start differs from the observation"
+    _check_kept_observation(env, episode.episode_id)
 
 
 def check_gym_env(gym_env: Any) -> None:
