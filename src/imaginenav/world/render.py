@@ -5,6 +5,11 @@ is needed. Each camera is drawn once into one framebuffer with several render ta
 R32F z-depth, RG32I instance and category ids, and a depth buffer) and read back straight into the
 returned arrays.
 
+One clear per frame: every target clears to zero in the same call, so llvmpipe folds the clear
+into the frame's tile pass instead of running a pass of its own for a second framebuffer. A drawn
+fragment's depth is at least the near plane (positive), so a zero left in the depth target means
+"no geometry" and is set to ``max_depth`` on readback (as habitat reads empty space).
+
 Speed: llvmpipe pays for every triangle it sets up and for every fragment it shades, so
 
 * the triangle soup is split at construction into chunks on a grid over the floor plane (x, z),
@@ -386,9 +391,6 @@ class Renderer:
         self._fbo = ctx.framebuffer(
             color_attachments=[self._color_target, self._depth_target, self._id_target], depth_attachment=self._depth_buffer
         )
-        # A second framebuffer over the depth target alone, so it can be cleared to max_depth (no
-        # geometry reads as the far limit, as habitat) while colour and ids clear to zero.
-        self._depth_clear_fbo = ctx.framebuffer(color_attachments=[self._depth_target])
         self._fbo.use()
         ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         ctx.cull_face = "back"
@@ -524,7 +526,6 @@ class Renderer:
                 "_vbo",
                 "_patterns",
                 "_fbo",
-                "_depth_clear_fbo",
                 "_color_target",
                 "_depth_target",
                 "_id_target",
@@ -558,13 +559,17 @@ class Renderer:
         return pose
 
     def _draw_ranges(self, world_to_clip: np.ndarray, camera_position: np.ndarray) -> list[tuple[int, int]]:
+        # A few dozen to a few hundred chunks: the cost is numpy's per-call overhead, so this keeps
+        # to few calls (no np.r_, in-place arithmetic).
         if not len(self._chunk_first):
             return []
         if self._cull:
             # Frustum planes from the clip matrix (Gribb & Hartmann); inside is a.x + d >= 0.
             planes = _FRUSTUM_ROWS @ world_to_clip
+            normals = planes[:, :3].T
             # A box is outside a plane when even its corner farthest along the normal is behind it.
-            reach = self._chunk_center @ planes[:, :3].T + self._chunk_half @ np.abs(planes[:, :3]).T
+            reach = self._chunk_center @ normals
+            reach += self._chunk_half @ np.abs(normals)
             visible = np.flatnonzero((reach >= -planes[:, 3]).all(axis=1))
             if not len(visible):
                 return []
@@ -572,22 +577,28 @@ class Renderer:
             visible = self._all_chunks
         # By draw class, then front to back (squared distance from the camera to each box), so the
         # early depth test spares the shading of most hidden fragments.
-        gap = np.maximum(np.abs(self._chunk_center[visible] - camera_position) - self._chunk_half[visible], 0.0)
-        key = (gap * gap).sum(axis=1) + self._chunk_class_offset[visible]
+        gap = np.abs(self._chunk_center[visible] - camera_position)
+        gap -= self._chunk_half[visible]
+        np.maximum(gap, 0.0, out=gap)
+        gap *= gap
+        key = gap.sum(axis=1)
+        key += self._chunk_class_offset[visible]
         visible = visible[np.argsort(key, kind="stable")]
         # Merge chunks that follow each other in the buffer into single draws.
         firsts = self._chunk_first[visible]
         ends = self._chunk_end[visible]
-        breaks = np.flatnonzero(firsts[1:] != ends[:-1]) + 1
-        run_first = firsts[np.r_[0, breaks]].tolist()
-        run_end = ends[np.r_[breaks - 1, len(visible) - 1]].tolist()
-        return [(f, e - f) for f, e in zip(run_first, run_end)]
+        run_start = np.empty(len(visible) + 1, bool)
+        run_start[0] = run_start[-1] = True
+        np.not_equal(firsts[1:], ends[:-1], out=run_start[1:-1])
+        run_first = firsts[run_start[:-1]]
+        run_count = ends[run_start[1:]] - run_first
+        return list(zip(run_first.tolist(), run_count.tolist()))
 
     def _render_one(self, camera_to_world: np.ndarray, heading_offset: float) -> View:
         world_to_camera = _invert_affine(camera_to_world)
         world_to_clip = self._projection @ world_to_camera
+        # Every target to zero in one clear (the module docstring says why depth is fixed up below).
         self._fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-        self._depth_clear_fbo.clear(self._depth_range[1], 0.0, 0.0, 0.0)
         self._fbo.use()
         # Column-major for GL: the transpose's bytes in C order.
         self._uniform_world_to_clip.write(world_to_clip.T.astype(np.float32).tobytes())
@@ -601,6 +612,7 @@ class Renderer:
         depth = np.empty((h, w), np.float32)
         self._fbo.read_into(rgb, components=3, attachment=0, dtype="f1")
         self._fbo.read_into(depth, components=1, attachment=1, dtype="f4")
+        depth[depth == 0.0] = self._depth_range[1]  # nothing drawn there: the far limit
         self._fbo.read_into(self._ids_scratch, components=2, attachment=2, dtype="i4")
         semantic = np.ascontiguousarray(self._ids_scratch[:, :, 0])
         category = np.ascontiguousarray(self._ids_scratch[:, :, 1])
