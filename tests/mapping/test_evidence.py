@@ -126,3 +126,58 @@ def test_rig_evidence_of_two_cameras_and_its_errors() -> None:
         rig_depth_evidence({}, RelativePose(0.0, 0.0, 0.0), spec, config)
     with pytest.raises(DepthInputError, match="CameraSpec says"):
         rig_depth_evidence({"depth": obs["depth"][:10]}, RelativePose(0.0, 0.0, 0.0), spec, config)
+
+
+def test_rig_evidence_of_the_first_cameras_reads_no_other() -> None:
+    """``cameras=1`` maps the forward camera alone and never reads another camera's key (a lazily
+    rendered observation renders none of them); ``cameras=None`` reads every one present."""
+    from imaginenav.core.observations import LazyObservation
+
+    spec = make_spec(rig=3)
+    config = MapGridConfig(pixel_stride=4)
+    depths = {"depth": wall_depth(spec, 2.0), "depth_1": wall_depth(spec, 1.0), "depth_2": wall_depth(spec, 1.5)}
+
+    def lazy() -> LazyObservation:
+        return LazyObservation(
+            {},
+            [
+                (["depth"], lambda: {"depth": depths["depth"]}),
+                (["depth_1", "depth_2"], lambda: {k: depths[k] for k in ("depth_1", "depth_2")}),
+            ],
+        )
+
+    pose = RelativePose(0.0, 0.0, 0.0)
+    obs = lazy()
+    hits, frees = rig_depth_evidence(obs, pose, spec, config, cameras=1)
+    assert obs.renders == 1 and obs.is_rendered("depth") and not obs.is_rendered("depth_1")
+    only_front = depth_column_evidence(depths["depth"], camera_to_world(np.zeros(3), 0.0, 0.0, CAMERA_HEIGHT), spec, config)
+    np.testing.assert_array_equal(hits, only_front[0])
+    np.testing.assert_array_equal(frees, only_front[1])
+
+    obs = lazy()
+    all_hits, _ = rig_depth_evidence(obs, pose, spec, config)
+    assert obs.renders == 2 and len(all_hits) > len(hits)
+    two_hits, _ = rig_depth_evidence(depths, pose, spec, config, cameras=2)
+    assert len(hits) < len(two_hits) < len(all_hits)
+    with pytest.raises(ValueError, match="at least 1"):
+        rig_depth_evidence(depths, pose, spec, config, cameras=0)
+
+
+def test_free_samples_are_every_step_short_of_each_columns_free_length() -> None:
+    """The seen-free samples: for each image column, in order, the points at multiples of 0.7 cells
+    along its ray short of its nearest obstacle (here a wall 2 m ahead, less one cell)."""
+    spec = make_spec()
+    config = MapGridConfig(pixel_stride=4)
+    pose = camera_to_world(np.array([0.3, 0.0, -0.2]), 0.0, 0.0, CAMERA_HEIGHT)
+    _, frees = depth_column_evidence(wall_depth(spec, 2.0), pose, spec, config)
+    steps = np.arange(0.0, spec.max_depth, config.cell_size * 0.7)
+    x_over_z, _ = camera_rays(spec.intrinsics, config.pixel_stride)
+    columns = []
+    for ratio in x_over_z[0]:
+        direction = np.array([ratio, 1.0]) / math.hypot(ratio, 1.0)  # (right, forward) facing forward
+        free_length = 2.0 * math.hypot(ratio, 1.0) - config.cell_size  # the wall's horizontal distance
+        ahead = steps[steps < free_length - 1e-9]
+        columns.append(np.array([0.3, 0.2]) + direction * ahead[:, None])
+    expected = np.concatenate(columns)
+    assert frees.shape == expected.shape
+    np.testing.assert_allclose(frees, expected, atol=1e-6)

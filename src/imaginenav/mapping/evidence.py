@@ -52,9 +52,10 @@ def depth_column_evidence(
     world = cam @ rot.T + origin  # (rows, cols, 3) episode frame, y up, floor at 0
     height = world[..., 1]
     obstacle = ~far & (height >= config.obstacle_min_height) & (height <= config.obstacle_max_height)
-    xy = np.stack([world[..., 0], -world[..., 2]], -1)  # (right, forward)
+    right, forward = world[..., 0], -world[..., 2]  # (right, forward) of every pixel
     cam_xy = np.array([origin[0], -origin[2]])
-    horizontal = np.linalg.norm(xy - cam_xy, axis=-1)
+    to_right, to_forward = right - cam_xy[0], forward - cam_xy[1]
+    horizontal = np.sqrt(to_right * to_right + to_forward * to_forward)
 
     big = np.float64(1e9)
     nearest_obstacle = np.where(obstacle, horizontal, big).min(axis=0)
@@ -68,22 +69,35 @@ def depth_column_evidence(
     direction = np.stack([direction[:, 0], -direction[:, 2]], -1)
     direction /= np.maximum(np.linalg.norm(direction, axis=-1, keepdims=True), 1e-9)
     steps = np.arange(0.0, camera_spec.max_depth, config.cell_size * 0.7)
-    samples = cam_xy + direction[:, None, :] * steps[None, :, None]
-    keep = steps[None, :] < free_length[:, None]
-    return xy[obstacle], samples[keep]
+    # The steps short of each column's free length, column by column (only those are made).
+    counts = np.searchsorted(steps, free_length, side="left")
+    column = np.repeat(np.arange(counts.size), counts)
+    step = np.arange(column.size) - np.repeat(np.cumsum(counts) - counts, counts)
+    samples = cam_xy + direction[column] * steps[step][:, None]
+    return np.stack([right[obstacle], forward[obstacle]], -1), samples
 
 
 def rig_depth_evidence(
-    obs: Mapping[str, Any], pose: RelativePose, camera_spec: CameraSpec, config: MapGridConfig
+    obs: Mapping[str, Any],
+    pose: RelativePose,
+    camera_spec: CameraSpec,
+    config: MapGridConfig,
+    cameras: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """``depth_column_evidence`` of every rig camera present in ``obs`` (``depth``, ``depth_k``) at the
     agent's episode-frame ``pose``, concatenated: (obstacle points, seen-free points).
 
+    ``cameras``: only the first this many rig cameras (1: the forward camera alone), default all.
+    No other camera's key is read, so a ``LazyObservation`` renders none of them.
+
     Raises DepthInputError when ``obs`` has no ``depth`` or a depth image is not the CameraSpec's size.
     """
+    if cameras is not None and cameras < 1:
+        raise ValueError(f"rig_depth_evidence: cameras must be at least 1, not {cameras}")
     position = episode_position(pose)
     hits_xy, free_xy = [], []
-    for k, offset in enumerate(camera_spec.rig_headings):
+    headings = camera_spec.rig_headings if cameras is None else camera_spec.rig_headings[:cameras]
+    for k, offset in enumerate(headings):
         key = camera_key("depth", k)
         if key not in obs:
             if k == 0:
