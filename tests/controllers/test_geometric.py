@@ -218,3 +218,122 @@ def test_config_composes_the_mapping_settings() -> None:
     assert config.grid.cell_size == 0.1 and config.grid.collision_weight == 5 and config.costs.soft_cost == 1.0
     with pytest.raises(ValueError, match="goal_region"):
         GeometricController(GeometricControllerConfig(steering={"reach_distance": 0.2}))
+
+
+class ReadRecorder(dict):
+    """An observation dict that records which keys were read (``in`` reads nothing)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.read: set[str] = set()
+
+    def __getitem__(self, key):
+        self.read.add(key)
+        return super().__getitem__(key)
+
+    def get(self, key, default=None):
+        self.read.add(key)
+        return super().get(key, default)
+
+
+def camera_keys_read(obs: ReadRecorder) -> set[str]:
+    return {key for key in obs.read if key.startswith("depth")}
+
+
+def test_forward_sensing_reads_camera_0_on_act_and_the_rig_at_reset() -> None:
+    world = GridWorld(make_spec(6))
+    world.add_box(-0.6, -1.1, 0.6, -0.9)
+    controller = GeometricController(camera_spec=world.spec)
+    assert controller.config.sensing == "forward"
+    obs = ReadRecorder(world.observe())
+    controller.reset(RelativePose(0.0, 2.0), obs)
+    assert camera_keys_read(obs) == {"depth"} | {f"depth_{k}" for k in range(1, 6)}  # the panorama
+    mapped = controller.grid.frees.sum()
+    obs.read.clear()
+    action = controller.act(obs)  # the same observation: mapped already, not again
+    assert action is not None and camera_keys_read(obs) == set() and controller.grid.frees.sum() == mapped
+    for _ in range(40):
+        obs = ReadRecorder(world.step(action))
+        action = controller.act(obs)
+        if action is None:
+            break
+        assert camera_keys_read(obs) == {"depth"}
+    assert controller.status == "reached", controller.give_up_reason
+
+    # A reset without an observation maps the rig at the next act (the agent's new sub-goal).
+    controller.reset(RelativePose(0.0, 1.0))
+    obs = ReadRecorder(world.observe())
+    controller.act(obs)
+    assert len(camera_keys_read(obs)) == 6
+
+
+def test_forward_sensing_renders_only_camera_0_of_a_lazy_observation() -> None:
+    """With a lazily rendered observation (camera 0 and the rest of the rig as two groups), a driving
+    step renders one group."""
+    from imaginenav.core.observations import LazyObservation
+
+    world = GridWorld(make_spec(6))
+    controller = GeometricController(camera_spec=world.spec)
+
+    def lazy(obs: dict) -> LazyObservation:
+        rest = [f"depth_{k}" for k in range(1, 6)]
+        eager = {"gps": obs["gps"], "compass": obs["compass"]}
+        return LazyObservation(eager, [(["depth"], lambda: {"depth": obs["depth"]}), (rest, lambda: {k: obs[k] for k in rest})])
+
+    first = lazy(world.observe())
+    controller.reset(RelativePose(0.0, 2.0), first)
+    assert first.renders == 2
+    action = controller.act(first)
+    obs = lazy(world.step(action))
+    controller.act(obs)
+    assert obs.renders == 1 and obs.is_rendered("depth") and not obs.is_rendered("depth_1")
+
+
+def test_rig_sensing_reads_every_camera_on_every_act() -> None:
+    world = GridWorld(make_spec(6))
+    controller = GeometricController(GeometricControllerConfig(sensing="rig"), camera_spec=world.spec)
+    obs = ReadRecorder(world.observe())
+    controller.reset(RelativePose(0.0, 2.0), obs)
+    assert camera_keys_read(obs) == set()  # the rig is mapped on act, as before
+    for _ in range(3):
+        action = controller.act(obs)
+        assert action is not None and len(camera_keys_read(obs)) == 6
+        obs = ReadRecorder(world.step(action))
+    with pytest.raises(ValueError, match="sensing 'all'"):
+        GeometricControllerConfig(sensing="all")
+
+
+@pytest.mark.parametrize("sensing", ["forward", "rig"])
+def test_incremental_plan_equals_a_rebuild_on_every_act(sensing: str) -> None:
+    """Around a wall and through clutter: each act's clearance equals the from-scratch clearance (capped
+    where costs stop depending on it), and its path costs what a fresh whole-grid Dijkstra from the
+    agent's cell finds; not every act searches."""
+    from imaginenav.mapping.costmap import clearance_reach
+    from imaginenav.mapping.planning import clearance_map, grid_distances, path_cost
+
+    world = GridWorld(make_spec(6))
+    world.add_box(-0.6, -1.1, 0.6, -0.9)
+    world.add_box(0.9, -2.2, 1.1, -1.6)
+    world.add_box(-1.3, -1.9, -0.9, -1.7)
+    config = GeometricControllerConfig(sensing=sensing)
+    controller = GeometricController(config, camera_spec=world.spec)
+    obs = world.observe()
+    controller.reset(RelativePose(0.0, 2.4), obs)
+    reach = clearance_reach(config.grid.agent_radius, config.costs)
+    acts = 0
+    for _ in range(50):
+        action = controller.act(obs)
+        if action is None:
+            break
+        acts += 1
+        grid = controller.grid
+        clearance = clearance_map(grid.occupied(), grid.cell_size)
+        np.testing.assert_array_equal(controller.costmap.clearance, np.minimum(clearance, reach))
+        cost, passable = path_cost(clearance, config.grid.agent_radius, config.costs)
+        (row,), (col,), _ = grid.index(controller.path[:1])
+        distances, _ = grid_distances(cost, passable, int(row * grid.cells + col), grid.cell_size)
+        assert controller.planner.cost == pytest.approx(distances[controller.planner.near_goal & passable].min(), rel=1e-9)
+        obs = world.step(action)
+    assert controller.status == "reached", controller.give_up_reason
+    assert world.collisions <= 1
+    assert 1 <= controller.planner.searches < acts
