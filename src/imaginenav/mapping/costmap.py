@@ -138,25 +138,22 @@ class CostMap:
 def goal_graph(cost: np.ndarray, passable: np.ndarray, cell_size: float) -> csr_matrix:
     """The reverse of ``planning.grid_graph`` (the same edges, each pointing the other way): an edge
     from each passable cell to each of its 8 neighbours, weighted by its length times the mean cost
-    of its ends. Built in CSR form directly (no sorting of a coordinate list)."""
+    of its ends. Built in CSR form directly, from slices (no coordinate list to sort)."""
     rows, cols = cost.shape
-    r, c = np.divmod(np.arange(rows * cols), cols)
-    targets, weights, valid = [], [], []
-    flat_cost = cost.ravel()
-    for dr, dc in _NEIGHBOURS:
-        nr, nc = r + dr, c + dc
-        ok = (nr >= 0) & (nr < rows) & (nc >= 0) & (nc < cols)
-        neighbour = np.where(ok, nr * cols + nc, 0)
+    index = np.arange(rows * cols).reshape(rows, cols)
+    targets = np.zeros((rows, cols, 8), dtype=np.int32)
+    weights = np.zeros((rows, cols, 8))
+    keep = np.zeros((rows, cols, 8), bool)
+    for k, (dr, dc) in enumerate(_NEIGHBOURS):
+        r0, r1 = max(0, -dr), rows - max(0, dr)
+        c0, c1 = max(0, -dc), cols - max(0, dc)
         length = cell_size * (math.sqrt(2.0) if dr and dc else 1.0)
-        targets.append(neighbour)
-        weights.append(length * 0.5 * (flat_cost + flat_cost[neighbour]))
-        valid.append(ok)
-    keep = np.stack(valid, 1) & passable.ravel()[:, None]  # (nodes, 8): an edge leaves a passable cell
-    indptr = np.concatenate([[0], np.cumsum(keep.sum(1))])
-    indices = np.stack(targets, 1)[keep]
-    data = np.stack(weights, 1)[keep]
-    nodes = rows * cols
-    return csr_matrix((data, indices, indptr), shape=(nodes, nodes))
+        targets[r0:r1, c0:c1, k] = index[r0 + dr : r1 + dr, c0 + dc : c1 + dc]
+        weights[r0:r1, c0:c1, k] = length * 0.5 * (cost[r0:r1, c0:c1] + cost[r0 + dr : r1 + dr, c0 + dc : c1 + dc])
+        keep[r0:r1, c0:c1, k] = passable[r0:r1, c0:c1]  # an edge leaves a passable cell (enters it, in grid_graph)
+    indptr = np.zeros(rows * cols + 1, dtype=np.int32)
+    np.cumsum(keep.sum(2).reshape(-1), out=indptr[1:])
+    return csr_matrix((weights[keep], targets[keep], indptr), shape=(rows * cols, rows * cols))
 
 
 def goal_field(
