@@ -12,6 +12,8 @@ path costs, the order of a goal's checks) the difference is a parameter, not a c
 - :mod:`~imaginenav.mapping.evidence`: obstacle and seen-free points from depth, one camera or a rig.
 - :mod:`~imaginenav.mapping.planning`: clearance, path costs, the 8-connected grid graph, Dijkstra
   and the paths it traces.
+- :mod:`~imaginenav.mapping.costmap`: the same costs kept current a view at a time (recomputed around
+  changed obstacles) and cheapest paths to a fixed goal region, searched again only when needed.
 - :mod:`~imaginenav.mapping.steering`: bearing, lookahead, progress along a path, the turn-or-forward
   decision, the step probe (is the step ahead clear?) and the collision test (did it move me?).
 - :mod:`~imaginenav.mapping.frontiers`: frontier clusters, frontier goals and their validity.
