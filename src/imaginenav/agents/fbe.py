@@ -497,7 +497,8 @@ class FrontierExplorationAgent:
             GeometricControllerConfig(
                 grid=dataclasses.replace(
                     controller_grid_config(), agent_radius=cfg.grid.agent_radius, pixel_stride=cfg.grid.pixel_stride
-                )
+                ),
+                sensing=cfg.sensing,
             ),
             camera_spec=self.camera_spec,
         )
