@@ -309,3 +309,56 @@ def test_eval_methods_use_a_given_checkpoint_and_refuse_a_damaged_one_before_any
     line = _assert_one_line_error(rc, capsys.readouterr().err)
     assert str(corrupt) in line and "Where2Imagine checkpoint" in line
     assert not out.exists()  # nothing written: not a run.json, not a results file
+
+
+# ------------------------------------------------------------------------------------ one error path
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--debug", "world", "make", "--houses", "0", "--out", "OUT"],
+        ["world", "make", "--debug", "--houses", "0", "--out", "OUT"],
+        ["world", "make", "--houses", "0", "--out", "OUT", "--debug"],
+    ],
+    ids=["before-the-command", "after-the-command", "last"],
+)
+def test_debug_prints_the_traceback_instead_of_one_line(argv, tmp_path, capsys):
+    rc = main([a.replace("OUT", str(tmp_path / "data")) for a in argv])
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    assert "Traceback (most recent call last)" in err and "check_make_arguments" in err, err
+    assert err.strip().splitlines()[-1] == "imaginenav.core.errors.OptionError: --houses must be between 1 and 100000, got 0"
+    assert not _error_lines(err)
+
+
+def test_debug_reaches_the_where2imagine_commands(tmp_path, capsys):
+    argv = ["where2imagine", "evaluate", "--checkpoint", str(tmp_path / "none.safetensors"), "--world", str(tmp_path)]
+    assert main(argv) == 2
+    plain = capsys.readouterr().err
+    assert "Traceback" not in plain and "error:" in plain
+    assert main(["--debug", *argv]) == 2
+    assert "Traceback (most recent call last)" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("verbosity", [[], ["-v"], ["-vv"], ["-q"]], ids=["default", "v", "vv", "q"])
+def test_verbosity_flags_keep_their_levels_and_errors_stay_one_line(verbosity, tmp_path, capsys):
+    import logging
+
+    rc = main([*verbosity, "world", "make", "--houses", "0", "--out", str(tmp_path / "data")])
+    line = _assert_one_line_error(rc, capsys.readouterr().err)
+    assert "--houses must be between 1" in line
+    level = {"default": logging.INFO, "v": logging.DEBUG, "vv": logging.DEBUG, "q": logging.WARNING}
+    name = {(): "default", ("-v",): "v", ("-vv",): "vv", ("-q",): "q"}[tuple(verbosity)]
+    assert logging.getLogger("imaginenav").level == level[name]
+
+
+def test_an_error_that_is_not_an_input_error_points_to_debug(monkeypatch, capsys):
+    import imaginenav.cli as cli
+
+    def broken(args):
+        raise RuntimeError("the renderer stopped")
+
+    parser = cli.build_parser()
+    monkeypatch.setattr(cli, "build_parser", lambda: parser)
+    parser._subparsers._group_actions[0].choices["demo"].set_defaults(func=broken)
+    line = _assert_one_line_error(main(["demo"]), capsys.readouterr().err)
+    assert line == "imaginenav: error: the renderer stopped (run with --debug for the traceback)"

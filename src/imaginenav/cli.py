@@ -25,10 +25,11 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+import traceback
 from dataclasses import dataclass
 from pathlib import Path
 
-from imaginenav.core.errors import InputError
+from imaginenav.core.errors import InputError, OptionError
 from imaginenav.core.flags import add_config_argument, add_dataclass_arguments, dataclass_from_args, given_flags
 
 logger = logging.getLogger("imaginenav")
@@ -43,8 +44,8 @@ def _setup_logging(verbose: int) -> None:
     logging.getLogger("imaginenav").setLevel(level)
 
 
-class CLIError(Exception):
-    """A user error: printed as one line, exit status 2."""
+class CLIError(OptionError):
+    """A command line that lacks what the command needs (``--out``): one line, exit status 2."""
 
 
 # ---------------------------------------------------------------------------------------- world
@@ -132,14 +133,14 @@ def _cmd_world_gallery(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------------------------------- run, demo, eval
 def _cmd_run(args: argparse.Namespace) -> int:
-    from imaginenav.compose.build import check_names
+    from imaginenav.compose.build import check_options
     from imaginenav.compose.episode import run_episode_to_folder
     from imaginenav.compose.options import EpisodeChoice, check_flags_used, run_options_from_args
 
     options = run_options_from_args(args)
     check_flags_used(options, given_flags(args))  # a flag the agent would not use is refused, not ignored
     config = options.run_config()
-    check_names(config)  # fail now, naming the choices, before any env is built
+    check_options(config)  # fail now, naming the choices and the known options, before any env is built
     choice = dataclass_from_args(EpisodeChoice, args)
     result = run_episode_to_folder(
         config, episode_id=choice.episode, goal=choice.goal, out_dir=Path(choice.out) if choice.out else None
@@ -226,20 +227,42 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _add_debug_flag(parser: argparse.ArgumentParser, *, top: bool) -> None:
+    """``--debug`` on ``parser`` and every subcommand below it, so that it may stand before or after
+    the subcommand (a subcommand's flag only sets it when given: the top level's default stays)."""
+    parser.add_argument(
+        "--debug",
+        action="store_true",
+        default=False if top else argparse.SUPPRESS,
+        help="on an error, print the full traceback instead of one line",
+    )
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for subparser in dict.fromkeys(action.choices.values()):  # aliases map to one parser
+                _add_debug_flag(subparser, top=False)
+
+
+_ONE_LINE_ERRORS = (InputError, OSError, LookupError, ValueError, ImportError, RuntimeError)
+"""What a command reports in one line: every bad-input error derives from ``InputError``; the rest
+are the built-in kinds a file system, a missing package or a backend raise (a bug elsewhere keeps
+Python's traceback)."""
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
+    _add_debug_flag(parser, top=True)
     args = parser.parse_args(argv)
     _setup_logging(0 if args.quiet else args.verbose)
     try:
         return int(args.func(args) or 0)
-    except CLIError as exc:
-        print(f"imaginenav: error: {exc}", file=sys.stderr)
-        return 2
-    except (InputError, OSError, LookupError, ValueError, ImportError, RuntimeError) as exc:
-        # Errors from bad input carry a one-line message; the traceback is for -vv.
-        logger.debug("error", exc_info=True)
-        message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-        print(f"imaginenav: error: {message}", file=sys.stderr)
+    except _ONE_LINE_ERRORS as exc:
+        if args.debug:
+            traceback.print_exc()
+            return 2
+        logger.debug("error", exc_info=True)  # -v logs the traceback too (DEBUG), before the one line
+        message = exc.args[0] if isinstance(exc, KeyError) and not isinstance(exc, InputError) and exc.args else exc
+        hint = "" if isinstance(exc, InputError) else " (run with --debug for the traceback)"
+        print(f"imaginenav: error: {message}{hint}", file=sys.stderr)
         return 2
 
 

@@ -48,6 +48,7 @@ from imaginenav.agents.imaginenav import ImagineNavAgentConfig, approach_target
 from imaginenav.controllers.geometric import GeometricController, GeometricControllerConfig, controller_grid_config
 from imaginenav.core.body import TURN_ANGLE_DEG
 from imaginenav.core.build import BuildContext, config_of
+from imaginenav.core.errors import InputError
 from imaginenav.core.geometry import RelativePose
 from imaginenav.core.observations import CameraSpec, agent_pose, check_sensing, views_from_observations
 from imaginenav.core.types import Action, CycleRecord
@@ -81,7 +82,7 @@ _WALL_BAND = 5
 """Unseen cells within a 5 x 5 cell square of an obstacle are the unseen backs of walls, not frontiers."""
 
 
-class FBEInputError(ValueError):
+class FBEInputError(InputError, ValueError):
     """Observations or settings the FBE agent cannot use (no gps/compass/depth, wrong shapes, no target name)."""
 
 

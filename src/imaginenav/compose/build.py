@@ -19,7 +19,8 @@ import numpy as np
 
 from imaginenav.compose.config import ComponentSpec, RunConfig
 from imaginenav.compose.registry import AGENTS, COMPONENT_KINDS, ENVS
-from imaginenav.core.build import BuildContext
+from imaginenav.core.build import BuildContext, keyword_options
+from imaginenav.core.errors import InputError
 from imaginenav.core.protocols import Agent, EnvBound, missing_members
 from imaginenav.core.registry import Registry
 
@@ -28,6 +29,7 @@ __all__ = [
     "NotAComponentError",
     "seed_everything",
     "check_names",
+    "check_options",
     "build_env",
     "build_component",
     "build_parts",
@@ -35,9 +37,9 @@ __all__ = [
 ]
 
 
-class NotAComponentError(TypeError, ValueError):
+class NotAComponentError(InputError, TypeError, ValueError):
     """A ``module:Class`` (or a builder's result) that does not implement its kind's Protocol; a
-    ``ValueError`` too, so that the command line reports it in one line like any bad option."""
+    ``ValueError`` too, so that older callers catch it like any bad option."""
 
 
 IMAGINENAV = "imaginenav"
@@ -65,10 +67,25 @@ def check_names(config: RunConfig) -> None:
             kind.registry.check_name(spec.name)
 
 
+def check_options(config: RunConfig) -> None:
+    """Fail now, listing the unknown keys and the known ones, on options that a component, the
+    agent or the env does not take (read from each registry entry's ``OptionSchema``, or a user's
+    ``module:Class`` keywords), before any env, model or job is built."""
+    check_names(config)
+    for kind in COMPONENT_KINDS:
+        spec = config.component(kind.name)
+        if spec is not None:
+            kind.registry.check_options(spec.name, spec.options, flag=f"--{kind.name}-opt")
+    if config.agent_name != IMAGINENAV:  # ImagineNav's options are the run config's typed loop config
+        AGENTS.check_options(config.agent_name, config.agent_options, flag="--agent-opt")
+    ENVS.check_options(config.env, config.env_options, flag="--env-opt")
+
+
 def build_env(config: RunConfig) -> Any:
     """The env adapter named by ``config.env``."""
     if config.env not in ENVS:
-        return ENVS.resolve(config.env)(**config.env_options)  # a user's module:Class
+        factory = ENVS.resolve(config.env)  # a user's module:Class
+        return factory(**keyword_options(factory, config.env_options))
     builder = ENVS.resolve(config.env)
     return builder(dict(config.env_options), dataset_root=config.dataset_root, split=config.split, sim=config.sim)
 
@@ -79,7 +96,8 @@ def build_component(registry: Registry, spec: ComponentSpec, ctx: BuildContext, 
     if spec.name in registry:
         component = registry.resolve(spec.name)(dict(spec.options), ctx)
     else:
-        component = registry.resolve(spec.name)(**spec.options)
+        factory = registry.resolve(spec.name)
+        component = factory(**keyword_options(factory, spec.options))
         if ctx.env is not None and isinstance(component, EnvBound):
             component.bind(ctx.env)
     if not isinstance(component, protocol):

@@ -13,6 +13,7 @@ from typing import Any
 
 from imaginenav.agents.imaginenav import ImagineNavAgentConfig
 from imaginenav.compose.registry import component_kind
+from imaginenav.core.errors import OptionError
 from imaginenav.world.config import SensorConfig, SimConfig
 
 __all__ = ["ComponentSpec", "RunConfig", "default_sim", "sim_for", "default_spec"]
@@ -48,9 +49,9 @@ def sim_for(*, resolution: Sequence[int] | None = None, panorama: str = "rig", m
     1..``MAX_RESOLUTION`` pixels or a step limit below 1 is a ``ValueError`` naming the flag."""
     if resolution is not None:
         if len(resolution) != 2 or not all(1 <= int(v) <= MAX_RESOLUTION for v in resolution):
-            raise ValueError(f"--resolution takes a width and a height of 1 to {MAX_RESOLUTION} pixels, got {list(resolution)}")
+            raise OptionError(f"--resolution takes a width and a height of 1 to {MAX_RESOLUTION} pixels, got {list(resolution)}")
     if max_steps is not None and int(max_steps) < 1:
-        raise ValueError(f"--max-steps must be at least 1, got {max_steps}")
+        raise OptionError(f"--max-steps must be at least 1, got {max_steps}")
     sim = default_sim()
     if panorama == "turn":
         sim.sensor.rig_headings_deg = (0.0,)

@@ -17,7 +17,7 @@ from typing import Any, Literal
 from imaginenav.agents.imaginenav import ImagineNavAgentConfig
 from imaginenav.compose.config import ComponentSpec, RunConfig, sim_for
 from imaginenav.compose.registry import AGENT_COMPONENTS, AGENTS, COMPONENT_KINDS, ENVS, component_kind
-from imaginenav.core.errors import InputError
+from imaginenav.core.errors import InputError, OptionError
 from imaginenav.core.flags import add_dataclass_arguments, dataclass_from_args
 
 __all__ = [
@@ -153,7 +153,7 @@ def parse_options(pairs: list[str] | None) -> dict[str, Any]:
     for pair in pairs or []:
         key, sep, value = pair.partition("=")
         if not sep or not key:
-            raise ValueError(f"expected key=value, got {pair!r}")
+            raise OptionError(f"expected key=value, got {pair!r}")
         try:
             out[key.replace("-", "_")] = json.loads(value)
         except json.JSONDecodeError:

@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from imaginenav.core.build import BuildContext, config_of
+from imaginenav.core.errors import InputError
 from imaginenav.core.geometry import RelativePose, compose
 from imaginenav.core.observations import CameraSpec, agent_pose
 from imaginenav.mapping.config import MapGridConfig, PathCostConfig, SteeringConfig, config_from
@@ -57,7 +58,7 @@ _WHOLE_GRID = np.zeros(2, dtype=np.int64)
 """The window offset of the controller's grid: it plans on all of it."""
 
 
-class ControllerInputError(ValueError):
+class ControllerInputError(InputError, ValueError):
     """Observations or settings the controller cannot use (missing gps/compass/depth, wrong shapes)."""
 
 

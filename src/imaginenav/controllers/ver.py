@@ -41,6 +41,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from imaginenav.core.build import BuildContext, config_of
+from imaginenav.core.errors import InputError
 from imaginenav.core.geometry import RelativePose, compose, polar_from_relative, relative_pose_to_goal
 from imaginenav.core.observations import agent_pose
 from imaginenav.core.protocols import PointGoalController
@@ -59,7 +60,7 @@ __all__ = [
 ]
 
 
-class VERCheckpointError(RuntimeError):
+class VERCheckpointError(InputError, RuntimeError):
     """A VER PointNav checkpoint that is missing or does not fit the network."""
 
 

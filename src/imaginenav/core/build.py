@@ -1,5 +1,7 @@
 """What a component's builder is given: the contract between ``imaginenav.compose`` and the
-builders at the end of each component module (``build_x(options, ctx) -> component``).
+builders at the end of each component module (``build_x(options, ctx) -> component``), and
+what a builder takes as options (:class:`OptionSchema`), so that they are checked before anything
+is built.
 
 A builder lives in its component's own module, so that a registry entry importing it fails with
 the registry's install hint when an optional dependency of that module is missing. It may use only
@@ -10,14 +12,16 @@ package. Imports: ``core`` only.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+import inspect
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
 from imaginenav.core.body import TURN_ANGLE_DEG
+from imaginenav.core.errors import UnknownOptionError
 from imaginenav.core.observations import CameraSpec
 
-__all__ = ["BuildContext", "config_of", "keyword_options"]
+__all__ = ["BuildContext", "OptionSchema", "config_of", "keyword_options", "option_names", "check_option_names"]
 
 T = TypeVar("T")
 
@@ -43,31 +47,79 @@ class BuildContext:
     """Agents only: the episode's goal category."""
 
 
-def config_of(cls: type[T], options: Mapping[str, Any]) -> T:
-    """Config dataclass ``cls`` from ``options``; unknown keys are a ``ValueError`` naming the known ones."""
-    names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
-    unknown = sorted(set(options) - names)
+def option_names(target: Any, *, given: Iterable[str] = ()) -> list[str] | None:
+    """The option names ``target`` takes, less ``given`` (those its builder sets itself): a config
+    dataclass's fields, or a class's or function's keyword parameters; None when it takes any
+    (``**kwargs``) or when it has no signature to read."""
+    given = set(given)
+    if dataclasses.is_dataclass(target) and isinstance(target, type):
+        return sorted(f.name for f in dataclasses.fields(target) if f.name not in given)
+    try:
+        parameters = inspect.signature(target).parameters
+    except (TypeError, ValueError):  # no signature to read (some built-ins): it cannot be checked
+        return None
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in parameters.values()):
+        return None
+    return sorted(
+        name
+        for name, p in parameters.items()
+        if name not in given and p.kind in (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
+    )
+
+
+def check_option_names(options: Mapping[str, Any], known: Iterable[str] | None, who: str) -> None:
+    """Refuse, with an :class:`~imaginenav.core.errors.UnknownOptionError` listing the unknown keys
+    and the known ones, options not among ``known`` (None: any are taken)."""
+    if known is None:
+        return
+    known = sorted(set(known))
+    unknown = sorted(set(options) - set(known))
     if unknown:
-        raise ValueError(f"unknown option(s) {unknown} for {cls.__name__}; known: {sorted(names)}")
+        raise UnknownOptionError(f"unknown option(s) {unknown} for {who}; known: {known}", unknown=unknown, known=known)
+
+
+def config_of(cls: type[T], options: Mapping[str, Any]) -> T:
+    """Config dataclass ``cls`` from ``options``; unknown keys are an
+    :class:`~imaginenav.core.errors.UnknownOptionError` (a ``ValueError``) naming the known ones."""
+    check_option_names(options, option_names(cls), cls.__name__)
     return cls(**options)
 
 
 def keyword_options(target: Any, options: Mapping[str, Any], *, given: tuple[str, ...] = ()) -> dict[str, Any]:
     """``options`` as keyword arguments of ``target`` (a class or function), checked first: a key
-    it does not take, or one the builder sets itself (``given``), is a ``ValueError`` naming the
-    keys it does take, raised before anything is built."""
-    import inspect
-
-    parameters = inspect.signature(target).parameters
-    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in parameters.values()):
-        return dict(options)
-    known = sorted(
-        name
-        for name, p in parameters.items()
-        if name not in given and p.kind in (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
-    )
-    unknown = sorted(set(options) - set(known))
-    if unknown:
-        who = getattr(target, "__name__", repr(target))
-        raise ValueError(f"unknown option(s) {unknown} for {who}; known: {known}")
+    it does not take, or one the builder sets itself (``given``), is an
+    :class:`~imaginenav.core.errors.UnknownOptionError` (a ``ValueError``) naming the keys it does
+    take, raised before anything is built."""
+    check_option_names(options, option_names(target, given=given), getattr(target, "__name__", repr(target)))
     return dict(options)
+
+
+@dataclass(frozen=True)
+class OptionSchema:
+    """What a registered builder takes as options, named without importing anything, so that a
+    run's options can be checked (:meth:`check`) before any env, model or job is built: the fields
+    or keyword parameters of ``targets``, less ``given``, plus ``extra``."""
+
+    targets: tuple[str, ...]
+    """``"package.module:Name"`` of each config dataclass, class or function whose fields or
+    keywords are options (imported only when checked)."""
+    given: tuple[str, ...] = ()
+    """Names the builder sets itself (the env's camera height, ...): not options."""
+    extra: tuple[str, ...] = ()
+    """Options the builder reads itself (``checkpoint``, ``device``)."""
+
+    def names(self) -> list[str] | None:
+        """The option names taken; None when a target takes any (``**kwargs``)."""
+        from imaginenav.core.registry import load_object
+
+        names = set(self.extra)
+        for path in self.targets:
+            taken = option_names(load_object(path), given=self.given)
+            if taken is None:
+                return None
+            names.update(taken)
+        return sorted(names)
+
+    def check(self, options: Mapping[str, Any], who: str) -> None:
+        """Refuse options not taken (:func:`check_option_names`)."""
+        check_option_names(options, self.names(), who)

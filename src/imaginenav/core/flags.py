@@ -30,6 +30,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
+from imaginenav.core.errors import InputError
+
 __all__ = [
     "FlagsError",
     "field_docs",
@@ -43,7 +45,7 @@ __all__ = [
 T = TypeVar("T")
 
 
-class FlagsError(ValueError):
+class FlagsError(InputError, ValueError):
     """A config file or a dataclass the flag generator cannot use; the message is one line."""
 
 

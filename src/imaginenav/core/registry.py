@@ -2,27 +2,38 @@
 
 Entries are import paths, so a heavy optional backend is imported only when chosen. A name that is
 not registered but looks like ``"package.module:Class"`` is imported as a user's own component.
+An entry may name what its builder takes as options (an :class:`~imaginenav.core.build.OptionSchema`),
+so that options are checked (:meth:`Registry.check_options`) before anything is built.
 """
 
 from __future__ import annotations
 
 import importlib
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["Registry", "UnknownComponentError", "MissingDependencyError", "load_object"]
+from imaginenav.core.build import OptionSchema, check_option_names, option_names
+from imaginenav.core.errors import InputError
+
+__all__ = ["Registry", "UnknownComponentError", "MissingDependencyError", "ObjectNotFoundError", "load_object"]
 
 
-class UnknownComponentError(KeyError):
+class UnknownComponentError(InputError, KeyError):
     """A component name that is neither registered nor an importable ``module:Class``."""
 
     def __str__(self) -> str:  # KeyError quotes its message; we want the sentence.
         return str(self.args[0])
 
 
-class MissingDependencyError(ImportError):
-    """A registered backend whose optional dependency is not installed."""
+class MissingDependencyError(InputError, ImportError):
+    """A registered backend whose optional dependency is not installed (the message says what to
+    install)."""
+
+
+class ObjectNotFoundError(InputError, ImportError):
+    """A ``"package.module:Attribute"`` whose module or attribute does not exist (a missing
+    dependency *inside* an existing module stays a plain ``ImportError``)."""
 
 
 def load_object(path: str) -> Any:
@@ -30,11 +41,18 @@ def load_object(path: str) -> Any:
     module_name, _, attr = path.partition(":")
     if not module_name or not attr:
         raise ValueError(f"expected 'module:Attribute', got {path!r}")
-    module = importlib.import_module(module_name)
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        if exc.name is None or not (module_name == exc.name or module_name.startswith(exc.name + ".")):
+            raise  # the module exists but imports something that is not installed
+        raise ObjectNotFoundError(
+            f"cannot import {path!r}: there is no module {exc.name!r} (check the name, and that its package is installed)"
+        ) from exc
     try:
         return getattr(module, attr)
     except AttributeError as exc:
-        raise ImportError(f"module {module_name!r} has no attribute {attr!r}") from exc
+        raise ObjectNotFoundError(f"cannot import {path!r}: module {module_name!r} has no attribute {attr!r}") from exc
 
 
 @dataclass(frozen=True)
@@ -42,6 +60,7 @@ class _Entry:
     target: str
     install_hint: str | None
     description: str
+    options: OptionSchema | None
 
 
 class Registry:
@@ -51,9 +70,39 @@ class Registry:
         self.kind = kind
         self._entries: dict[str, _Entry] = {}
 
-    def register(self, name: str, target: str, *, install_hint: str | None = None, description: str = "") -> None:
-        """Register ``target`` (``"module:Class"``) under ``name``."""
-        self._entries[name] = _Entry(target, install_hint, description)
+    def register(
+        self,
+        name: str,
+        target: str,
+        *,
+        install_hint: str | None = None,
+        description: str = "",
+        options: OptionSchema | None = None,
+    ) -> None:
+        """Register ``target`` (``"module:Class"``) under ``name``; ``options``: what it takes as options."""
+        self._entries[name] = _Entry(target, install_hint, description, options)
+
+    def option_schema(self, name: str) -> OptionSchema | None:
+        """What registered ``name``'s builder takes as options (None: not declared)."""
+        return self._entries[name].options
+
+    def check_options(self, name: str, options: Mapping[str, Any], *, flag: str | None = None) -> None:
+        """Refuse, listing the unknown keys and the known ones, options that component ``name``
+        does not take, without building it (a user's ``module:Class`` is imported, to read its
+        keywords, and refused when it cannot be). ``flag`` names where the options came from
+        (``--planner-opt``)."""
+        who = f"{self.kind} {name!r}" + (f" ({flag})" if flag else "")
+        entry = self._entries.get(name)
+        if entry is None:  # a user's module:Class is imported now, so that a wrong path fails here too
+            check_option_names(options, option_names(self.resolve(name)), who)
+        elif options and entry.options is not None:
+            try:
+                entry.options.check(options, who)
+            except ImportError as exc:  # the options' module needs what the entry's builder needs
+                hint = entry.install_hint or "the package it imports"
+                raise MissingDependencyError(
+                    f"{self.kind} {name!r} needs an optional dependency that is missing ({exc}); install {hint}"
+                ) from exc
 
     def names(self) -> list[str]:
         return sorted(self._entries)

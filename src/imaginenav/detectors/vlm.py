@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from imaginenav.core.build import BuildContext
+from imaginenav.core.errors import InputError
 from imaginenav.core.protocols import Detection, TargetDetector
 from imaginenav.core.types import View
 from imaginenav.vlm.client import ExchangeLog, VLMClient, VLMConfig, VLMRequestError, load_prompt
@@ -31,7 +32,7 @@ __all__ = ["VLMDetectorConfig", "VLMDetector", "DetectionRecord", "DetectorInput
 logger = logging.getLogger(__name__)
 
 
-class DetectorInputError(ValueError):
+class DetectorInputError(InputError, ValueError):
     """Views a detector cannot look at (none given, say)."""
 
 

@@ -25,6 +25,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike
 
+from imaginenav.core.errors import InputError
 from imaginenav.core.observations import CameraSpec
 from imaginenav.core.types import View
 
@@ -58,7 +59,7 @@ class EpisodeRef(Protocol):
     def object_category(self) -> str: ...
 
 
-class GoalChangeError(ValueError):
+class GoalChangeError(InputError, ValueError):
     """``reset(goal=...)`` asked an env that cannot give an episode another goal category."""
 
 

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from imaginenav.core.build import keyword_options
 from imaginenav.core.geometry import camera_to_world, gps_compass, heading_vectors, wrap_angle, yaw_from_quat
 from imaginenav.core.loop import drive_episode
 from imaginenav.core.observations import CameraSpec, LazyObservation, camera_key
@@ -27,7 +28,14 @@ from imaginenav.core.types import Action, Intrinsics, View
 from imaginenav.envs.base import EpisodeSpec, NavEnv, TopDownMap
 from imaginenav.world import metrics as nav_metrics
 from imaginenav.world.config import SimConfig
-from imaginenav.world.episodes import DatasetFormatError, ObjectNavDataset, ObjectNavEpisode, read_dataset
+from imaginenav.world.episodes import (
+    DatasetFormatError,
+    ObjectNavDataset,
+    ObjectNavEpisode,
+    UnknownEpisodeError,
+    UnknownGoalError,
+    read_dataset,
+)
 from imaginenav.world.world import BuiltinScene, SceneCache
 
 logger = logging.getLogger(__name__)
@@ -74,7 +82,7 @@ class BuiltinNavEnv:
             by_id = {str(e.episode_id): e for e in episodes}
             missing = [i for i in config.episode_ids if str(i) not in by_id]
             if missing:
-                raise KeyError(f"episodes not in split {config.split!r}: {missing[:5]}")
+                raise UnknownEpisodeError(f"episodes not in split {config.split!r}: {missing[:5]}")
             episodes = [by_id[str(i)] for i in config.episode_ids]
         self.episodes: list[ObjectNavEpisode] = episodes
         sensor = config.sim.sensor
@@ -111,7 +119,7 @@ class BuiltinNavEnv:
         if episode_id is not None:
             matches = [e for e in self.episodes if str(e.episode_id) == str(episode_id)]
             if not matches:
-                raise KeyError(f"episode {episode_id!r} is not in split {self.config.split!r}")
+                raise UnknownEpisodeError(f"episode {episode_id!r} is not in split {self.config.split!r}")
             episode = matches[0]
         else:
             if not self.episodes:
@@ -121,7 +129,7 @@ class BuiltinNavEnv:
         if goal is not None and goal != episode.object_category:
             self.dataset.goals_for(episode.scene_id, goal)  # raises UnknownGoalError naming what it has
             if goal not in self.category_table:
-                raise KeyError(f"goal {goal!r} has no category id in this dataset")
+                raise UnknownGoalError(f"goal {goal!r} has no category id in this dataset")
             info = {k: v for k, v in episode.info.items() if k != "geodesic_distance"}
             episode = dataclasses.replace(episode, object_category=goal, info={**info, "goal_override": True})
         scene = self.scenes.get(episode.scene_id)
@@ -220,7 +228,7 @@ class BuiltinNavEnv:
         found = [e for e in self.episodes if goal in self.dataset.categories_in_scene(e.scene_id)]
         if not found:
             have = sorted({c for e in self.episodes for c in self.dataset.categories_in_scene(e.scene_id)})
-            raise KeyError(f"no house in split {self.config.split!r} has a {goal!r}; categories: {', '.join(have)}")
+            raise UnknownGoalError(f"no house in split {self.config.split!r} has a {goal!r}; categories: {', '.join(have)}")
         return found
 
     # ------------------------------------------------------------------ rendering
@@ -387,4 +395,5 @@ class Benchmark:
 # -- building from options (compose registry entry) --
 def build_builtin_env(options: Mapping[str, Any], *, dataset_root: str, split: str, sim: SimConfig) -> BuiltinNavEnv:
     """The ``builtin`` env: ``options`` are further :class:`BuiltinEnvConfig` fields (``episode_ids``)."""
+    options = keyword_options(BuiltinEnvConfig, options, given=("dataset_root", "split", "sim"))
     return BuiltinNavEnv(BuiltinEnvConfig(dataset_root=dataset_root, split=split, sim=sim, **options))

@@ -37,6 +37,7 @@ from imaginenav.agents.imaginenav import ImagineNavAgentConfig
 from imaginenav.compose.config import ComponentSpec, RunConfig, sim_for
 from imaginenav.compose.options import UnusedFlagError
 from imaginenav.compose.registry import COMPONENT_KINDS, component_kind
+from imaginenav.core.errors import OptionError, UnknownOptionError
 
 __all__ = [
     "MethodConfig",
@@ -46,14 +47,22 @@ __all__ = [
     "TABLE1_METHODS",
     "resolve_methods",
     "override_options",
+    "UnknownMethodError",
 ]
+
+
+class UnknownMethodError(OptionError, KeyError):
+    """A method name ``--methods`` cannot resolve (not one of :data:`BASE_METHODS`, or a ``-vlm``
+    variant of a method without a planner)."""
 
 
 def _from_mapping(cls: type, data: Mapping[str, Any], what: str) -> dict[str, Any]:
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - names)
     if unknown:
-        raise ValueError(f"unknown key(s) {unknown} in {what}; known: {sorted(names)}")
+        raise UnknownOptionError(
+            f"unknown key(s) {unknown} in {what}; known: {sorted(names)}", unknown=unknown, known=sorted(names)
+        )
     return dict(data)
 
 
@@ -125,15 +134,15 @@ def resolve_methods(
     for name in names:
         base_name = name[: -len("-vlm")] if name.endswith("-vlm") else name
         if base_name not in BASE_METHODS:
-            raise KeyError(
+            raise UnknownMethodError(
                 f"unknown method {name!r}; choose from: {', '.join(BASE_METHODS)} (and <name>-vlm for ImagineNav variants)"
             )
         method = copy.deepcopy(BASE_METHODS[base_name])
         if name.endswith("-vlm"):
             if method.agent != "imaginenav":
-                raise KeyError(f"method {name!r}: only ImagineNav variants have a VLM planner")
+                raise UnknownMethodError(f"method {name!r}: only ImagineNav variants have a VLM planner")
             if not vlm:
-                raise ValueError(f"method {name!r} needs a VLM endpoint (--vlm-base-url / --vlm-model)")
+                raise OptionError(f"method {name!r} needs a VLM endpoint (--vlm-base-url / --vlm-model)")
             method = dataclasses.replace(method, planner="vlm", planner_options=dict(vlm))
         out[name] = dataclasses.replace(method, **dict(overrides or {}))
     return out

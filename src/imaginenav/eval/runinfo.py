@@ -13,6 +13,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from imaginenav.core.errors import InputError
 from imaginenav.core.files import atomic_write_json, file_sha256, to_jsonable
 from imaginenav.core.provenance import git_revision
 
@@ -22,7 +23,7 @@ RUN_RECORD_NAME = "run.json"
 _LIBRARIES = ("numpy", "scipy", "torch", "torchvision", "moderngl", "gymnasium", "ray", "openai")
 
 
-class RunRecordError(Exception):
+class RunRecordError(InputError):
     """A run record cannot be written (e.g. a named checkpoint does not exist)."""
 
 

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from imaginenav.core.errors import InputError
 from imaginenav.core.geometry import RelativePose, camera_to_world
 from imaginenav.core.observations import CameraSpec, camera_key, episode_position
 from imaginenav.core.types import Intrinsics
@@ -21,7 +22,7 @@ from imaginenav.mapping.config import MapGridConfig
 __all__ = ["DepthInputError", "camera_rays", "depth_column_evidence", "rig_depth_evidence"]
 
 
-class DepthInputError(ValueError):
+class DepthInputError(InputError, ValueError):
     """Depth observations that cannot be mapped (none at all, or not the CameraSpec's size)."""
 
 

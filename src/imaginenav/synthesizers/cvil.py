@@ -55,6 +55,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
+from imaginenav.core.errors import InputError
 from imaginenav.core.geometry import RelativePose, apply_relative_pose, camera_to_world
 from imaginenav.core.protocols import ViewSynthesizer
 from imaginenav.core.types import Intrinsics, View
@@ -149,7 +150,7 @@ def paste_center(square: np.ndarray, box: tuple[int, int, int, int], width: int,
 # ---------------------------------------------------------------------------------------------
 # The adapter.
 # ---------------------------------------------------------------------------------------------
-class CVILCheckoutError(RuntimeError):
+class CVILCheckoutError(InputError, RuntimeError):
     """The model's checkout, script or weights are not where the config says."""
 
 

@@ -40,6 +40,7 @@ import numpy as np
 from scipy import ndimage
 
 from imaginenav.core.build import BuildContext, config_of
+from imaginenav.core.errors import InputError
 from imaginenav.core.geometry import RelativePose, camera_to_world
 from imaginenav.core.protocols import ViewSynthesizer
 from imaginenav.core.types import Intrinsics, View
@@ -52,7 +53,7 @@ _NEAR_PLANE = 0.05
 """Points nearer than this to the target camera (or behind it) are not projected, metres."""
 
 
-class WarpInputError(ValueError):
+class WarpInputError(InputError, ValueError):
     """A view or pose given to the warp synthesizer is malformed."""
 
 

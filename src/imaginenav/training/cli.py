@@ -219,13 +219,14 @@ COMMANDS: dict[str, _Command] = {
 
 def _input_errors() -> tuple[type[BaseException], ...]:
     """The errors that mean bad inputs (one line, exit status 2), not a bug."""
-    from imaginenav.core.errors import DatasetError
+    from imaginenav.core.errors import DatasetError, InputError
     from imaginenav.training.demonstrator import DemonstratorError
     from imaginenav.training.evaluate import EvaluationError
     from imaginenav.where2imagine.checkpoint import CheckpointError
 
-    # core's DatasetError covers the episode files', the demonstrations' and the pairs dataset's.
-    return (DatasetError, DemonstratorError, CheckpointError, EvaluationError, ValueError, FileNotFoundError)
+    # core's InputError covers the episode files', the demonstrations', the pairs dataset's, the
+    # checkpoints' and the flags' errors; DatasetError and the rest are named for older subclasses.
+    return (InputError, DatasetError, DemonstratorError, CheckpointError, EvaluationError, ValueError, FileNotFoundError)
 
 
 def _run(name: str, args: argparse.Namespace) -> int:
@@ -238,6 +239,8 @@ def _run(name: str, args: argparse.Namespace) -> int:
     try:
         return int(command.run(config) or 0)
     except errors as exc:
+        if getattr(args, "debug", False):  # imaginenav --debug: the top-level command prints the traceback
+            raise
         log.debug("error", exc_info=True)
         print(f"{PROG} {name}: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2

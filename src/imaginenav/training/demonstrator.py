@@ -47,6 +47,7 @@ import numpy as np
 from scipy import ndimage
 
 from imaginenav.core.body import FORWARD_STEP
+from imaginenav.core.errors import InputError
 from imaginenav.core.geometry import RelativePose
 from imaginenav.core.observations import CameraSpec, agent_pose
 from imaginenav.core.types import Action
@@ -79,7 +80,7 @@ _GOAL_CHECKS = ("reached", "budget", "vanished", "blocked")
 """A goal's checks in the demonstrator's order (a goal out of steps is blacklisted even if its frontier went)."""
 
 
-class DemonstratorError(RuntimeError):
+class DemonstratorError(InputError, RuntimeError):
     """A split or a setting the demonstrator cannot work with."""
 
 

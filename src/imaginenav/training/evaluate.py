@@ -45,6 +45,7 @@ from typing import Any
 
 import numpy as np
 
+from imaginenav.core.errors import InputError
 from imaginenav.core.files import atomic_write_text
 from imaginenav.core.geometry import RelativePose, apply_relative_pose, camera_to_world
 from imaginenav.core.types import View
@@ -64,7 +65,7 @@ log = logging.getLogger(__name__)
 PROPOSER_NAMES = ("where2imagine", "uniform 2 m", "where2imagine + pull-back", "uniform 2 m + pull-back")
 
 
-class EvaluationError(RuntimeError):
+class EvaluationError(InputError, RuntimeError):
     """Inputs the evaluation cannot use (no checkpoint, no houses, an empty split)."""
 
 

@@ -20,6 +20,7 @@ from typing import Any
 
 import torch
 
+from imaginenav.core.errors import InputError
 from imaginenav.core.files import atomic_write_bytes
 from imaginenav.core.provenance import git_revision
 from imaginenav.where2imagine.model import Where2ImagineNet
@@ -40,7 +41,7 @@ log = logging.getLogger(__name__)
 CHECKPOINT_FORMAT = "imaginenav.where2imagine/v1"
 
 
-class CheckpointError(RuntimeError):
+class CheckpointError(InputError, RuntimeError):
     """A Where2Imagine checkpoint that is missing, unreadable or does not fit the model."""
 
 

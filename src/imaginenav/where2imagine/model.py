@@ -21,6 +21,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from imaginenav.core.errors import InputError
+
 __all__ = [
     "BACKBONES",
     "DEFAULT_INPUT_SIZE",
@@ -44,7 +46,7 @@ IMAGE_STD = (0.229, 0.224, 0.225)
 POSE_DIM = 3
 
 
-class UnknownBackboneError(ValueError):
+class UnknownBackboneError(InputError, ValueError):
     """A backbone name that is not one of :data:`BACKBONES`."""
 
 

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from imaginenav.core.errors import OptionError
 from imaginenav.core.files import atomic_write_text
 from imaginenav.world.categories import CATEGORIES, GOAL_CATEGORIES_HM3D
 from imaginenav.world.config import SimConfig
@@ -61,11 +62,11 @@ def check_make_arguments(split: str, num_houses: int, episodes_per_house: int) -
     """Refuse, in one line, a split that is not a plain folder name (it must stay inside the dataset
     folder) and counts that are not positive (or exceed the seed blocks)."""
     if not SPLIT_NAME.match(str(split)) or split in (".", ".."):
-        raise ValueError(f"split {split!r} is not a plain folder name (letters, digits, '_', '.', '-'; no '/' or '..')")
+        raise OptionError(f"split {split!r} is not a plain folder name (letters, digits, '_', '.', '-'; no '/' or '..')")
     if int(num_houses) < 1 or int(num_houses) > _BLOCK:
-        raise ValueError(f"--houses must be between 1 and {_BLOCK}, got {num_houses}")
+        raise OptionError(f"--houses must be between 1 and {_BLOCK}, got {num_houses}")
     if int(episodes_per_house) < 1:
-        raise ValueError(f"--episodes-per-house must be at least 1, got {episodes_per_house}")
+        raise OptionError(f"--episodes-per-house must be at least 1, got {episodes_per_house}")
 
 
 def _check_writable(root: Path) -> None:

@@ -37,6 +37,7 @@ __all__ = [
     "DatasetNotFoundError",
     "DatasetWriteError",
     "UnknownGoalError",
+    "UnknownEpisodeError",
     "scene_basename",
     "goals_key",
     "one_line",
@@ -68,6 +69,10 @@ class DatasetWriteError(DatasetError, OSError):
 
 class UnknownGoalError(DatasetError, LookupError):
     """A goal category the dataset has no goals (or no task id) for."""
+
+
+class UnknownEpisodeError(DatasetError, KeyError):
+    """An episode id the split does not hold (``--episode``, ``episode_ids``)."""
 
 
 def one_line(text: str) -> str:

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from imaginenav.core.errors import InputError
 from imaginenav.core.files import atomic_write_bytes
 from imaginenav.world.scene import Door, ObjectAnnotation, Room, Scene, SceneMesh
 
@@ -40,7 +41,7 @@ _GROUP_NAME = re.compile(r"^inst(\d+)_cat(\d+)_mat(\d+)$")
 _MAX_TRIANGLES = 1 << 24  # float32 holds every integer below this exactly
 
 
-class SceneFormatError(ValueError):
+class SceneFormatError(InputError, ValueError):
     """A scene file that cannot be read: malformed, truncated, or not matching its partner file."""
 
 

@@ -41,6 +41,7 @@ import numpy as np
 from scipy import ndimage
 
 from imaginenav.core.body import AGENT_HEIGHT, AGENT_RADIUS
+from imaginenav.core.errors import InputError
 from imaginenav.world.follower import ShortestPathFollower
 from imaginenav.world.raster import rasterize_triangles, rays_clear, triangle_cell_hits
 from imaginenav.world.scene import Scene
@@ -63,7 +64,7 @@ _EDGE_EPS = 1e-6
 """Metres kept inside a navigable cell when a step stops at its edge, so the point stays in it."""
 
 
-class NavGridError(ValueError):
+class NavGridError(InputError, ValueError):
     """A scene or a query the navigation grid cannot work with."""
 
 

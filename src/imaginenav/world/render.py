@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from imaginenav.core.errors import InputError
 from imaginenav.core.types import Intrinsics, View
 from imaginenav.world.config import SensorConfig
 from imaginenav.world.scene import Material, SceneMesh
@@ -68,7 +69,7 @@ class RendererUnavailableError(RuntimeError):
     """No headless EGL OpenGL 3.3 context could be made."""
 
 
-class RendererInputError(ValueError):
+class RendererInputError(InputError, ValueError):
     """A mesh, sensor or camera pose given to the renderer is malformed."""
 
 
