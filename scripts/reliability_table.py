@@ -38,7 +38,8 @@ def render_table(cases: Iterable[Any], measured: Iterable[Any] = (), placeholder
         "|---|---|---:|---|",
     ]
     for case in cases:
-        lines.append(f"| {_cell(case.input)} | `imaginenav {_cell(case.command)}` | {case.exit_code} | {_cell(case.expect)} |")
+        expect = f"the traceback (no one line), ending in {case.expect}" if getattr(case, "traceback", False) else case.expect
+        lines.append(f"| {_cell(case.input)} | `imaginenav {_cell(case.command)}` | {case.exit_code} | {_cell(expect)} |")
     for fact in measured:
         name = fact.test.rpartition("::")[2]
         lines.append(

@@ -12,9 +12,11 @@ from __future__ import annotations
 import copy
 import dataclasses
 import importlib.util
+import json
 import re
 import shutil
 import sys
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,8 +33,13 @@ PLACEHOLDERS: dict[str, str] = {
     "DAMAGED": "an eval folder whose results.jsonl is not JSON",
     "OFF_START": "DATASET with episode 0's start moved outside the house",
     "OFF_GOAL": "DATASET with the view points of episode 0's goal moved outside the house",
+    "LOCKED": "an eval folder whose results file another eval is writing (its lock held)",
+    "CHANGED": "an eval folder where method random's first episode was run with another config",
 }
 """The words that stand for what the test makes, in a command, and what each is."""
+
+RUN_JSON = b'{"the run that made this folder": true}\n'
+"""``run.json`` of the LOCKED and CHANGED folders, which a refused eval must leave byte for byte."""
 
 
 @dataclass(frozen=True)
@@ -46,7 +53,9 @@ class ReliabilityCase:
     exit_code: int
     """The exit status expected."""
     expect: str
-    """A fragment of the one-line error expected on stderr."""
+    """A fragment of the one-line error expected on stderr (with ``traceback``: of its last line)."""
+    traceback: bool = False
+    """``--debug``: stderr is the full traceback instead of the one line."""
 
 
 CASES: tuple[ReliabilityCase, ...] = (
@@ -103,6 +112,9 @@ CASES: tuple[ReliabilityCase, ...] = (
         "--episodes must be at least 1",
     ),
     ReliabilityCase(
+        "no workers", "eval --dataset DATASET --methods random --workers 0 --out OUT", 2, "--workers must be at least 1"
+    ),
+    ReliabilityCase(
         "a component name with --methods",
         "eval --dataset DATASET --methods imaginenav --planner semantic --out OUT",
         2,
@@ -122,6 +134,46 @@ CASES: tuple[ReliabilityCase, ...] = (
     ),
     ReliabilityCase(
         "a damaged results file", "eval --dataset DATASET --methods random --episodes 1 --out DAMAGED", 2, "results.jsonl"
+    ),
+    ReliabilityCase(
+        "an option the component lacks, with --methods",
+        "eval --dataset DATASET --methods random,imaginenav --planner-opt foo=1 --out OUT",
+        2,
+        "method 'imaginenav': unknown option(s) ['foo'] for planner 'semantic' (--planner-opt); known: ['band', 'min_target_pixels']",
+    ),
+    ReliabilityCase(
+        "an option the env lacks", "run --dataset DATASET --env-opt foo=1", 2, "unknown option(s) ['foo'] for env 'builtin'"
+    ),
+    ReliabilityCase(
+        "a plugin whose module does not exist",
+        "run --dataset DATASET --planner no_such_package.planners:Planner",
+        2,
+        "there is no module 'no_such_package'",
+    ),
+    ReliabilityCase(
+        "an episode the split lacks",
+        "run --dataset DATASET --episode 999 --resolution 32 32 --out OUT",
+        2,
+        "episode '999' is not in split 'val'",
+    ),
+    ReliabilityCase(
+        "a second eval on a folder another eval is writing (run.json left as it was)",
+        "eval --dataset DATASET --methods random --episodes 1 --out LOCKED",
+        2,
+        "is being written by another run",
+    ),
+    ReliabilityCase(
+        "a resume with a changed config (run.json left as it was)",
+        "eval --dataset DATASET --methods random --episodes 1 --out CHANGED",
+        2,
+        "use a new results file for a changed run",
+    ),
+    ReliabilityCase(
+        "--debug with any error",
+        "--debug world make --houses 0 --out OUT",
+        2,
+        "OptionError: --houses must be between 1 and 100000, got 0",
+        traceback=True,
     ),
 )
 """The hostile inputs run below, in the README's order."""
@@ -153,7 +205,8 @@ MEASURED: tuple[MeasuredFact, ...] = (
 
 # ---------------------------------------------------------------------------------- running the cases
 @pytest.fixture(scope="module")
-def placeholders(builtin_dataset, tmp_path_factory) -> dict[str, Path]:
+def placeholders(builtin_dataset, tmp_path_factory) -> Iterator[dict[str, Path]]:
+    from imaginenav.eval.results import exclusive_lock
     from imaginenav.world.episodes import read_dataset, write_dataset
 
     made = tmp_path_factory.mktemp("reliability")
@@ -183,6 +236,15 @@ def placeholders(builtin_dataset, tmp_path_factory) -> dict[str, Path]:
             vp.agent_state.position = [500.0, vp.agent_state.position[1], 500.0]
         dataset.goals_by_category[first.goals_key] = goals
 
+    def eval_folder(name: str, rows: list[dict]) -> Path:
+        folder = made / name
+        folder.mkdir()
+        (folder / "run.json").write_bytes(RUN_JSON)
+        (folder / "results.jsonl").write_text("".join(json.dumps(row) + "\n" for row in rows))
+        return folder
+
+    first = str(read_dataset(builtin_dataset, "val").episodes[0].episode_id)
+    other_config = {"method": "random", "episode_id": first, "seed": 0, "status": "ok", "config_sha256": "0" * 16}
     made_here = {
         "DATASET": Path(builtin_dataset),
         "FILE": plain,
@@ -190,9 +252,14 @@ def placeholders(builtin_dataset, tmp_path_factory) -> dict[str, Path]:
         "DAMAGED": damaged,
         "OFF_START": edited("OFF_START", move_start),
         "OFF_GOAL": edited("OFF_GOAL", move_goal),
+        "LOCKED": eval_folder("LOCKED", []),
+        "CHANGED": eval_folder("CHANGED", [other_config]),
     }
     assert set(made_here) | {"OUT"} == set(PLACEHOLDERS)
-    return made_here
+    with exclusive_lock(made_here["LOCKED"] / "results.jsonl"):  # the other eval, running all along
+        yield made_here
+    for name in ("LOCKED", "CHANGED"):
+        assert (made_here[name] / "run.json").read_bytes() == RUN_JSON, f"a refused eval rewrote {name}/run.json"
 
 
 def _argv(command: str, placeholders: dict[str, Path], out: Path) -> list[str]:
@@ -214,9 +281,13 @@ def test_hostile_input_gets_its_exit_code_and_one_line(case, placeholders, tmp_p
     rc = main(_argv(case.command, placeholders, tmp_path / "out"))
     err = capsys.readouterr().err
     assert rc == case.exit_code, err
-    assert "Traceback" not in err, err
     lines = [line for line in err.splitlines() if line.startswith("imaginenav: error:")]
-    assert len(lines) == 1 and case.expect in lines[0], err
+    if case.traceback:
+        assert err.startswith("Traceback (most recent call last)") and not lines, err
+        assert case.expect in err.strip().splitlines()[-1], err
+    else:
+        assert "Traceback" not in err, err
+        assert len(lines) == 1 and case.expect in lines[0], err
     assert sorted((str(p), p.stat().st_mtime_ns) for p in dataset.rglob("*")) == before  # the dataset is untouched
 
 

@@ -242,3 +242,22 @@ def test_ray_local_gives_the_process_pool_results(tmp_path):
     ray_rows = run_jobs(jobs, FN, tmp_path / "ray.jsonl", workers=2, ray_address="local", progress=False)
     assert _strip(ray_rows) == _strip(pool)
     assert sorted(_file_keys(tmp_path / "ray.jsonl")) == sorted(j.key for j in jobs)
+
+
+def test_on_start_runs_once_after_the_lock_and_the_resume_check_only(tmp_path):
+    results = tmp_path / "r.jsonl"
+    started: list[int] = []
+
+    def on_start() -> None:
+        started.append(len(read_results(results)))  # the rows there when it is called
+
+    rows = run_jobs(make_jobs(2), FN, results, progress=False, on_start=on_start)
+    assert started == [0]  # once, before any job ran
+    run_jobs(make_jobs(2), FN, results, progress=False, on_start=on_start)
+    assert started == [0, len(rows)]  # a resume with nothing left to run starts too
+    with pytest.raises(ResumeMismatchError):
+        run_jobs(make_jobs(2, run_seed=99), FN, results, progress=False, on_start=on_start)
+    with exclusive_lock(results):
+        with pytest.raises(ResultsFileLockedError):
+            run_jobs(make_jobs(2), FN, results, progress=False, on_start=on_start)
+    assert started == [0, len(rows)]  # neither refused run started

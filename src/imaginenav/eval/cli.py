@@ -22,7 +22,7 @@ import argparse
 import dataclasses
 import json
 import logging
-from collections.abc import Collection
+from collections.abc import Collection, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -36,6 +36,7 @@ from imaginenav.compose.options import (
     run_options_from_args,
 )
 from imaginenav.compose.registry import COMPONENT_KINDS
+from imaginenav.core.errors import OptionError, UnknownOptionError
 from imaginenav.core.flags import add_dataclass_arguments, dataclass_from_args
 from imaginenav.eval.methods import (
     TABLE1_METHODS,
@@ -56,6 +57,7 @@ __all__ = [
     "run_eval_command",
     "evaluate",
     "dry_run_estimate",
+    "check_job_options",
 ]
 
 EPISODE_FN = "imaginenav.eval.episode:run_episode"
@@ -67,7 +69,9 @@ with --methods or --table (each method names its agent and components):
   --<kind>-opt KEY=VALUE, --agent-opt KEY=VALUE
                  overrides: merged into the options of every method that has that kind (--agent-opt:
                  every method whose agent is not imaginenav), recorded in each job's config (so a
-                 resume against other options is refused); refused when no method has that kind
+                 resume against other options is refused); refused when no method has that kind, and
+                 an option a method's component does not take is one error (naming the method, the
+                 unknown keys and the known ones) before any job runs
   --dataset, --split, --env, --env-opt, --panorama, --resolution, --max-steps, --seed
                  apply to every method
   --vlm-base-url, --vlm-model, --vlm-api-key-env
@@ -227,16 +231,14 @@ def evaluate(run: RunOptions, options: EvalOptions, *, given: Collection[str] | 
     from imaginenav.eval.runner import run_jobs
 
     out = Path(options.out)
-    workers = max(1, int(options.workers))
+    if int(options.workers) < 1:
+        raise OptionError(f"--workers must be at least 1, got {options.workers}")
+    workers = int(options.workers)
     vlm = _vlm_options(run, options, out, workers)
     methods = _methods(run, options, vlm, given)
-    checkpoints = _checkpoints(methods)  # a missing or damaged checkpoint is one error now, not one per job
-    episode_ids = _episode_ids(run)
-    if options.episodes is not None:
-        if options.episodes < 1:
-            raise ValueError(f"--episodes must be at least 1 (or left out for all), got {options.episodes}")
-        episode_ids = episode_ids[: options.episodes]
-    job_configs = {
+    if options.episodes is not None and options.episodes < 1:
+        raise OptionError(f"--episodes must be at least 1 (or left out for all), got {options.episodes}")
+    typed_jobs = {
         name: JobConfig(
             method=m,
             dataset_root=str(run.dataset),
@@ -246,9 +248,15 @@ def evaluate(run: RunOptions, options: EvalOptions, *, given: Collection[str] | 
             panorama=run.panorama,
             max_steps=run.max_steps,
             run_folders=str(out / "episodes") if options.run_folders else None,
-        ).to_dict()
+        )
         for name, m in methods.items()
     }
+    check_job_options(typed_jobs, split=run.split, seed=run.seed)  # one error now, not one error row per job
+    checkpoints = _checkpoints(methods)  # a missing or damaged checkpoint is one error now, not one per job
+    episode_ids = _episode_ids(run)
+    if options.episodes is not None:
+        episode_ids = episode_ids[: options.episodes]
+    job_configs = {name: job.to_dict() for name, job in typed_jobs.items()}
     jobs = build_jobs(job_configs, episode_ids, split=run.split, run_seed=run.seed)
     vlm_episodes = sum(1 for j in jobs if j.config["method"].get("planner") == "vlm")
     if options.dry_run:
@@ -261,8 +269,16 @@ def evaluate(run: RunOptions, options: EvalOptions, *, given: Collection[str] | 
         "methods": {n: m.to_dict() for n, m in methods.items()},
         "options": {"run": dataclasses.asdict(run), "eval": dataclasses.asdict(options)},
     }
-    write_run_record(out, record, {"run": run.seed}, checkpoints)
-    rows = run_jobs(jobs, EPISODE_FN, out / "results.jsonl", workers=workers, ray_address=options.ray, progress=options.progress)
+    rows = run_jobs(
+        jobs,
+        EPISODE_FN,
+        out / "results.jsonl",
+        workers=workers,
+        ray_address=options.ray,
+        progress=options.progress,
+        # run.json only once the lock is held and the resume matches: a refused run leaves it as it was
+        on_start=lambda: write_run_record(out, record, {"run": run.seed}, checkpoints),
+    )
     ok = [r for r in rows if r.get("status") == "ok"]
     table = aggregate(rows)
     table_md = to_markdown(table)
@@ -287,6 +303,19 @@ def evaluate(run: RunOptions, options: EvalOptions, *, given: Collection[str] | 
         "errors": len(rows) - len(ok),
         **usage,
     }
+
+
+def check_job_options(jobs: Mapping[str, JobConfig], *, split: str, seed: int) -> None:
+    """Refuse, naming the method, the unknown keys and the known ones, options that a method's
+    components, agent or env do not take (:func:`imaginenav.compose.build.check_options`), before
+    any job runs."""
+    from imaginenav.compose.build import check_options
+
+    for name, job in jobs.items():
+        try:
+            check_options(job.run_config(split=split, seed=seed))
+        except UnknownOptionError as exc:
+            raise UnknownOptionError(f"method {name!r}: {exc}", unknown=exc.unknown, known=exc.known) from exc
 
 
 def _episode_ids(run: RunOptions) -> list[str]:

@@ -18,7 +18,7 @@ from __future__ import annotations
 import logging
 import math
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
 from imaginenav.eval.executors import FnRef, check_picklable, resolve_fn, run_in_process, run_pool, run_ray
@@ -103,6 +103,7 @@ def run_jobs(
     progress: bool = True,
     threads_per_worker: int = 1,
     in_process: bool | None = None,
+    on_start: Callable[[], object] | None = None,
 ) -> list[dict]:
     """Run every job not yet done in ``results_path``; return one row per job, in job order.
 
@@ -119,6 +120,8 @@ def run_jobs(
         in_process: run in this process; default: when ``workers == 1`` and no Ray. ``False`` with
             ``workers=1`` gives one thread-limited worker process (fair scaling measurements);
             ``True`` runs the episodes one after another here, whatever ``workers`` says.
+        on_start: called once the results file is locked and every finished episode in it matches
+            its job (so a refused run writes nothing, e.g. no ``run.json``), before any job runs.
 
     Raises:
         ResumeMismatchError: an episode already done in the file had another seed or config.
@@ -161,6 +164,8 @@ def run_jobs(
             len(todo) - n_retry,
         )
 
+        if on_start is not None:
+            on_start()
         bar = _Progress(len(jobs), (existing[k] for k in done_keys), progress)
         writer = ResultsWriter(results_path)
         job_keys = {job.key for job in jobs}
