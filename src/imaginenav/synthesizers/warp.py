@@ -40,6 +40,7 @@ import numpy as np
 from scipy import ndimage
 
 from imaginenav.core.build import BuildContext, config_of
+from imaginenav.core.errors import InputError
 from imaginenav.core.geometry import RelativePose, camera_to_world
 from imaginenav.core.protocols import ViewSynthesizer
 from imaginenav.core.types import Intrinsics, View
@@ -56,7 +57,7 @@ _IN_PLANE_CHESSBOARD[1] = True
 """Structuring element of the hole fill over a (views, H, W) stack: 8-neighbours in the image plane only."""
 
 
-class WarpInputError(ValueError):
+class WarpInputError(InputError, ValueError):
     """A view or pose given to the warp synthesizer is malformed."""
 
 
