@@ -46,6 +46,7 @@ from typing import Any
 import numpy as np
 from PIL import Image
 
+from imaginenav.core.errors import InputError
 from imaginenav.vlm.cache import CachedReply, VLMCache, cache_key
 from imaginenav.vlm.deadline import CallDeadline, deadline_http_client
 from imaginenav.vlm.guard import EndpointGuard, WallTimeBudget, endpoint_guard
@@ -165,7 +166,7 @@ class VLMError(RuntimeError):
     """Base of the client's errors."""
 
 
-class VLMConfigError(VLMError, ValueError):
+class VLMConfigError(VLMError, InputError, ValueError):
     """A configuration that cannot work (bad field, missing API key for OpenAI's API)."""
 
 

@@ -12,12 +12,13 @@ from collections.abc import Mapping
 from typing import Any
 
 from imaginenav.core.build import config_of
+from imaginenav.core.errors import InputError
 from imaginenav.vlm.client import VLMConfig
 
 __all__ = ["PromptTemplateError", "goal_display_name", "render_template", "vlm_component_config"]
 
 
-class PromptTemplateError(ValueError):
+class PromptTemplateError(InputError, ValueError):
     """A prompt template with a placeholder the planner does not fill."""
 
 
