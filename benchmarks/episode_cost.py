@@ -28,7 +28,8 @@ episode (reset, agent building, every step).
 Printed: one line per method and side, then the pooled figures; the last line is one JSON object:
 ``ms_per_driving_step``, ``ms_per_planning_cycle`` and ``cpu_s_per_episode`` (each ``{"baseline",
 "new"}``, pooled), ``speedup`` (pooled whole-episode CPU, baseline / new; target >= 5) and
-``speedup_by_method`` (target >= 3 each), ``protocol_hours_2_workers`` (7 methods x 200 episodes at
+``speedup_by_method`` (target >= 3 each), ``speedup_per_step`` (CPU per step, baseline / new: the
+speed-up before longer episodes take some back), ``protocol_hours_2_workers`` (7 methods x 200 episodes at
 this tree's pooled cost per episode, on 2 workers), and per method the SR and SPL of both sides with
 the paired difference (new - baseline) and its 95% bootstrap interval.
 """
@@ -193,6 +194,7 @@ def _pooled(rows: list[dict]) -> dict[str, Any]:
         "ms_per_planning_cycle": 1000 * float(np.mean(cycles)) if cycles else None,
         "cpu_s_per_episode": float(np.mean([r["cpu_s"] for r in rows])),
         "steps_per_episode": float(np.mean([r["steps"] for r in rows])),
+        "cpu_ms_per_step": 1000 * float(np.sum([r["cpu_s"] for r in rows]) / max(1, np.sum([r["steps"] for r in rows]))),
         "sr": float(np.mean([r["success"] for r in rows])),
         "spl": float(np.mean([r["spl"] for r in rows])),
     }
@@ -267,6 +269,9 @@ def parent_main(args: argparse.Namespace) -> None:
         {
             "speedup": speedup,
             "speedup_by_method": by_method,
+            # Whole-episode CPU per step: how much of the speed-up longer (forward-sensing) episodes took back.
+            "speedup_per_step": pooled["baseline"]["cpu_ms_per_step"] / pooled["new"]["cpu_ms_per_step"],
+            "steps_per_episode": {side: pooled[side]["steps_per_episode"] for side in pooled},
             "targets": {"speedup": TARGET_SPEEDUP, "speedup_by_method": TARGET_SPEEDUP_PER_METHOD},
             "protocol_hours_2_workers": hours,
             "baseline_commit": BASELINE_COMMIT,
