@@ -114,7 +114,6 @@ def _imaginenav_variant(proposer: str, synthesizer: str) -> MethodConfig:
 BASE_METHODS: dict[str, MethodConfig] = {
     "random": MethodConfig(agent="random"),
     "fbe": MethodConfig(agent="fbe", detector="semantic"),  # FBEAgentConfig's default sensing: 'rig'
-
     "fbe-forward": MethodConfig(agent="fbe", detector="semantic", agent_options={"sensing": "forward"}),
     "no-imagination": _imaginenav_variant("none", "warp"),
     "uniform-oracle": _imaginenav_variant("uniform", "oracle"),
