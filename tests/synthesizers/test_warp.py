@@ -294,3 +294,139 @@ def test_batch_warps_each_view_as_alone_without_leaking_between_views() -> None:
         assert got.meta["unfilled_fraction"] == want.meta["unfilled_fraction"]
         assert np.allclose(got.camera_to_world, want.camera_to_world)
     assert 0.0 < batched[1].meta["hole_fraction"] < 1.0  # a turn and a step: some holes, filled
+
+
+# -- the compiled kernels against a straightforward numpy reference ------------------------------
+
+
+def numpy_reference_warp(view: View, pose: RelativePose, cfg: WarpConfig) -> dict[str, np.ndarray]:
+    """One view warped by plain numpy passes (the formulation the kernels replaced): projection,
+    2x2 splat, two ``np.minimum.at`` z-buffer passes, gathers, scipy's chessboard hole fill."""
+    from scipy import ndimage
+
+    intr = view.intrinsics
+    h, w = intr.height, intr.width
+    n = h * w
+    min_depth, max_depth = view.depth_range
+    f32 = np.float32
+    depth = np.asarray(view.depth, dtype=f32).reshape(n)
+    far = depth >= f32(max_depth - cfg.far_tolerance)
+    valid = np.isfinite(depth) & (depth > 0)
+    if not cfg.keep_far_pixels:
+        valid &= ~far
+    z = np.where(valid, np.minimum(depth, f32(max_depth)), f32(1.0))
+    ray_u = (np.arange(w, dtype=f32) + 0.5 - intr.cx) / intr.fx
+    ray_v = (np.arange(h, dtype=f32) + 0.5 - intr.cy) / intr.fy
+    xs = np.broadcast_to(ray_u[None, :], (h, w)).ravel() * z
+    ys = np.broadcast_to(-ray_v[:, None], (h, w)).ravel() * z
+    target = target_camera_pose(view.camera_to_world, pose)
+    r = (np.linalg.inv(target) @ np.asarray(view.camera_to_world, dtype=float)).astype(f32)
+    xt = r[0, 0] * xs + r[0, 1] * ys - r[0, 2] * z + r[0, 3]
+    yt = r[1, 0] * xs + r[1, 1] * ys - r[1, 2] * z + r[1, 3]
+    zt = r[2, 2] * z - r[2, 0] * xs - r[2, 1] * ys - r[2, 3]
+    valid &= zt > 0.05
+    inv_z = f32(1.0) / np.where(valid, zt, f32(1.0))
+    u = (f32(intr.fx) * xt) * inv_z + f32(intr.cx - 0.5)
+    v = f32(intr.cy - 0.5) - (f32(intr.fy) * yt) * inv_z
+    points = np.flatnonzero(valid & (u >= -1.0) & (u < w) & (v >= -1.0) & (v < h))
+    u, v = u[points], v[points]
+    radius = f32(cfg.splat_radius)
+    base_u, base_v = np.floor(u), np.floor(v)
+    frac_u, frac_v = u - base_u, v - base_v
+    bu, bv = base_u.astype(np.intp), base_v.astype(np.intp)
+    u_ok = ((bu >= 0) & (frac_u <= radius), (bu + 1 < w) & (frac_u >= 1 - radius))
+    v_ok = ((bv >= 0) & (frac_v <= radius), (bv + 1 < h) & (frac_v >= 1 - radius))
+    off_u = (frac_u * frac_u, (1 - frac_u) ** 2)
+    off_v = (frac_v * frac_v, (1 - frac_v) ** 2)
+    slots = ((0, 0), (1, 0), (0, 1), (1, 1))
+    lin = np.stack([np.where(u_ok[du] & v_ok[dv], (bv + dv) * w + bu + du, n) for du, dv in slots])
+    dist2 = np.stack([off_u[du] + off_v[dv] for du, dv in slots])
+    zz = np.broadcast_to(zt[points], lin.shape)
+    nearest = np.full(n + 1, np.inf, dtype=f32)
+    np.minimum.at(nearest, lin, zz)
+    lin = np.where(zz > nearest[lin] * f32(1.0 + cfg.surface_tolerance), n, lin)
+    dist_q = np.minimum(dist2 * f32(255.0 / 1.125), f32(255.0)).astype(np.uint64)
+    zbuffer = np.full(n + 1, np.iinfo(np.uint64).max, dtype=np.uint64)
+    np.minimum.at(zbuffer, lin, (dist_q << np.uint64(32)) | points.astype(np.uint64))
+    hit = zbuffer[:n] != np.iinfo(np.uint64).max
+    winner = np.where(hit, zbuffer[:n] & np.uint64(0xFFFFFFFF), n).astype(np.intp)
+    channels = {
+        "depth": np.append(np.where(far, f32(max_depth), zt), f32(max_depth)),
+        "rgb": np.concatenate([np.asarray(view.rgb, dtype=np.uint8).reshape(n, 3), [cfg.hole_color]]).astype(np.uint8),
+    }
+    for name in ("semantic", "category"):
+        if getattr(view, name) is not None:
+            channels[name] = np.append(np.asarray(getattr(view, name)).reshape(n), 0).astype(np.int32)
+    out = {name: channel[winner] for name, channel in channels.items()}
+    if hit.any() and not hit.all():
+        distance, (near_v, near_u) = ndimage.distance_transform_cdt(~hit.reshape(h, w), "chessboard", return_indices=True)
+        source = (near_v * w + near_u).reshape(n)
+        far_hole = distance.reshape(n) > cfg.max_fill_px
+        for name, channel in out.items():
+            filled = channel[source]
+            out[name] = (
+                filled if name == "depth" else np.where(far_hole if channel.ndim == 1 else far_hole[:, None], channel, filled)
+            )
+    out["depth"] = np.clip(out["depth"], min_depth, max_depth)
+    out = {name: channel.reshape((h, w, 3) if name == "rgb" else (h, w)) for name, channel in out.items()}
+    out["warped_mask"] = hit.reshape(h, w)
+    return out
+
+
+@pytest.mark.parametrize(
+    "cfg", [WarpConfig(), WarpConfig(keep_far_pixels=False, splat_radius=1.0, max_fill_px=3.0, surface_tolerance=0.2)]
+)
+def test_compiled_warp_is_bit_identical_to_numpy_reference(cfg: WarpConfig) -> None:
+    """Random source cameras and poses, one batch over views of two sizes and with far pixels: every
+    output channel equals the numpy reference bit for bit (float32 arithmetic in the same order)."""
+    rng = np.random.default_rng(3)
+    views, poses = [], []
+    for k in range(4):
+        pose = camera_to_world(
+            [rng.uniform(-1.0, 1.0), 0.0, rng.uniform(-0.5, 0.5)],
+            rng.uniform(-math.pi, math.pi),
+            rng.uniform(-0.3, 0.1),
+            CAMERA_HEIGHT,
+        )
+        view = make_view(pose)
+        view.depth[:6] = DEPTH_RANGE[1]  # far pixels (kept at max range, or dropped)
+        if k == 3:
+            view = view.with_(category=None)
+        views.append(view)
+        poses.append(RelativePose(float(rng.uniform(-0.6, 0.6)), float(rng.uniform(-0.3, 1.5)), float(rng.uniform(-0.7, 0.7))))
+    small = Intrinsics.from_hfov(128, 128, 79.0)
+    views[2] = views[2].with_(
+        rgb=views[2].rgb[::2, ::2].copy(),
+        depth=views[2].depth[::2, ::2].copy(),
+        semantic=views[2].semantic[::2, ::2].copy(),
+        category=views[2].category[::2, ::2].copy(),
+        intrinsics=small,
+    )
+    got = WarpSynthesizer(cfg).imagine_batch(views, poses)
+    for k, (view, pose, image) in enumerate(zip(views, poses, got)):
+        want = numpy_reference_warp(view, pose, cfg)
+        assert 0.0 < image.meta["hole_fraction"] < 1.0, k  # the hole fill is exercised
+        assert np.array_equal(image.meta["warped_mask"], want["warped_mask"]), k
+        for name in ("rgb", "depth", "semantic", "category"):
+            channel = getattr(image, name)
+            if name not in want:
+                assert channel is None
+                continue
+            assert channel.dtype == want[name].dtype and np.array_equal(channel, want[name]), (k, name)
+
+
+def test_chessboard_nearest_matches_scipy_including_ties() -> None:
+    """The hole-fill kernel picks the same nearest pixel as ``distance_transform_cdt`` (ties included)
+    on sparse random masks, per view of a stack; a view with no hit keeps distance -1."""
+    from scipy import ndimage
+
+    from imaginenav.synthesizers.warp_kernels import chessboard_nearest
+
+    rng = np.random.default_rng(5)
+    hit = rng.random((3, 37, 53)) < np.array([0.02, 0.3, 0.0])[:, None, None]
+    distance, nearest = chessboard_nearest(hit)
+    for k in range(2):
+        want_distance, (near_v, near_u) = ndimage.distance_transform_cdt(~hit[k], "chessboard", return_indices=True)
+        assert np.array_equal(distance[k], want_distance)
+        assert np.array_equal(nearest[k] - k * 37 * 53, near_v * 53 + near_u)
+    assert (distance[2] == -1).all()
