@@ -49,6 +49,9 @@ def test_the_where2imagine_proposer_needs_only_the_runtime():
     assert {i for i in imports if i.startswith("imaginenav.where2imagine")} <= {
         "imaginenav.where2imagine.checkpoint",
         "imaginenav.where2imagine.model",
-        *(f"imaginenav.where2imagine.checkpoint.{n}" for n in ("MissingCheckpointError", "checkpoint_paths", "load_checkpoint")),
-        "imaginenav.where2imagine.model.resize_rgb",
+        *(
+            f"imaginenav.where2imagine.checkpoint.{n}"
+            for n in ("MissingCheckpointError", "checkpoint_paths", "check_checkpoint", "load_checkpoint")
+        ),
+        *(f"imaginenav.where2imagine.model.{n}" for n in ("resize_rgb", "inference_network")),
     }
