@@ -258,6 +258,7 @@ def test_bad_component_input_is_one_line_on_a_real_dataset(argv, expected, built
     assert not (tmp_path / "out" / "results.jsonl").exists()
 
 
+@pytest.mark.slow  # tests/test_reliability.py runs the same refusal fast (CI keeps under 15 minutes)
 def test_world_make_refuses_an_existing_split_unless_overwrite(tmp_path, capsys):
     from imaginenav.cli import main
 

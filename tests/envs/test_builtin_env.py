@@ -131,6 +131,7 @@ def test_an_episode_starting_off_the_navigable_floor_is_refused_not_moved(builti
             env.close()
 
 
+@pytest.mark.slow  # tests/test_reliability.py runs the same refusal fast (CI keeps under 15 minutes)
 def test_an_episode_whose_goal_view_points_are_all_off_the_floor_is_refused_not_snapped(builtin_dataset):
     import copy
 

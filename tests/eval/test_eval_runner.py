@@ -234,6 +234,7 @@ def test_progress_bar_runs(tmp_path, capsys):
     assert "SR" in err and "SPL" in err and "4/4" in err
 
 
+@pytest.mark.slow  # 10 s of Ray start-up; run by the slow-test command (CI keeps under 15 minutes)
 def test_ray_local_gives_the_process_pool_results(tmp_path):
     # about 8 s here (starting Ray); under the 15 s that would make it a slow test
     pytest.importorskip("ray", reason="Ray path needs ray: pip install 'imaginenav[ray]'")

@@ -101,6 +101,7 @@ def test_exploration_uses_only_its_observations(builtin_dataset):
     assert guard.layout_reads_before_target == 0
 
 
+@pytest.mark.slow  # 22 s of recording; run by the slow-test command (CI keeps under 15 minutes)
 def test_recording_resumes_from_finished_houses(builtin_dataset, tmp_path, monkeypatch):
     calls = []
     original = recording._record_scene

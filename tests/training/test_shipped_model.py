@@ -30,6 +30,7 @@ def test_shipped_model_beats_uniform_proposals_on_held_out_houses(builtin_datase
     assert learned["mean_distance_open_views"] >= 1.5, learned
 
 
+@pytest.mark.slow  # 24 s; the fast suite keeps the shipped model against uniform proposals
 def test_shipped_model_held_out_loss_is_below_the_mean_predictor(builtin_dataset, tmp_path):
     from imaginenav.training.dataset import PairFilters, build_dataset, builtin_render_fn
     from imaginenav.training.demos import iter_trajectories, read_demonstrations
