@@ -293,9 +293,7 @@ class FrontierExplorationAgent:
 
     def _explore(self, pose: RelativePose, position: np.ndarray) -> int:
         cfg = self.config
-        window = frontier_window(
-            self.map, margin=1.0, close_holes=cfg.close_holes, wall_band=_WALL_BAND, min_frontier_size=cfg.min_frontier_size
-        )
+        window = self._frontier_window()
 
         goal = self.goal
         if self._face_target is not None:
@@ -333,13 +331,7 @@ class FrontierExplorationAgent:
                 action = self._read_panorama(pose, position)
                 if action is not None:
                     return action
-                window = frontier_window(
-                    self.map,
-                    margin=1.0,
-                    close_holes=cfg.close_holes,
-                    wall_band=_WALL_BAND,
-                    min_frontier_size=cfg.min_frontier_size,
-                )
+                window = self._frontier_window()
             goal = self.goal = self._plan(position, window)
             if goal is None:
                 self.status = "explored"
@@ -347,6 +339,13 @@ class FrontierExplorationAgent:
                 return self._explored_action()
         goal.steps += 1
         return int(self._steer(position, pose, goal, window))
+
+    def _frontier_window(self) -> MapWindow:
+        """The map's window around everything seen, with its frontiers, as this config asks."""
+        cfg = self.config
+        return frontier_window(
+            self.map, margin=1.0, close_holes=cfg.close_holes, wall_band=_WALL_BAND, min_frontier_size=cfg.min_frontier_size
+        )
 
     def _explored_action(self) -> int:
         if self.config.stop_when_explored:

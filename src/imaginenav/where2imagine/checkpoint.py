@@ -124,16 +124,22 @@ def read_checkpoint_config(path: str | os.PathLike) -> dict[str, Any]:
     return json.loads(metadata["config"])
 
 
-def check_checkpoint(path: str | os.PathLike) -> Path:
-    """The weights path of a checkpoint checked without loading its weights (its file is there, its
-    config reads and names this format, its safetensors header opens); else the
-    :class:`CheckpointError` that loading it would raise. Cheap: for checking before a long run."""
+def _weights_and_config(path: str | os.PathLike) -> tuple[Path, dict[str, Any]]:
+    """A checkpoint's weights path and its config, which must name this checkpoint format."""
     weights_path, _ = checkpoint_paths(path)
     config = read_checkpoint_config(weights_path)
     if config.get("format") != CHECKPOINT_FORMAT:
         raise CheckpointError(
             f"{weights_path} is not a Where2Imagine checkpoint (format {config.get('format')!r}, expected {CHECKPOINT_FORMAT!r})"
         )
+    return weights_path, config
+
+
+def check_checkpoint(path: str | os.PathLike) -> Path:
+    """The weights path of a checkpoint checked without loading its weights (its file is there, its
+    config reads and names this format, its safetensors header opens); else the
+    :class:`CheckpointError` that loading it would raise. Cheap: for checking before a long run."""
+    weights_path, config = _weights_and_config(path)
     from safetensors import safe_open
 
     try:
@@ -148,12 +154,7 @@ def load_checkpoint(path: str | os.PathLike, *, device: str | torch.device = "cp
     """Rebuild the model of a checkpoint, in float32 and eval mode, with its config dict."""
     from safetensors.torch import load_file
 
-    weights_path, _ = checkpoint_paths(path)
-    config = read_checkpoint_config(weights_path)
-    if config.get("format") != CHECKPOINT_FORMAT:
-        raise CheckpointError(
-            f"{weights_path} is not a Where2Imagine checkpoint (format {config.get('format')!r}, expected {CHECKPOINT_FORMAT!r})"
-        )
+    weights_path, config = _weights_and_config(path)
     try:
         tensors = load_file(str(weights_path), device="cpu")
     except Exception as exc:  # a truncated or garbled file
