@@ -197,7 +197,7 @@ def test_rooms_connected_through_doors(houses):
         graph = {rid: set() for rid in rooms}
         for door in s.doors:
             a, b = (rooms[r] for r in door.rooms)
-            assert 0.9 - 1e-6 <= door.width <= HouseConfig().open_plan_max_width + 1e-6
+            assert HouseConfig().door_width_range[0] - 1e-6 <= door.width <= HouseConfig().open_plan_max_width + 1e-6
             half = door.width / 2
             if door.axis == "x":  # wall along x at z = door.z
                 assert abs((a.zmax if abs(a.zmax - door.z) < 1e-6 else a.zmin) - door.z) < 1e-6

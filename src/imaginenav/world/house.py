@@ -69,9 +69,10 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 
-GENERATOR_VERSION = 3
+GENERATOR_VERSION = 4
 """The house generator's version, in every house's ``meta`` and every dataset's manifest: 2 added
-shape models, clutter and light; 3 HM3D-scale layouts. Raise it whenever the same seed gives
+shape models, clutter and light; 3 HM3D-scale layouts; 4 home-sized doorways (0.75-1.0 m) and
+denser clutter. Raise it whenever the same seed gives
 another house."""
 
 

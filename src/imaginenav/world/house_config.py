@@ -77,8 +77,10 @@ class HouseConfig:
     """Floor to ceiling, metres."""
     wall_thickness: float = 0.1
     """Thickness of a wall between two rooms, metres (exterior walls are half as thick)."""
-    door_width_range: tuple[float, float] = (0.9, 1.2)
-    """Clear width of a doorway, metres."""
+    door_width_range: tuple[float, float] = (0.75, 1.0)
+    """Clear width of a doorway, metres: a home's interior doors are mostly 0.7-0.8 m leaves (30-32 in),
+    a few wider; the agent (0.36 m across) passes with little to spare and sees a room through a
+    narrow gap, as in scanned homes."""
     door_height: float = 2.05
     """Height of a doorway, metres."""
     door_corner_margin: float = 0.3
@@ -105,7 +107,7 @@ class HouseConfig:
     """Add plants and chairs until at least this many HM3D goal categories are present."""
     max_layout_attempts: int = 50
     """Layouts tried before giving up on a seed."""
-    clutter_range: tuple[int, int] = (1, 4)
+    clutter_range: tuple[int, int] = (2, 6)
     """Clutter (boxes, bags, side tables, footstools, plants) tried per room after its furniture, a
     count drawn uniformly from this inclusive range; what does not fit walkably is left out."""
     chair_pulled_out_probability: float = 0.4
@@ -131,6 +133,8 @@ class HouseConfig:
             hallway_probability=0.5,
             open_plan_probability=0.0,
             closet_probability=0.0,
+            door_width_range=(0.9, 1.2),
+            clutter_range=(1, 4),
         )
 
     def validate(self) -> None:
