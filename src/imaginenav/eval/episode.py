@@ -51,7 +51,8 @@ def run_episode(job: EpisodeJob) -> dict[str, Any]:
     row: dict[str, Any] = dict(metrics)
     row["cycles"] = len(history)
     row.update(_usage(history))
-    row.update(outcome_fields(run.env, agent, metrics, events, max_steps=getattr(config.sim, "max_steps", None)))
+    # The env's own limit (NavEnv.max_steps): habitat's comes from its config, not the built-in sim's.
+    row.update(outcome_fields(run.env, agent, metrics, events, max_steps=run.env.max_steps))
     folder = job.config.get("run_folders")
     if folder:
         from imaginenav.runs.episode_report import write_episode_folder

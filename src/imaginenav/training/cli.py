@@ -80,7 +80,7 @@ def _demos(config: DemosConfig) -> int:
 
 
 def _build(config: BuildConfig) -> int:
-    from imaginenav.training.dataset import PairFilters, build_dataset, builtin_render_fn
+    from imaginenav.training.dataset import PairFilters
     from imaginenav.training.demos import iter_trajectories, read_demonstrations
 
     trajectories = list(iter_trajectories(read_demonstrations(config.demos, config.train_split).episodes))
@@ -98,9 +98,48 @@ def _build(config: BuildConfig) -> int:
         max_abs_theta_deg=None if config.max_theta_deg < 0 else config.max_theta_deg,
         min_distance=config.min_distance,
     )
-    manifest = build_dataset(
+    render_fn, close = _render_fn(config)
+    try:
+        manifest = _build_pairs(config, trajectories, render_fn, split_by_scene, filters)
+    finally:
+        close()
+    parts = ", ".join(
+        f"{name} {info['count']} pairs from {len(info.get('houses', []))} houses" for name, info in manifest["splits"].items()
+    )
+    print(f"pairs dataset T={manifest['T']} at {manifest['image_size']} px: {parts} -> {config.out}")
+    return 0
+
+
+def _render_fn(config: BuildConfig) -> tuple[Callable[..., Any], Callable[[], None]]:
+    """The frames' renderer the config names, and what closes it: the built-in world's houses, or
+    one habitat env per demonstration split (its dataset the demonstrations' episode files)."""
+    from imaginenav.training.dataset import builtin_render_fn, habitat_render_fn
+
+    if config.env == "builtin":
+        if not config.world:
+            raise ValueError("--world is needed with --env builtin (the world make root the demonstrations were recorded in)")
+        return builtin_render_fn(config.world, config.render_size), lambda: None
+    from imaginenav.compose.options import parse_options
+    from imaginenav.core.build import config_of
+    from imaginenav.envs.habitat import HabitatEnvConfig, HabitatNavEnv
+
+    options = parse_options(list(config.env_options))
+    splits = [config.train_split] + ([config.val_split] if config.val_split else [])
+    envs = [HabitatNavEnv(config_of(HabitatEnvConfig, {**options, "split": split})) for split in splits]
+
+    def close() -> None:
+        for env in envs:
+            env.close()
+
+    return habitat_render_fn(envs), close
+
+
+def _build_pairs(config: BuildConfig, trajectories: list[Any], render_fn: Any, split_by_scene: Any, filters: Any) -> Any:
+    from imaginenav.training.dataset import build_dataset
+
+    return build_dataset(
         trajectories,
-        builtin_render_fn(config.world, config.render_size),
+        render_fn,
         config.out,
         T=config.T,
         image_size=config.image_size,
@@ -112,11 +151,6 @@ def _build(config: BuildConfig) -> int:
         overwrite=config.overwrite,
         progress=config.progress,
     )
-    parts = ", ".join(
-        f"{name} {info['count']} pairs from {len(info.get('houses', []))} houses" for name, info in manifest["splits"].items()
-    )
-    print(f"pairs dataset T={manifest['T']} at {manifest['image_size']} px: {parts} -> {config.out}")
-    return 0
 
 
 def _train(config: TrainConfig) -> int:
@@ -193,7 +227,7 @@ COMMANDS: dict[str, _Command] = {
         ("world", "out"),
         {"world": ["--dataset"]},
     ),
-    "build": _Command(BuildConfig, _build, "the (I_t, P_{t+T}) pairs dataset from demonstrations", ("demos", "world", "out")),
+    "build": _Command(BuildConfig, _build, "the (I_t, P_{t+T}) pairs dataset from demonstrations", ("demos", "out")),
     "train": _Command(
         TrainConfig,
         _train,

@@ -51,7 +51,14 @@ class BuildConfig:
     demos: str | None = None
     """Demonstrations root (required)."""
     world: str | None = None
-    """The ``imaginenav world make`` root the demonstrations were recorded in; renders the frames (required)."""
+    """The ``imaginenav world make`` root the demonstrations were recorded in; renders the frames
+    (required with --env builtin)."""
+    env: Literal["builtin", "habitat"] = "builtin"
+    """Renderer of the frames: the built-in world's houses, or habitat-sim through the habitat env
+    (Habitat-Web demonstrations on MP3D: --env-opt benchmark=objectnav_mp3d, data_path=<the demos'
+    {split}/{split}.json.gz>; the env's camera, 640x480 at 79 degrees and 0.88 m by default)."""
+    env_options: tuple[str, ...] = ()
+    """habitat env options as KEY=VALUE (``envs.habitat.HabitatEnvConfig`` fields; values read as JSON where they are)."""
     train_split: str = "train"
     """Demonstration split whose houses train."""
     val_split: str = "val"

@@ -22,7 +22,8 @@ Filters (:class:`PairFilters`), applied in this order and each counted in the ma
 
 Images are rendered through ``render_fn(scene_id, position, yaw) -> View`` (any env adapter's
 ``PoseRenderer`` at one heading; :func:`render_fn_from_pose_renderers` adapts a per-scene factory,
-:func:`builtin_render_fn` the built-in world's ``envs.builtin_render.BuiltinPoseRenderer``) and
+:func:`builtin_render_fn` the built-in world's ``envs.builtin_render.BuiltinPoseRenderer``,
+:func:`habitat_render_fn` a habitat env's world-frame renderer, switching scenes) and
 resized with :func:`imaginenav.where2imagine.model.resize_rgb`. The split into train / val is BY
 HOUSE (``world.episodes.scene_basename``), never by frame.
 
@@ -78,6 +79,7 @@ __all__ = [
     "read_manifest",
     "render_fn_from_pose_renderers",
     "builtin_render_fn",
+    "habitat_render_fn",
     "PairShards",
     "epoch_order",
 ]
@@ -343,6 +345,27 @@ def builtin_render_fn(world_root: str | os.PathLike, sensor_size: int = 256) -> 
     from imaginenav.envs.builtin_render import BuiltinPoseRenderer
 
     return render_fn_from_pose_renderers(lambda scene_id: BuiltinPoseRenderer(world_root, scene_id, sensor_size))
+
+
+def habitat_render_fn(envs: Sequence[Any]) -> RenderFn:
+    """``render(scene_id, position, yaw) -> View`` over ``envs.habitat.HabitatNavEnv`` s whose splits
+    hold the demonstrations' episodes (Habitat-Web's ObjectNav files on MP3D, one env per split): the
+    scene is switched by starting an episode in it (``HabitatNavEnv.load_scene``, in the first env
+    that has it) and the frame rendered at the demonstration's *world* pose (``render_world_pose``)
+    with the env's camera."""
+    from imaginenav.world.episodes import scene_basename
+
+    scenes = [{scene_basename(str(ep.scene_id)) for ep in env.episodes} for env in envs]
+
+    def render(scene_id: str, position: np.ndarray, yaw: float) -> View:
+        name = scene_basename(scene_id)
+        for env, have in zip(envs, scenes):
+            if name in have:
+                env.load_scene(scene_id)
+                return env.render_world_pose(position, yaw, (0.0,))[0]
+        raise DatasetError(f"no habitat env given has an episode in scene {scene_id!r}")
+
+    return render
 
 
 def _inputs_hash(trajectories: Sequence[Trajectory], config: Mapping[str, Any]) -> str:

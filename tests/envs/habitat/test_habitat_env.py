@@ -14,6 +14,7 @@ import os
 import sys
 import types
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -123,6 +124,7 @@ class FakeEnv:
     stays), gps/compass as habitat's sensors, rgb rendered by the sim (so it encodes the heading)."""
 
     TABLE = {"chair": 0, "bed": 1, "tv_monitor": 4}
+    MAX_STEPS = 500
 
     def __init__(self, config=None):
         self.config = config
@@ -138,6 +140,7 @@ class FakeEnv:
         )
         other = types.SimpleNamespace(**vars(self.current_episode))
         other.episode_id, other.object_category, other.goals = 8, "chair", [_goal([2.0, 0.2, 0.0])]
+        other.scene_id = "hm3d/val/y.basis.glb"
         self.episodes = [self.current_episode, other]
         self.sim = FakeSim(self.current_episode.start_position, math.pi / 2)
         self.episode_over = False
@@ -168,7 +171,10 @@ class FakeEnv:
         return self._obs()
 
     def step(self, action):
+        # habitat's Env ends an episode at environment.max_episode_steps (habitat/core/env.py)
         self.actions.append(action)
+        if len(self.actions) >= self.MAX_STEPS:
+            self.episode_over = True
         self.sim.previous_step_collided = len(self.actions) == 2
         if action == "stop":
             self.episode_over = True
@@ -352,6 +358,59 @@ def test_render_episode_pose_sets_and_restores_the_agent(fake_habitat):
     np.testing.assert_allclose(
         views_from_observations(obs, env.camera_spec)[0].camera_to_world, views[0].camera_to_world, atol=1e-6
     )
+
+
+def test_render_world_pose_and_load_scene(fake_habitat):
+    env = HabitatNavEnv(HabitatEnvConfig(width=64, height=48, normalize_depth=True))
+    env.reset(episode_id="7")
+    agent = env._env.sim.agent
+    saved = agent.state
+    # A world pose, as a Habitat-Web demonstration's agent state: heading 45 degrees in the world.
+    view = env.render_world_pose([2.0, 0.2, -1.0], math.radians(45))[0]
+    assert agent.state is saved and int(view.rgb[0, 0, 0]) == 45  # not the episode frame's 90 + 45
+    np.testing.assert_allclose(view.camera_to_world[:3, 3], [2.0, 0.2 + 0.88, -1.0], atol=1e-6)
+    assert view.meta["source"] == "habitat render_world_pose"
+    env.load_scene("data/scene_datasets/hm3d/val/y.basis.glb")  # by base name: habitat prefixes scenes_dir
+    assert env.current_episode.episode_id == "8"
+    with pytest.raises(KeyError, match="no loaded habitat episode is in scene"):
+        env.load_scene("z.glb")
+    env.close()
+
+
+def test_where2imagine_render_fn_switches_habitat_scenes(fake_habitat):
+    from imaginenav.training.dataset import habitat_render_fn
+
+    env = HabitatNavEnv(HabitatEnvConfig(width=64, height=48, normalize_depth=True))
+    render = habitat_render_fn([env])
+    view = render("mp3d/y/y.basis.glb", np.array([0.0, 0.2, 0.0]), math.radians(-30))
+    assert env.current_episode.episode_id == "8" and int(view.rgb[0, 0, 0]) == -30 % 256
+    render("x.basis.glb", np.array([0.0, 0.2, 0.0]), 0.0)
+    assert env.current_episode.episode_id == "7"
+
+
+def test_cli_run_and_eval_on_habitat(fake_habitat, tmp_path, monkeypatch):
+    """``run`` and ``eval`` (run folders, report) with ``--env habitat`` on the stand-in habitat."""
+    import json
+
+    from imaginenav.cli import main
+
+    monkeypatch.setattr(FakeEnv, "MAX_STEPS", 40)
+    opts = ["--env", "habitat", "--env-opt", "width=64", "--env-opt", "height=48", "--env-opt", "normalize_depth=true"]
+    opts += ["--env-opt", "max_episode_steps=40"]
+    run_dir = tmp_path / "run"
+    assert main(["run", *opts, "--agent", "random", "--episode", "8", "--out", str(run_dir)]) == 0
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    assert metrics["episode_id"] == "8" and metrics["num_steps"] == 40
+    assert (run_dir / "topdown.png").is_file(), "the habitat env's own top-down map draws the picture"
+    out = tmp_path / "eval"
+    rc = main(["eval", *opts, "--methods", "random", "--run-folders", "--out", str(out), "--no-progress"])
+    assert rc == 0
+    rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
+    assert sorted(r["episode_id"] for r in rows) == ["7", "8"]
+    # The habitat env's step limit (40), not the built-in sim's 500: the random agent's STOP is the budget.
+    assert all(r["num_steps"] == 40 and r["failure_kind"] != "wrong_stop" for r in rows)
+    assert all((Path(r["run_folder"]) / "topdown.png").is_file() for r in rows)
+    assert (out / "report.html").is_file()
 
 
 # ------------------------------------------------------------------------------ real habitat

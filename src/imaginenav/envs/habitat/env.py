@@ -14,9 +14,10 @@ chair), so that 0 means "no object" in ``category`` images (``mapping.goal_id_of
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import field, make_dataclass
 from typing import Any
 
@@ -24,7 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from imaginenav.core.build import config_of
-from imaginenav.core.geometry import camera_to_world
+from imaginenav.core.geometry import camera_to_world, quat_from_yaw
 from imaginenav.core.observations import CameraSpec
 from imaginenav.core.registry import MissingDependencyError
 from imaginenav.core.types import Intrinsics, View
@@ -122,6 +123,7 @@ class HabitatNavEnv:
         self._category_lut: np.ndarray | None = None
         self._num_steps = 0
         self._collisions = 0
+        self._called_stop = False
         self._positions: list[np.ndarray] = []
         """World positions of the agent this episode (after reset and after every step)."""
 
@@ -196,6 +198,7 @@ class HabitatNavEnv:
         obs = self._env.reset()
         self._num_steps = 0
         self._collisions = 0
+        self._called_stop = False
         self._positions = [self._agent_world_position()]
         self._build_category_lut()
         return self._map(obs)
@@ -206,6 +209,7 @@ class HabitatNavEnv:
         name = to_habitat_action(action)
         obs = self._env.step(name)
         self._num_steps += 1
+        self._called_stop = self._called_stop or name == "stop"
         if name == "move_forward" and bool(getattr(self._env.sim, "previous_step_collided", False)):
             self._collisions += 1
         self._positions.append(self._agent_world_position())
@@ -234,39 +238,98 @@ class HabitatNavEnv:
         )
 
     def get_metrics(self) -> dict[str, Any]:
-        metrics = map_metrics(self._env.get_metrics())
+        metrics: dict[str, Any] = dict(map_metrics(self._env.get_metrics()))
         metrics["num_steps"] = self._num_steps
         metrics["collisions"] = self._collisions
+        # The episode's identity, as the built-in env's metrics carry it (run folders and eval rows read it).
+        ep = self._env.current_episode
+        metrics["episode_id"] = str(ep.episode_id)
+        metrics["scene_id"] = str(ep.scene_id)
+        metrics["object_category"] = str(getattr(ep, "object_category", ""))
         return metrics
+
+    def episode_record(self) -> dict[str, Any]:
+        """What the comparing report reads beside the metrics (``eval.episode.outcome_fields``):
+        the world positions so far and whether the agent called STOP."""
+        return {"positions": np.asarray(self._positions).tolist(), "called_stop": self._called_stop}
 
     def render_episode_pose(
         self, position: ArrayLike, yaw: float, heading_offsets: Sequence[float] = (0.0,), pitch: float = 0.0
     ) -> list[View]:
-        """Render the main camera at an episode-frame pose for each heading offset; the agent is restored."""
+        """Render the main camera at an episode-frame pose for each heading offset; the agent is restored.
+
+        The views are posed in the episode frame (``camera_to_world`` of the agents' frame)."""
+        ep = self._env.current_episode
+        views: list[View] = []
+        with self._agent_restored():
+            for offset in heading_offsets:
+                world, world_yaw, _ = episode_to_world(ep.start_position, ep.start_rotation, position, yaw + offset)
+                raw = self._render_at_world(world, world_yaw, pitch)
+                views.append(self._view_from_raw(raw, position, yaw + offset, pitch, offset, "habitat render_episode_pose"))
+        return views
+
+    def render_world_pose(
+        self, position: ArrayLike, yaw: float, heading_offsets: Sequence[float] = (0.0,), pitch: float = 0.0
+    ) -> list[View]:
+        """Render the main camera at a habitat *world* pose (a floor point and a heading about +y,
+        the frame of a Habitat-Web demonstration's agent states) in the loaded scene; the agent is restored.
+
+        The views are posed in habitat's world frame."""
+        views: list[View] = []
+        with self._agent_restored():
+            for offset in heading_offsets:
+                raw = self._render_at_world(np.asarray(position, dtype=float).reshape(3), yaw + offset, pitch)
+                views.append(self._view_from_raw(raw, position, yaw + offset, pitch, offset, "habitat render_world_pose"))
+        return views
+
+    def load_scene(self, scene_id: str) -> None:
+        """Make ``scene_id`` (a path, or its base name) the simulator's scene by starting the first
+        loaded episode in it: habitat-lab's ``Env.reset`` reconfigures the simulator for the episode's
+        scene (``habitat/core/env.py``: ``reset`` -> ``reconfigure`` -> ``HabitatSim.reconfigure``,
+        which reloads only when the scene changes)."""
+        from imaginenav.world.episodes import scene_basename
+
+        want = scene_basename(scene_id)
+        current = getattr(self._env, "current_episode", None)
+        if current is not None and scene_basename(str(current.scene_id)) == want and self._positions:
+            return
+        for ep in self._env.episodes:
+            if scene_basename(str(ep.scene_id)) == want:
+                self.reset(episode_id=str(ep.episode_id))
+                return
+        have = sorted({scene_basename(str(ep.scene_id)) for ep in self._env.episodes})
+        raise KeyError(f"no loaded habitat episode is in scene {scene_id!r}; scenes: {', '.join(have[:5])}")
+
+    @contextlib.contextmanager
+    def _agent_restored(self) -> Iterator[None]:
+        agent = self._env.sim.get_agent(0)
+        saved = agent.get_state()
+        try:
+            yield
+        finally:
+            agent.set_state(saved, reset_sensors=False, infer_sensor_states=False)
+
+    def _render_at_world(self, world: np.ndarray, world_yaw: float, pitch: float) -> Mapping[str, Any]:
+        """habitat-sim's raw sensor images with the agent at a world pose and its main cameras
+        ``camera_height`` above it, tilted by ``pitch`` (``habitat_sim.AgentState``,
+        ``Agent.set_state(state, reset_sensors, infer_sensor_states)``, ``Simulator.get_sensor_observations()``)."""
         import habitat_sim
         import quaternion as npq
 
-        ep = self._env.current_episode
         agent = self._env.sim.get_agent(0)
-        saved = agent.get_state()
-        main = [u for u in ("rgb", "depth", "semantic") if u in saved.sensor_states]
-        views: list[View] = []
-        try:
-            for offset in heading_offsets:
-                world, world_yaw, quat = episode_to_world(ep.start_position, ep.start_rotation, position, yaw + offset)
-                body = npq.quaternion(quat[3], quat[0], quat[1], quat[2])
-                tilt = npq.quaternion(math.cos(pitch / 2.0), math.sin(pitch / 2.0), 0.0, 0.0)
-                state = habitat_sim.AgentState(world.astype(np.float32), body)
-                camera = (world + np.array([0.0, self.config.camera_height, 0.0])).astype(np.float32)
-                state.sensor_states = {u: habitat_sim.SixDOFPose(position=camera, rotation=body * tilt) for u in main}
-                agent.set_state(state, reset_sensors=False, infer_sensor_states=False)
-                raw = self._env.sim.get_sensor_observations()
-                views.append(self._view_from_raw(raw, position, yaw + offset, pitch, offset))
-        finally:
-            agent.set_state(saved, reset_sensors=False, infer_sensor_states=False)
-        return views
+        main = [u for u in ("rgb", "depth", "semantic") if u in agent.get_state().sensor_states]
+        quat = quat_from_yaw(world_yaw)
+        body = npq.quaternion(quat[3], quat[0], quat[1], quat[2])
+        tilt = npq.quaternion(math.cos(pitch / 2.0), math.sin(pitch / 2.0), 0.0, 0.0)
+        state = habitat_sim.AgentState(np.asarray(world, dtype=np.float32), body)
+        camera = (np.asarray(world, dtype=float) + np.array([0.0, self.config.camera_height, 0.0])).astype(np.float32)
+        state.sensor_states = {u: habitat_sim.SixDOFPose(position=camera, rotation=body * tilt) for u in main}
+        agent.set_state(state, reset_sensors=False, infer_sensor_states=False)
+        return self._env.sim.get_sensor_observations()
 
-    def _view_from_raw(self, raw: Mapping[str, Any], position: ArrayLike, yaw: float, pitch: float, offset: float) -> View:
+    def _view_from_raw(
+        self, raw: Mapping[str, Any], position: ArrayLike, yaw: float, pitch: float, offset: float, source: str
+    ) -> View:
         cfg = self.config
         # Raw habitat-sim depth is metres, unclipped; rgb is RGBA.
         depth = depth_to_metres(raw["depth"], cfg.min_depth, cfg.max_depth, normalized=False)[:, :, 0]
@@ -285,13 +348,14 @@ class HabitatNavEnv:
             category=category,
             depth_range=(cfg.min_depth, cfg.max_depth),
             heading_offset=float(offset),
-            meta={"source": "habitat render_episode_pose"},
+            meta={"source": source},
         )
 
     def render_pose(
         self, position: Sequence[float], yaw: float, heading_offsets: Sequence[float] = (0.0,), pitch: float = 0.0
     ) -> list[View]:
-        """``PoseRenderer`` face: the same as ``render_episode_pose`` (agents work in the episode frame)."""
+        """``PoseRenderer`` face: the same as ``render_episode_pose`` (agents work in the episode frame;
+        ``render_world_pose`` takes habitat's world frame, as demonstrations do)."""
         return self.render_episode_pose(position, yaw, heading_offsets, pitch)
 
     # -- SceneIntrospection ---------------------------------------------------------------------
