@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from imaginenav.eval.cli import add_eval_arguments, eval_options_from_args, evaluate
+from imaginenav.eval.cli import add_eval_arguments, dry_run_estimate, eval_options_from_args, evaluate
 from imaginenav.eval.results import NONDETERMINISTIC_KEYS, load_results
 
 pytestmark = pytest.mark.gl
@@ -69,4 +69,19 @@ def test_running_again_skips_what_is_done(builtin_dataset, tmp_path):
 def test_dry_run_estimates_vlm_cost_without_calling(builtin_dataset, tmp_path):
     result = evaluate(*_args(builtin_dataset, tmp_path, "--vlm-model", "gpt-4o-mini", "--dry-run"))
     assert result["dry_run"] and result["calls"] > 0 and result["estimated_cost_usd"] > 0
+    assert result["calls"] == result["planner_calls"] + result["detector_calls"] + result["reask_calls"]
     assert not (tmp_path / "results.jsonl").exists()
+
+
+def test_dry_run_counts_every_vlm_call():
+    """The planner once per cycle, a VLM detector per cycle and per step, and the re-asks."""
+    from types import SimpleNamespace
+
+    def job(**method):
+        return SimpleNamespace(config={"method": {"agent": "imaginenav", **method}})
+
+    jobs = [job(planner="vlm", detector="semantic"), job(planner="vlm", detector="vlm"), job(planner="semantic")]
+    jobs.append(SimpleNamespace(config={"method": {"agent": "fbe", "detector": "vlm"}}))
+    est = dry_run_estimate(jobs, {"model": "gpt-4o-mini"}, cycles_per_episode=10, steps_per_episode=100, reask_share=0.1)
+    assert est["vlm_episodes"] == 3 and est["planner_calls"] == 20 and est["detector_calls"] == 2 * 110
+    assert est["reask_calls"] == 24 and est["calls"] == 264

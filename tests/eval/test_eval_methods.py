@@ -73,8 +73,12 @@ def _job_configs(*argv: str, track_given: bool = False) -> dict[str, dict]:
     }
 
 
-NEW_METHODS = {"fbe-forward": {"agent": "fbe", "detector": "semantic", "agent_options": {"sensing": "forward"}}}
-"""Methods added since (FBE under the common sensing contract)."""
+NEW_METHODS = {
+    "fbe-forward": {"agent": "fbe", "detector": "semantic", "agent_options": {"sensing": "forward"}},
+    "uniform-warp-no-pullback": {**OLD_METHODS["uniform-warp"], "proposer_options": {"pull_back": False}},
+    "imaginenav-no-pullback": {**OLD_METHODS["imaginenav"], "proposer_options": {"pull_back": False}},
+}
+"""Methods added since (FBE under the common sensing contract; the two pull-back ablations)."""
 
 
 def test_named_methods_have_their_old_json_form():

@@ -27,7 +27,7 @@ import argparse
 import dataclasses
 import json
 import logging
-from collections.abc import Collection, Mapping
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -86,6 +86,11 @@ none of (--agent fbe --planner vlm), or --agent-opt for the imaginenav agent, is
 
 EST_CYCLES_PER_EPISODE = 12
 """Planning cycles per episode assumed by the dry run's estimate (measured on the built-in world)."""
+EST_STEPS_PER_EPISODE = 250
+"""Steps per episode assumed by the dry run: a VLM detector is asked at every panorama and after
+every step (``agents.imaginenav``: each cycle's views, then the forward view while driving; FBE the same)."""
+EST_REASK_SHARE = 0.1
+"""Share of VLM replies assumed unusable and asked again once (the planner's and the detector's re-ask)."""
 
 
 @dataclass
@@ -186,18 +191,38 @@ def _vlm_options(run: RunOptions, options: EvalOptions, out: Path, workers: int)
 
 
 def dry_run_estimate(
-    num_vlm_episodes: int, vlm: dict[str, Any], cycles_per_episode: int = EST_CYCLES_PER_EPISODE
+    jobs: Sequence[Any],
+    vlm: dict[str, Any],
+    cycles_per_episode: int = EST_CYCLES_PER_EPISODE,
+    steps_per_episode: int = EST_STEPS_PER_EPISODE,
+    reask_share: float = EST_REASK_SHARE,
 ) -> dict[str, Any]:
-    """Calls, tokens and USD a VLM run would cost, before any call (one call per cycle)."""
+    """Calls, tokens and USD a VLM run would cost, before any call: every VLM call a method makes
+    (a ``vlm`` planner once per cycle, a ``vlm`` detector once per cycle and once per step), plus
+    ``reask_share`` of them asked again."""
     from imaginenav.vlm.client import VLMConfig, estimate_cost, estimate_image_tokens
 
     config = VLMConfig(**{k: v for k, v in vlm.items() if k in VLMConfig.__dataclass_fields__})
-    calls = num_vlm_episodes * cycles_per_episode
+    planner_calls = detector_calls = 0
+    vlm_episodes = 0
+    for job in jobs:
+        method = job.config["method"]
+        uses_planner = method.get("planner") == "vlm" and method.get("agent", "imaginenav") == "imaginenav"
+        uses_detector = method.get("detector") == "vlm" and method.get("agent", "imaginenav") in ("imaginenav", "fbe")
+        vlm_episodes += int(uses_planner or uses_detector)
+        planner_calls += cycles_per_episode if uses_planner else 0
+        detector_calls += cycles_per_episode + steps_per_episode if uses_detector else 0
+    first = planner_calls + detector_calls
+    reasks = int(round(first * reask_share))
+    calls = first + reasks
     # Six 256x256 tiles stitched 3x2 with label strips: about 780 x 560 pixels, plus ~350 prompt tokens.
     prompt_tokens = estimate_image_tokens(780, 560, detail=config.image_detail, model=config.model) + 350
     return {
-        "vlm_episodes": num_vlm_episodes,
+        "vlm_episodes": vlm_episodes,
         "calls": calls,
+        "planner_calls": planner_calls,
+        "detector_calls": detector_calls,
+        "reask_calls": reasks,
         "prompt_tokens_per_call": prompt_tokens,
         "estimated_cost_usd": round(estimate_cost(calls, prompt_tokens, 120, config=config), 4),
     }
@@ -271,11 +296,8 @@ def evaluate(run: RunOptions, options: EvalOptions, *, given: Collection[str] | 
     episode_ids, sampling = _choose_episodes(run, options, benchmark)
     job_configs = {name: job.to_dict() for name, job in typed_jobs.items()}
     jobs = build_jobs(job_configs, episode_ids, split=run.split, run_seed=run.seed)
-    vlm_episodes = sum(1 for j in jobs if j.config["method"].get("planner") == "vlm")
     if options.dry_run:
-        estimate = (
-            dry_run_estimate(vlm_episodes, vlm or {}) if vlm else {"vlm_episodes": 0, "calls": 0, "estimated_cost_usd": 0.0}
-        )
+        estimate = dry_run_estimate(jobs, vlm or {})
         return {"dry_run": True, "jobs": len(jobs), "methods": list(methods), **estimate}
     if options.vlm_probe:
         from imaginenav.eval.vlm_probe import probe_vlm_endpoints

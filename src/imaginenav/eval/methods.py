@@ -104,11 +104,11 @@ class MethodConfig:
         return cls(**copy.deepcopy(_from_mapping(cls, data, "a method config")))
 
 
-def _imaginenav_variant(proposer: str, synthesizer: str) -> MethodConfig:
+def _imaginenav_variant(proposer: str, synthesizer: str, proposer_options: dict[str, Any] | None = None) -> MethodConfig:
     """The ImagineNav agent with the default components but this proposer and synthesizer."""
     names: dict[str, Any] = {kind.name: kind.default for kind in COMPONENT_KINDS}
     names.update(proposer=proposer, synthesizer=synthesizer)
-    return MethodConfig(agent="imaginenav", **names)
+    return MethodConfig(agent="imaginenav", proposer_options=proposer_options, **names)
 
 
 BASE_METHODS: dict[str, MethodConfig] = {
@@ -120,6 +120,10 @@ BASE_METHODS: dict[str, MethodConfig] = {
     "imaginenav-oracle": _imaginenav_variant("where2imagine", "oracle"),
     "uniform-warp": _imaginenav_variant("uniform", "warp"),
     "imaginenav": _imaginenav_variant("where2imagine", "warp"),
+    # Ours, not the paper's: every proposer pulls a proposal back to where its view's depth shows free
+    # space (proposers.common.pull_back_to_free). These rows measure the methods without it.
+    "uniform-warp-no-pullback": _imaginenav_variant("uniform", "warp", {"pull_back": False}),
+    "imaginenav-no-pullback": _imaginenav_variant("where2imagine", "warp", {"pull_back": False}),
 }
 TABLE1_METHODS = ("random", "fbe", "imaginenav", "imaginenav-oracle")
 TABLE2_METHODS = ("no-imagination", "uniform-oracle", "imaginenav-oracle", "uniform-warp", "imaginenav")

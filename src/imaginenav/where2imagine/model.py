@@ -36,7 +36,12 @@ __all__ = [
 ]
 
 BACKBONES = ("resnet18", "resnet34", "mobilenet_v3_small")
-"""Backbones for the paper's table-4 comparison; all built with ``weights=None`` (from scratch)."""
+"""Backbones this project trains, all from scratch (``weights=None``). Not the paper's table 4: its
+rows are ResNet-18 and ViT each trained from scratch (TFS) and fine-tuned from pretrained weights
+(FT), and DINOv2 and MAE frozen under a five-layer MLP; ResNet-18 from scratch is its best row (and
+ours). The FT, DINOv2 and MAE rows need pretrained weights this project cannot fetch, and a ViT is
+not offered. ResNet-34 and MobileNet-v3-small are our own from-scratch alternatives (a size and a
+speed comparison), not rows of that table."""
 
 DEFAULT_INPUT_SIZE = 128
 """Square input side in pixels. The shipped checkpoint uses 128 (or less) to stay fast on a CPU."""

@@ -51,7 +51,11 @@ _AGENT = "habitat.simulator.agents.main_agent"
 
 @dataclass
 class HabitatEnvConfig:
-    """An ObjectNav evaluation in habitat-lab 3.0 (defaults: the ObjectNav-challenge-2023 setup)."""
+    """An ObjectNav evaluation in habitat-lab 3.0. Defaults: habitat-lab's ObjectNav body
+    (``config/benchmark/nav/objectnav/objectnav_hm3d.yaml``: camera 0.88 m, HFOV 79 deg, 640x480,
+    depth 0.5-5 m, 30 deg turns, radius 0.18 m, 500 steps) on HM3D v1, the paper's benchmark. That is
+    the ObjectNav challenge 2022's agent; the 2023 challenge used the Stretch body (HFOV 42 deg,
+    camera 1.31 m), which the paper does not."""
 
     benchmark: str = "hm3d_v2"
     """'hm3d_v2' (HM3D-Semantics v0.2 ObjectNav) or 'hssd' (HSSD-hab ObjectNav)."""
