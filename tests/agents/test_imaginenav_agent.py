@@ -283,7 +283,7 @@ def _rig_obs(size: int = 16, depth: float = 5.0) -> dict:
     return obs
 
 
-def test_agent_uses_the_declared_capabilities_of_its_components():
+def test_agent_uses_the_declared_capabilities_of_its_components(caplog):
     """Proposals say which were pulled back (the cycle record copies it), imagination goes through
     ``imagine_batch`` (the Protocol's default for a synthesizer that only has ``imagine``), and the
     controller's ``status`` is what the cycle records; the agent keeps ``history`` and ``events``."""
@@ -353,7 +353,9 @@ def test_agent_uses_the_declared_capabilities_of_its_components():
     assert isinstance(agent, RecordsHistory) and isinstance(synthesizer, ViewSynthesizer)
     agent.reset()
     assert agent.act(_rig_obs()) == 1
-    agent.act(_rig_obs())  # the controller is done: the next cycle starts
+    with caplog.at_level("INFO", logger="imaginenav.agents.imaginenav"):
+        agent.act(_rig_obs())  # the controller is done: the next cycle starts
+    assert "the controller ended the sub-goal reached after 1 steps" in caplog.text
     first = agent.history[0]
     assert synthesizer.calls >= 6 and planner.seen == [20, 10, 20, 10, 20, 10]
     assert [p["pulled_back"] for p in first.proposals] == [False, True] * 3

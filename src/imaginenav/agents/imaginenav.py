@@ -247,6 +247,7 @@ class ImagineNavAgent:
                     yield from self._approach(obs, target, detections, views_now)
                     return
             record.controller = {"status": self.controller.status, "steps": self._steps - steps_before}
+            logger.info("cycle %d: the controller ended the sub-goal %s after %d steps", cycle, *record.controller.values())
             if self._steps == steps_before:
                 # The controller could not take a single step toward it (no path on its map): do not
                 # offer that waypoint again, or the next cycle, seeing the same views, would choose it again.
