@@ -236,7 +236,7 @@ def test_bad_input_is_one_line_and_exit_2_and_writes_nothing_outside(argv, expec
         (["eval", "--methods", "imaginenav", "--planner", "semantic"], "--planner: --methods names"),
         (["eval", "--methods", "random,fbe", "--proposer-opt", "margin=1"], "--proposer-opt: none of the methods"),
         (["run", "--agent", "fbe", "--planner", "vlm"], "--planner: agent 'fbe' has no planner"),
-        (["run", "--agent-opt", "map_size=3"], "the imaginenav agent takes no --agent-opt"),
+        (["run", "--agent-opt", "map_size=3"], "unknown option(s) ['map_size'] for the imaginenav agent (--agent-opt)"),
     ],
     ids=[
         "plugin-not-a-component",

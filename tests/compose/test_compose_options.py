@@ -103,6 +103,19 @@ def test_agent_flag_chooses_the_agent_and_only_the_components_it_uses():
     assert fbe.run_name("3") == "val_ep3_fbe_s0"
     default = run_options_from_args(parser.parse_args([])).run_config()
     assert default.agent_name == "imaginenav" and default.proposer is not None
+    assert default.agent.revisit_radius == 0.75 and default.agent.approach_distance == 0.8
     assert default.run_name("3") == "val_ep3_where2imagine-warp-semantic-geometric_s0"
     with pytest.raises(KeyError, match="unknown agent 'nope'"):
         run_options_from_args(parser.parse_args(["--agent", "nope"]))
+
+
+def test_agent_opt_sets_the_imaginenav_switches_of_ours():
+    """The revisit filter and the approach rule are ours (the paper is silent): --agent-opt turns them."""
+    parser = argparse.ArgumentParser()
+    add_run_arguments(parser)
+    argv = ["--agent-opt", "revisit_radius=0", "--agent-opt", "approach_distance=1.0", "--panorama", "turn"]
+    config = run_options_from_args(parser.parse_args(argv)).run_config()
+    assert config.agent.revisit_radius == 0 and config.agent.approach_distance == 1.0 and config.agent.panorama == "turn"
+    assert config.agent_options == {}, "the switches live in the typed loop config, recorded in run.json"
+    with pytest.raises(ValueError, match=r"unknown option\(s\) \['imagine'\] for the imaginenav agent"):
+        run_options_from_args(parser.parse_args(["--agent-opt", "imagine=false"])).run_config()

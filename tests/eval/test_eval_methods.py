@@ -196,6 +196,15 @@ def test_component_options_override_every_method_that_has_the_kind_and_change_it
     assert vlm["imaginenav-vlm"]["method"]["planner_options"] == {"cache_dir": "outputs/eval/vlm_cache", "model": "other", "x": 1}
 
 
+def test_agent_opt_switches_reach_the_imaginenav_methods_loop():
+    jobs = _job_configs("--methods", "imaginenav,uniform-warp-no-pullback", "--agent-opt", "revisit_radius=0")
+    for name, config in jobs.items():
+        assert config["method"]["agent_options"] == {"revisit_radius": 0}, name
+        run = JobConfig.from_dict(config).run_config(split="val", seed=0)
+        assert run.agent.revisit_radius == 0 and run.agent_options == {}, name
+    assert jobs["uniform-warp-no-pullback"]["method"]["proposer_options"] == {"pull_back": False}
+
+
 @pytest.mark.parametrize(
     ("argv", "flag"),
     [

@@ -13,10 +13,11 @@ from typing import Any
 
 from imaginenav.agents.imaginenav import ImagineNavAgentConfig
 from imaginenav.compose.registry import component_kind
+from imaginenav.core.build import check_option_names
 from imaginenav.core.errors import OptionError
 from imaginenav.world.config import SensorConfig, SimConfig
 
-__all__ = ["ComponentSpec", "RunConfig", "default_sim", "sim_for", "default_spec"]
+__all__ = ["ComponentSpec", "RunConfig", "default_sim", "sim_for", "default_spec", "AGENT_SWITCHES", "imaginenav_config_for"]
 
 
 @dataclass
@@ -60,6 +61,31 @@ def sim_for(*, resolution: Sequence[int] | None = None, panorama: str = "rig", m
     if max_steps is not None:
         sim.max_steps = int(max_steps)
     return sim
+
+
+AGENT_SWITCHES = (
+    "approach_distance",
+    "stop_tolerance",
+    "max_approach_attempts",
+    "min_waypoint_distance",
+    "revisit_radius",
+    "revisit_memory",
+    "max_cycles",
+)
+"""The ImagineNav agent's fields that ``--agent-opt KEY=VALUE`` sets: our choices where the paper is
+silent (the approach rule: ``approach_distance``, ``stop_tolerance``, ``max_approach_attempts``;
+the revisit filter: ``revisit_radius`` (0: off), ``revisit_memory``; the near-waypoint filter) and the
+cycle limit. The rest of its loop is set by ``--panorama``, the components and the env."""
+
+
+def imaginenav_config_for(
+    *, panorama: str = "rig", record_images: bool = True, switches: dict[str, Any] | None = None
+) -> ImagineNavAgentConfig:
+    """The ImagineNav agent's loop config: ``panorama``, ``record_images`` and the
+    :data:`AGENT_SWITCHES` given (another key is an ``UnknownOptionError`` naming them)."""
+    switches = dict(switches or {})
+    check_option_names(switches, AGENT_SWITCHES, "the imaginenav agent (--agent-opt)")
+    return ImagineNavAgentConfig(panorama=panorama, record_images=record_images, **switches)
 
 
 @dataclass

@@ -14,8 +14,7 @@ from collections.abc import Collection
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from imaginenav.agents.imaginenav import ImagineNavAgentConfig
-from imaginenav.compose.config import ComponentSpec, RunConfig, sim_for
+from imaginenav.compose.config import ComponentSpec, RunConfig, imaginenav_config_for, sim_for
 from imaginenav.compose.registry import AGENT_COMPONENTS, AGENTS, COMPONENT_KINDS, ENVS, component_kind
 from imaginenav.core.errors import InputError, OptionError
 from imaginenav.core.flags import add_dataclass_arguments, dataclass_from_args
@@ -74,7 +73,8 @@ class RunOptions:
     component_options: dict[str, dict[str, Any]] = field(default_factory=dict)
     """Each component's options by kind (--proposer-opt KEY=VALUE, ..., repeatable)."""
     agent_options: dict[str, Any] = field(default_factory=dict)
-    """Options of an agent other than ImagineNav (--agent-opt KEY=VALUE, repeatable)."""
+    """The agent's options (--agent-opt KEY=VALUE, repeatable); for ImagineNav its switches
+    (``compose.config.AGENT_SWITCHES``: revisit_radius=0 turns the revisit filter off, ...)."""
 
     def uses_component(self, kind: str) -> bool:
         """Whether the chosen agent uses component kind ``kind``."""
@@ -100,6 +100,7 @@ class RunOptions:
     def run_config(self) -> RunConfig:
         """The ImagineNav run these options describe (the ``--vlm-*`` flags go to every ``vlm`` component)."""
         vlm = self.vlm_client_options()
+        imaginenav = self.agent == "imaginenav"  # its --agent-opt are switches of its typed loop config
         specs: dict[str, Any] = {}
         for kind in COMPONENT_KINDS:
             if not self.uses_component(kind.name):
@@ -115,9 +116,9 @@ class RunOptions:
             dataset_root=self.dataset,
             split=self.split,
             sim=sim_for(resolution=self.resolution, panorama=self.panorama, max_steps=self.max_steps),
-            agent=ImagineNavAgentConfig(panorama=self.panorama),
+            agent=imaginenav_config_for(panorama=self.panorama, switches=self.agent_options if imaginenav else None),
             agent_name=self.agent,
-            agent_options=dict(self.agent_options),
+            agent_options={} if imaginenav else dict(self.agent_options),
             seed=self.seed,
             **specs,
         )
@@ -178,7 +179,12 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     """The flags of :class:`RunOptions`, ``--env-opt`` and ``--<kind>-opt`` (repeatable ``KEY=VALUE``)."""
     add_dataclass_arguments(parser, RunOptions)
     parser.add_argument("--env-opt", action="append", metavar="KEY=VALUE", help="env adapter option (repeatable)")
-    parser.add_argument("--agent-opt", action="append", metavar="KEY=VALUE", help="option of a non-ImagineNav agent (repeatable)")
+    parser.add_argument(
+        "--agent-opt",
+        action="append",
+        metavar="KEY=VALUE",
+        help="option of the agent (repeatable); imaginenav: one of its switches (revisit_radius, approach_distance, ...)",
+    )
     for kind in COMPONENT_KINDS:
         parser.add_argument(f"--{kind.name}-opt", action="append", metavar="KEY=VALUE", help=f"{kind.name} option (repeatable)")
 
@@ -220,8 +226,8 @@ def given_run_options(options: RunOptions, given: Collection[str] | None = None)
 
 def check_flags_used(options: RunOptions, given: Collection[str] | None = None) -> None:
     """Refuse, naming the flag, what the chosen agent would not use: a component kind it has none
-    of (``--agent fbe --planner vlm``) or ``--agent-opt`` for the ImagineNav agent (whose loop is set by
-    ``--panorama`` and the component flags)."""
+    of (``--agent fbe --planner vlm``) or an ``--agent-opt`` the ImagineNav agent has no switch for
+    (``compose.config.AGENT_SWITCHES``; the rest of its loop is set by ``--panorama`` and the components)."""
     fields = given_run_options(options, given)
     kinds = [kind.name for kind in COMPONENT_KINDS if options.uses_component(kind.name)]
     for kind in COMPONENT_KINDS:
@@ -234,7 +240,4 @@ def check_flags_used(options: RunOptions, given: Collection[str] | None = None) 
                     f"leave {flag} out"
                 )
     if options.agent == "imaginenav" and options.agent_options:
-        raise UnusedFlagError(
-            f"--agent-opt {sorted(options.agent_options)}: the imaginenav agent takes no --agent-opt (it is set by "
-            "--panorama and the component flags); --agent-opt is for --agent fbe, random or a package.module:Class"
-        )
+        imaginenav_config_for(switches=options.agent_options)  # only its switches: another key is refused, naming them

@@ -73,7 +73,8 @@ with --methods or --table (each method names its agent and components):
                  components); leave --methods/--table out to evaluate the one method the flags make
   --<kind>-opt KEY=VALUE, --agent-opt KEY=VALUE
                  overrides: merged into the options of every method that has that kind (--agent-opt:
-                 every method whose agent is not imaginenav), recorded in each job's config (so a
+                 every method whose agent is not imaginenav, and the imaginenav ones when every key
+                 is one of its switches: revisit_radius, approach_distance, ...), recorded in each job's config (so a
                  resume against other options is refused); refused when no method has that kind, and
                  an option a method's component does not take is one error (naming the method, the
                  unknown keys and the known ones) before any job runs
@@ -82,7 +83,7 @@ with --methods or --table (each method names its agent and components):
   --vlm-base-url, --vlm-model, --vlm-api-key-env
                  add a <name>-vlm variant of each ImagineNav method, whose planner gets them
 without --methods/--table: one method from the component flags; a flag for a kind the --agent has
-none of (--agent fbe --planner vlm), or --agent-opt for the imaginenav agent, is refused"""
+none of (--agent fbe --planner vlm), or an --agent-opt the imaginenav agent has no switch for, is refused"""
 
 EST_CYCLES_PER_EPISODE = 12
 """Planning cycles per episode assumed by the dry run's estimate (measured on the built-in world)."""
@@ -153,7 +154,7 @@ def _custom_method(run: RunOptions) -> dict[str, MethodConfig]:
     if run.agent != "imaginenav":
         method = MethodConfig(agent=run.agent, agent_options=dict(run.agent_options) or None, **fields)
         return {run.agent.split(":")[-1]: method}
-    method = MethodConfig(agent="imaginenav", **fields)
+    method = MethodConfig(agent="imaginenav", agent_options=dict(run.agent_options) or None, **fields)
     name = "-".join(str(fields[k]).split(":")[-1] for k in ("proposer", "synthesizer", "planner", "controller"))
     return {name: method}
 

@@ -33,8 +33,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from imaginenav.agents.imaginenav import ImagineNavAgentConfig
-from imaginenav.compose.config import ComponentSpec, RunConfig, sim_for
+from imaginenav.compose.config import AGENT_SWITCHES, ComponentSpec, RunConfig, imaginenav_config_for, sim_for
 from imaginenav.compose.options import UnusedFlagError
 from imaginenav.compose.registry import COMPONENT_KINDS, component_kind
 from imaginenav.core.errors import OptionError, UnknownOptionError
@@ -159,7 +158,7 @@ def override_options(
 ) -> dict[str, MethodConfig]:
     """``methods`` with ``component_options[kind]`` merged into the options of every method that has
     a component of that kind, and ``agent_options`` into those of every method whose agent is not
-    ImagineNav (the given keys win). Options that no method takes are refused, naming the flag
+    ImagineNav, and of the ImagineNav ones where every key is one of its switches (the given keys win). Options that no method takes are refused, naming the flag
     (``--planner-opt`` for ``--methods random,fbe``), rather than dropped."""
     out = dict(methods)
     for kind, options in (component_options or {}).items():
@@ -173,11 +172,13 @@ def override_options(
             change: dict[str, Any] = {f"{kind}_options": merged}
             out[name] = dataclasses.replace(out[name], **change)
     if agent_options:
-        takers = [name for name, m in out.items() if m.agent != "imaginenav"]
+        # ImagineNav methods take the keys that are its switches (compose.config.AGENT_SWITCHES); other agents all.
+        switches = set(AGENT_SWITCHES)
+        takers = [name for name, m in out.items() if m.agent != "imaginenav" or set(agent_options) <= switches]
         if not takers:
             raise UnusedFlagError(
-                f"--agent-opt: the methods ({', '.join(out)}) all use the imaginenav agent, which takes no --agent-opt; "
-                "leave it out"
+                f"--agent-opt {sorted(agent_options)}: the methods ({', '.join(out)}) all use the imaginenav agent, "
+                f"whose --agent-opt are its switches {sorted(switches)}"
             )
         for name in takers:
             merged = {**(out[name].agent_options or {}), **copy.deepcopy(dict(agent_options))}
@@ -240,15 +241,20 @@ class JobConfig:
     def run_config(self, *, split: str, seed: int) -> RunConfig:
         """The run config of one episode of this job (its split and seed are the job's)."""
         specs: dict[str, Any] = {kind.name: self.method.component(kind.name) for kind in COMPONENT_KINDS}
+        imaginenav = self.method.agent == "imaginenav"  # its agent_options are switches of its loop config
         return RunConfig(
             env=self.env,
             env_options=copy.deepcopy(self.env_options),
             dataset_root=self.dataset_root,
             split=split,
             sim=sim_for(resolution=self.resolution, panorama=self.panorama, max_steps=self.max_steps),
-            agent=ImagineNavAgentConfig(panorama=self.panorama, record_images=bool(self.run_folders)),
+            agent=imaginenav_config_for(
+                panorama=self.panorama,
+                record_images=bool(self.run_folders),
+                switches=self.method.agent_options if imaginenav else None,
+            ),
             agent_name=self.method.agent,
-            agent_options=dict(self.method.agent_options or {}),
+            agent_options={} if imaginenav else dict(self.method.agent_options or {}),
             seed=seed,
             **specs,
         )

@@ -25,7 +25,8 @@ from imaginenav.envs.habitat.config import (
 S = "habitat.simulator.agents.main_agent"
 
 
-def test_default_overrides_are_the_objectnav_challenge_setup():
+def test_default_overrides_are_habitats_objectnav_body_on_hm3d_v1():
+    """objectnav_hm3d.yaml's body (habitat-lab 0.3.x) on the paper's HM3D v1 episodes."""
     overrides = set(build_overrides(HabitatEnvConfig()))
     expected = {
         f"{S}.sim_sensors.rgb_sensor.width=640",
@@ -47,7 +48,7 @@ def test_default_overrides_are_the_objectnav_challenge_setup():
         "habitat.environment.max_episode_steps=500",
         "habitat.environment.iterator_options.shuffle=False",
         "habitat.dataset.split='val'",
-        "habitat.dataset.data_path='data/datasets/objectnav/hm3d/v2/{split}/{split}.json.gz'",
+        "habitat.dataset.data_path='data/datasets/objectnav/hm3d/v1/{split}/{split}.json.gz'",
         "habitat.dataset.scenes_dir='data/scene_datasets/'",
         "habitat.dataset.content_scenes=['*']",
         "habitat.seed=100",
@@ -55,6 +56,23 @@ def test_default_overrides_are_the_objectnav_challenge_setup():
     assert expected <= overrides, expected - overrides
     assert not any("semantic_sensor" in o or o.startswith("habitat.simulator.scene_dataset=") for o in overrides)
     assert benchmark_config_path(HabitatEnvConfig()) == "benchmark/nav/objectnav/objectnav_hm3d.yaml"
+    assert HabitatEnvConfig().benchmark == "objectnav_hm3d_v1"
+
+
+@pytest.mark.parametrize(
+    ("name", "data_path", "yaml"),
+    [
+        ("objectnav_hm3d_v1", "data/datasets/objectnav/hm3d/v1/{split}/{split}.json.gz", "objectnav_hm3d.yaml"),
+        ("objectnav_hm3d_v2", "data/datasets/objectnav/hm3d/v2/{split}/{split}.json.gz", "objectnav_hm3d.yaml"),
+        ("objectnav_hssd-hab", "data/datasets/objectnav/hssd-hab/{split}/{split}.json.gz", "objectnav_hssd-hab.yaml"),
+        ("objectnav_mp3d", "data/datasets/objectnav/mp3d/v1/{split}/{split}.json.gz", "objectnav_mp3d.yaml"),
+        ("hm3d_v2", "data/datasets/objectnav/hm3d/v2/{split}/{split}.json.gz", "objectnav_hm3d.yaml"),
+    ],
+)
+def test_benchmarks_are_named_by_habitats_datasets(name, data_path, yaml):
+    cfg = HabitatEnvConfig(benchmark=name)
+    assert f"habitat.dataset.data_path='{data_path}'" in build_overrides(cfg)
+    assert benchmark_config_path(cfg) == f"benchmark/nav/objectnav/{yaml}"
 
 
 def test_hssd_and_semantic_and_user_paths():
@@ -63,11 +81,16 @@ def test_hssd_and_semantic_and_user_paths():
     assert "habitat.simulator.scene_dataset='data/scene_datasets/hssd-hab/hssd-hab.scene_dataset_config.json'" in overrides
     assert "habitat.dataset.data_path='/data/hssd/{split}.json.gz'" in overrides
     assert "habitat.dataset.scenes_dir='data/scene_datasets/hssd-hab/scenes'" in overrides
-    assert f"{S}.sim_sensors.semantic_sensor.hfov=79" in overrides
-    assert benchmark_config_path(cfg) == "benchmark/nav/objectnav/objectnav_hssd-hab_with_semantic.yaml"
+    # habitat-lab 0.3.x's *_with_semantic.yaml agents have no rgb/depth: start from the rgbd one and
+    # add the semantic sensor as a structured sensor, never by an override of a key that is not there.
+    assert not any("semantic_sensor" in o for o in overrides)
+    assert benchmark_config_path(cfg) == "benchmark/nav/objectnav/objectnav_hssd-hab.yaml"
+    assert [(s["name"], s["uuid"]) for s in extra_sensor_specs(cfg)] == [("semantic_sensor", "semantic")]
     hm3d_sem = HabitatEnvConfig(semantic=True, scenes_dir="/mnt/scenes", extra_overrides=("habitat.seed=7",))
     o = build_overrides(hm3d_sem)
-    assert "habitat.simulator.scene_dataset='data/scene_datasets/hm3d_v0.2/hm3d_annotated_basis.scene_dataset_config.json'" in o
+    assert "habitat.simulator.scene_dataset='data/scene_datasets/hm3d/hm3d_annotated_basis.scene_dataset_config.json'" in o
+    v2 = build_overrides(HabitatEnvConfig(benchmark="objectnav_hm3d_v2", semantic=True))
+    assert "habitat.simulator.scene_dataset='data/scene_datasets/hm3d_v0.2/hm3d_annotated_basis.scene_dataset_config.json'" in v2
     assert "habitat.dataset.scenes_dir='/mnt/scenes'" in o and o[-1] == "habitat.seed=7"
 
 
@@ -84,12 +107,12 @@ def test_six_camera_rig_adds_turned_sensors():
     assert depth["type"] == "HabitatSimDepthSensor" and depth["normalize_depth"] is False and depth["max_depth"] == 5.0
     assert extra_sensor_specs(HabitatEnvConfig()) == []
     sem = extra_sensor_specs(HabitatEnvConfig(rig_headings_deg=(0, 180), semantic=True))
-    assert [s["uuid"] for s in sem] == ["rgb_1", "depth_1", "semantic_1"]
+    assert [s["uuid"] for s in sem] == ["semantic", "rgb_1", "depth_1", "semantic_1"]
 
 
 def test_bad_configs_are_refused():
     with pytest.raises(ValueError, match="benchmark must be one of"):
-        HabitatEnvConfig(benchmark="mp3d")
+        HabitatEnvConfig(benchmark="gibson")
     with pytest.raises(ValueError, match="start with 0"):
         HabitatEnvConfig(rig_headings_deg=(60, 120))
     with pytest.raises(ValueError, match="whole number"):
@@ -209,14 +232,13 @@ def _benchmark_like_config():
         sim_sensors={
             "rgb_sensor": HabitatSimRGBSensorConfig(),
             "depth_sensor": HabitatSimDepthSensorConfig(),
-            "semantic_sensor": HabitatSimSemanticSensorConfig(),
         }
     )
     omegaconf.OmegaConf.set_struct(cfg, True)
     return omegaconf, cfg
 
 
-@pytest.mark.parametrize("benchmark", ["hm3d_v2", "hssd"])
+@pytest.mark.parametrize("benchmark", ["objectnav_hm3d_v1", "objectnav_hm3d_v2", "objectnav_hssd-hab"])
 def test_overrides_parse_with_hydra_and_fit_habitats_types(benchmark):
     omegaconf, cfg = _benchmark_like_config()
     parser_mod = pytest.importorskip("hydra.core.override_parser.overrides_parser", reason="pip install hydra-core")
@@ -257,3 +279,4 @@ def test_rig_sensors_are_accepted_into_sim_sensors_with_their_uuid():
     assert sensors.depth_2_sensor.normalize_depth is False
     assert list(sensors.rgb_1_sensor.orientation) == pytest.approx([0.0, math.radians(60), 0.0])
     assert sensors.semantic_1_sensor.uuid == "semantic_1"
+    assert sensors.semantic_sensor.uuid == "semantic" and sensors.semantic_sensor.type == "HabitatSimSemanticSensor"

@@ -1,8 +1,8 @@
 """HabitatNavEnv: its wiring against a stand-in for habitat-lab's API, and for real where habitat is installed.
 
 The real-habitat test needs habitat-sim/habitat-lab 0.3.x (conda, Python 3.9/3.10) and ObjectNav data:
-set IMAGINENAV_HABITAT_DATA to a folder holding ``data/datasets/objectnav/hm3d/v2/val`` and
-``data/scene_datasets/hm3d_v0.2`` (see docs/backends.md).
+set IMAGINENAV_HABITAT_DATA to a folder holding ``data/datasets/objectnav/hm3d/v1/val`` and
+``data/scene_datasets/hm3d`` (the paper's HM3D v1; see docs/backends.md).
 """
 
 from __future__ import annotations
@@ -416,10 +416,8 @@ def test_cli_run_and_eval_on_habitat(fake_habitat, tmp_path, monkeypatch):
 # ------------------------------------------------------------------------------ real habitat
 def _habitat_data_root() -> str:
     root = os.environ.get("IMAGINENAV_HABITAT_DATA")
-    if not root or not os.path.isdir(os.path.join(root, "data", "datasets", "objectnav", "hm3d", "v2", "val")):
-        pytest.skip(
-            "set IMAGINENAV_HABITAT_DATA to a folder with data/datasets/objectnav/hm3d/v2/val and data/scene_datasets/hm3d_v0.2"
-        )
+    if not root or not os.path.isdir(os.path.join(root, "data", "datasets", "objectnav", "hm3d", "v1", "val")):
+        pytest.skip("set IMAGINENAV_HABITAT_DATA to a folder with data/datasets/objectnav/hm3d/v1/val and data/scene_datasets/hm3d")
     return root
 
 

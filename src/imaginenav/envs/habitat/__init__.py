@@ -1,4 +1,4 @@
-"""habitat-lab 3.0 adapter: ObjectNav on HM3D v2 / HSSD behind our ``NavEnv`` API.
+"""habitat-lab 0.3 (Habitat 3.0) adapter: ObjectNav on HM3D v1 (the paper's), HM3D v2, HSSD or MP3D behind our ``NavEnv`` API.
 
 ``config`` and ``mapping`` are pure Python (no habitat needed); ``env.HabitatNavEnv`` imports
 habitat-lab and habitat-sim when constructed; ``agent.HabitatAgentWrapper`` runs our agents in

@@ -5,7 +5,7 @@
 ``habitat.simulator.agents.main_agent.sim_sensors.rgb_sensor.width``, ``habitat.dataset.data_path``,
 ``habitat.environment.max_episode_steps``, ``habitat.simulator.habitat_sim_v0.allow_sliding``, ...),
 and ``extra_sensor_specs(cfg)`` the extra simulator sensors of a camera rig (``rgb_k`` / ``depth_k``
-turned by the rig's heading offsets, and ``semantic``) that ``envs.habitat.env`` adds to
+turned by the rig's heading offsets, and the ``semantic`` sensors) that ``envs.habitat.env`` adds to
 ``sim_sensors`` as structured configs (a plain override cannot add a new typed sensor node).
 Everything here is pure Python and tested without habitat.
 """
@@ -19,6 +19,7 @@ from typing import Any
 __all__ = [
     "HabitatEnvConfig",
     "BENCHMARKS",
+    "BENCHMARK_ALIASES",
     "benchmark_config_path",
     "override_dict",
     "flatten_overrides",
@@ -26,25 +27,66 @@ __all__ = [
     "extra_sensor_specs",
 ]
 
+_HM3D_ROBOT = "benchmark/nav/objectnav/objectnav_hm3d.yaml"
+"""habitat-lab 0.3.x ``habitat-lab/habitat/config/benchmark/nav/objectnav/objectnav_hm3d.yaml``: the
+ObjectNav body (rgbd_agent: rgb + depth 640x480, HFOV 79, camera at 0.88 m, depth 0.5-5 m; agent
+height 0.88 m, radius 0.18 m; 30 degree turns; 500 steps; no sliding) and
+``dataset/objectnav/hm3d.yaml`` (``ObjectNav-v1``, ``data/datasets/objectnav/hm3d/v1/{split}/{split}.json.gz``)."""
+
 BENCHMARKS: dict[str, dict[str, str | None]] = {
-    # habitat-lab's benchmark yaml, its episode file layout and scene folder (relative to the data root).
-    "hm3d_v2": {
-        "config": "benchmark/nav/objectnav/objectnav_hm3d.yaml",
-        "semantic_config": "benchmark/nav/objectnav/objectnav_hm3d_v2_rgbd_with_semantic.yaml",
+    # Named by habitat's dataset names (DATASETS.md: objectnav_hm3d_v1.zip, objectnav_hm3d_v2.zip, ...).
+    # Every entry starts from the benchmark yaml with the rgbd agent; the semantic sensor, where asked
+    # for, is added as a structured sensor (envs.habitat.env), since habitat-lab 0.3.x's
+    # *_with_semantic.yaml benchmarks replace the rgbd agent by a semantic-only one.
+    "objectnav_hm3d_v1": {
+        # The paper's: HM3D-Semantics v0.1, "80 training and 20 validation scenes", 2,000 val episodes
+        # (the ObjectNav challenge 2022 dataset).
+        "config": _HM3D_ROBOT,
+        "data_path": "data/datasets/objectnav/hm3d/v1/{split}/{split}.json.gz",
+        "scenes_dir": "data/scene_datasets/",
+        "scene_dataset": None,
+        "semantic_scene_dataset": "data/scene_datasets/hm3d/hm3d_annotated_basis.scene_dataset_config.json",
+        "about": "HM3D-Semantics v0.1 ObjectNav (the paper's): 80 train / 20 val scenes, 2,000 val episodes",
+    },
+    "objectnav_hm3d_v2": {
+        # HM3D-Semantics v0.2 (36 val scenes); the same yaml, its episodes under hm3d/v2.
+        "config": _HM3D_ROBOT,
         "data_path": "data/datasets/objectnav/hm3d/v2/{split}/{split}.json.gz",
         "scenes_dir": "data/scene_datasets/",
         "scene_dataset": None,
         "semantic_scene_dataset": "data/scene_datasets/hm3d_v0.2/hm3d_annotated_basis.scene_dataset_config.json",
+        "about": "HM3D-Semantics v0.2 ObjectNav: 36 val scenes (not the paper's split)",
     },
-    "hssd": {
+    "objectnav_hssd-hab": {
+        # habitat-lab 0.3.x benchmark/nav/objectnav/objectnav_hssd-hab.yaml and dataset/objectnav/hssd-hab.yaml.
         "config": "benchmark/nav/objectnav/objectnav_hssd-hab.yaml",
-        "semantic_config": "benchmark/nav/objectnav/objectnav_hssd-hab_with_semantic.yaml",
         "data_path": "data/datasets/objectnav/hssd-hab/{split}/{split}.json.gz",
         "scenes_dir": "data/scene_datasets/hssd-hab/scenes",
         "scene_dataset": "data/scene_datasets/hssd-hab/hssd-hab.scene_dataset_config.json",
         "semantic_scene_dataset": "data/scene_datasets/hssd-hab/hssd-hab.scene_dataset_config.json",
+        "about": "HSSD-hab ObjectNav (synthetic scenes), the same body",
+    },
+    "objectnav_mp3d": {
+        # habitat-lab 0.3.x benchmark/nav/objectnav/objectnav_mp3d.yaml (the same body) and
+        # dataset/objectnav/mp3d.yaml; Habitat-Web's human demonstrations are ObjectNav-v1 files on
+        # these scenes (give their episode files as data_path), which Where2Imagine learns from.
+        "config": "benchmark/nav/objectnav/objectnav_mp3d.yaml",
+        "data_path": "data/datasets/objectnav/mp3d/v1/{split}/{split}.json.gz",
+        "scenes_dir": "data/scene_datasets/",
+        "scene_dataset": None,
+        "semantic_scene_dataset": None,
+        "about": "MP3D ObjectNav, and Habitat-Web's demonstrations on it (the Where2Imagine training data)",
     },
 }
+
+BENCHMARK_ALIASES = {
+    "hm3d_v1": "objectnav_hm3d_v1",
+    "hm3d_v2": "objectnav_hm3d_v2",
+    "hssd": "objectnav_hssd-hab",
+    "mp3d": "objectnav_mp3d",
+}
+"""Earlier and shorter names of the benchmarks."""
+
 
 _AGENT = "habitat.simulator.agents.main_agent"
 
@@ -57,8 +99,9 @@ class HabitatEnvConfig:
     the ObjectNav challenge 2022's agent; the 2023 challenge used the Stretch body (HFOV 42 deg,
     camera 1.31 m), which the paper does not."""
 
-    benchmark: str = "hm3d_v2"
-    """'hm3d_v2' (HM3D-Semantics v0.2 ObjectNav) or 'hssd' (HSSD-hab ObjectNav)."""
+    benchmark: str = "objectnav_hm3d_v1"
+    """A key of ``BENCHMARKS``: 'objectnav_hm3d_v1' (the paper's), 'objectnav_hm3d_v2',
+    'objectnav_hssd-hab' or 'objectnav_mp3d' (or an alias of ``BENCHMARK_ALIASES``)."""
     config_path: str | None = None
     """habitat-lab benchmark yaml to start from; None: the benchmark's (see ``BENCHMARKS``)."""
     data_path: str | None = None
@@ -114,6 +157,7 @@ class HabitatEnvConfig:
     """More Hydra overrides, appended last (``"habitat.simulator.habitat_sim_v0.enable_physics=True"``)."""
 
     def __post_init__(self) -> None:
+        self.benchmark = BENCHMARK_ALIASES.get(self.benchmark, self.benchmark)
         if self.benchmark not in BENCHMARKS:
             raise ValueError(f"benchmark must be one of {sorted(BENCHMARKS)}, got {self.benchmark!r}")
         if not self.rig_headings_deg or abs(float(self.rig_headings_deg[0])) > 1e-9:
@@ -134,7 +178,7 @@ def benchmark_config_path(cfg: HabitatEnvConfig) -> str:
     """The habitat-lab benchmark yaml the config starts from."""
     if cfg.config_path:
         return cfg.config_path
-    return str(BENCHMARKS[cfg.benchmark]["semantic_config" if cfg.semantic else "config"])
+    return str(BENCHMARKS[cfg.benchmark]["config"])
 
 
 def override_dict(cfg: HabitatEnvConfig) -> dict[str, Any]:
@@ -147,9 +191,8 @@ def override_dict(cfg: HabitatEnvConfig) -> dict[str, Any]:
         "position": [0.0, cfg.camera_height, 0.0],
     }
     depth = dict(camera, min_depth=float(cfg.min_depth), max_depth=float(cfg.max_depth), normalize_depth=cfg.normalize_depth)
+    # The benchmark yaml's rgbd agent has these two; a semantic sensor is added by extra_sensor_specs.
     sensors: dict[str, Any] = {"rgb_sensor": dict(camera), "depth_sensor": depth}
-    if cfg.semantic:
-        sensors["semantic_sensor"] = dict(camera)
     scene_dataset = cfg.scene_dataset or bench["semantic_scene_dataset" if cfg.semantic else "scene_dataset"]
     simulator: dict[str, Any] = {
         "forward_step_size": float(cfg.forward_step),
@@ -219,8 +262,6 @@ def extra_sensor_specs(cfg: HabitatEnvConfig) -> list[dict[str, Any]]:
     """
     specs: list[dict[str, Any]] = []
     for k, heading in enumerate(cfg.rig_headings):
-        if k == 0:
-            continue
         common = {
             "width": cfg.width,
             "height": cfg.height,
@@ -228,6 +269,12 @@ def extra_sensor_specs(cfg: HabitatEnvConfig) -> list[dict[str, Any]]:
             "position": [0.0, cfg.camera_height, 0.0],
             "orientation": [0.0, float(heading), 0.0],
         }
+        if k == 0:
+            # Camera 0's rgb and depth are the benchmark's own sensors (set by overrides); its
+            # semantic sensor is not in the rgbd agent, so it is added here (uuid 'semantic').
+            if cfg.semantic:
+                specs.append(dict(common, name="semantic_sensor", type="HabitatSimSemanticSensor", uuid="semantic"))
+            continue
         specs.append(dict(common, name=f"rgb_{k}_sensor", type="HabitatSimRGBSensor", uuid=f"rgb_{k}"))
         specs.append(
             dict(

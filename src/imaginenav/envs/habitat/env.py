@@ -91,7 +91,7 @@ def structured_sensor(spec: Mapping[str, Any], sensor_classes: Mapping[str, type
 
 
 class HabitatNavEnv:
-    """habitat-lab ObjectNav episodes (HM3D v2 or HSSD) as a ``NavEnv``, and a ``SceneIntrospection``
+    """habitat-lab ObjectNav episodes (``config.BENCHMARKS``) as a ``NavEnv``, and a ``SceneIntrospection``
     (habitat's top-down map of the navmesh, the trajectory, world poses, the goals' view points)."""
 
     def __init__(self, config: HabitatEnvConfig | None = None):
