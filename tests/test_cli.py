@@ -38,6 +38,10 @@ class CountingSemanticPlanner:
         self.calls += 1
         return self._inner.choose(target, options)
 
+    def prompt_hashes(self) -> dict[str, str]:
+        """``core.protocols.UsesPrompts``: run.json records these."""
+        return {"my_prompt.txt": "ab" * 32}
+
 
 def _error_lines(stderr: str) -> list[str]:
     return [line for line in stderr.splitlines() if line.startswith("imaginenav: error:")]
@@ -172,6 +176,7 @@ def test_run_with_a_user_planner_writes_its_folder(two_room_dataset, tmp_path, c
     assert record["config"]["planner"] == {"name": planner, "options": {"tag": "mine"}}
     assert record["config"]["sim"]["sensor"]["width"] == 64
     assert "git_revision" in record and record["seeds"] == {"run": 0}
+    assert record["prompts"] == {"CountingSemanticPlanner": {"my_prompt.txt": "ab" * 32}}
     cycles = [json.loads(line) for line in (out / "events.jsonl").read_text().splitlines() if '"type": "cycle"' in line]
     assert len([c for c in cycles if c["decision"]["choice"] is not None]) == used.calls
     assert len(list(Path(out, "cycles").glob("cycle_*.png"))) == len(cycles)

@@ -46,7 +46,7 @@ def make_options(rng: np.random.Generator, free_index: int = 3) -> list[Option]:
 def make_planner(server, key_env):
     """``make_planner(**vlm_overrides)``: a VLMPlanner on the scripted server."""
 
-    def make(**vlm_overrides) -> VLMPlanner:
+    def make(planner_options: dict | None = None, **vlm_overrides) -> VLMPlanner:
         settings = dict(
             base_url=server.url,
             model="test-vlm-mini",
@@ -57,7 +57,7 @@ def make_planner(server, key_env):
             backoff_max_s=0.05,
         )
         settings.update(vlm_overrides)
-        return VLMPlanner(VLMPlannerConfig(vlm=VLMConfig(**settings)))
+        return VLMPlanner(VLMPlannerConfig(vlm=VLMConfig(**settings), **(planner_options or {})))
 
     return make
 
@@ -72,7 +72,7 @@ def test_request_carries_model_goal_options_one_stitched_image_and_answer_format
         '{"Reason": "a bedroom door is visible", "Choice": 3}',
         usage={"prompt_tokens": 3000, "completion_tokens": 40, "total_tokens": 3040},
     )
-    planner = make_planner()
+    planner = make_planner({"show_poses": True})
     assert isinstance(planner, Planner) and planner.needs_semantics is False  # it reads pixels only
     decision = planner.choose("bed", options)
 
@@ -105,6 +105,94 @@ def test_request_carries_model_goal_options_one_stitched_image_and_answer_format
     assert image.size == (stitched.shape[1], stitched.shape[0])
     assert np.array_equal(np.asarray(image.convert("RGB")), stitched)
     assert stitched.shape[1] > 3 * 64 and stitched.shape[0] > 2 * 64  # a 3x2 grid with headers
+
+
+_RULE_AND_FORMAT = (
+    "Your choice should first be based on discovering navigation targets, followed by the potential of unexplored "
+    "areas. If a view shows a bed, choose that view. Otherwise choose the view most likely to lead to a bed: think "
+    "about which room type usually contains a bed, and prefer open floor, doorways and corridors leading to unexplored "
+    "space over walls, corners and dead ends.\n"
+    "\n"
+    "Answer with only a JSON object in exactly this format, with no other text:\n"
+    '{"Reason": "<one or two sentences>", "Choice": <the option number, from 1 to 4>}\n'
+)
+_OPTION_LINES = "Options:\nOption 1\nOption 2\nOption 3\nOption 4\n\n"
+
+
+@pytest.mark.parametrize(
+    ("imagined", "description"),
+    [
+        (
+            True,
+            "The image shows 4 imagined views, arranged in a grid. Each view is what you would see after moving to "
+            "one candidate waypoint; its header gives the option number.\n",
+        ),
+        (
+            False,
+            "The image shows 4 views of your surroundings as you see them now, each looking in another direction, "
+            "arranged in a grid. Choosing a view sends you a few metres along it; its header gives the option number.\n",
+        ),
+    ],
+    ids=["imagined-views", "current-views"],
+)
+def test_exact_prompt_and_image_of_each_ablation(server, options, make_planner, imagined, description):
+    """What the model receives, to the character and the pixel: the imagined-views template, or the
+    current-views one (no-imagination), option lines with one number, tiles headed by that number only."""
+    from dataclasses import replace
+
+    from imaginenav.vlm.stitch import stitch_options
+
+    # Four of six offered (as after the agent's filters): numbered 1..4, whatever their labels say.
+    offered = [replace(o, label=f"{k}", imagined=imagined) for k, o in zip((2, 3, 5, 6), options[1:3] + options[4:6])]
+    server.reply('{"Reason": "door", "Choice": 2}')
+    decision = make_planner().choose("bed", offered)
+    assert decision.choice == 1 and not decision.fallback
+    (prompt,) = message_texts(server.received[0].body)
+    expected = (
+        "You are a robot exploring an indoor environment to find a bed. You cannot see it yet.\n"
+        + description
+        + "\n"
+        + _OPTION_LINES
+        + _RULE_AND_FORMAT
+    )
+    assert prompt == expected
+    (url,) = image_urls(server.received[0].body)
+    sent = np.asarray(decode_data_url(url).convert("RGB"))
+    assert np.array_equal(sent, stitch_options([o.view.rgb for o in offered], ["1", "2", "3", "4"]))
+
+
+def test_show_poses_puts_each_relative_pose_in_its_line_and_tile(make_planner, options):
+    from imaginenav.vlm.stitch import format_pose_label, stitch_options
+
+    plain, posed = make_planner(), make_planner({"show_poses": True})
+    assert plain.config.show_poses is False  # the paper's: option labels only
+    line = posed.build_prompt("bed", options).splitlines()
+    assert "Option 2: dx -1.39 m, dy +0.80 m, heading +45 deg (1.60 m away)" in line  # 1.6 m at 60° to the left
+    assert "and the waypoint's position relative to you now" in posed.build_prompt("bed", options)
+    labels = [format_pose_label(k + 1, o.pose) for k, o in enumerate(options)]
+    assert np.array_equal(posed.stitch(options), stitch_options([o.view.rgb for o in options], labels))
+    assert not np.array_equal(posed.stitch(options), plain.stitch(options))
+
+
+def test_mixed_imagined_and_current_options_are_refused(make_planner, options):
+    from dataclasses import replace
+
+    mixed = [options[0], replace(options[1], imagined=False)]
+    with pytest.raises(PlannerInputError, match="mix imagined and current views"):
+        make_planner().build_prompt("bed", mixed)
+
+
+def test_prompt_hashes_are_the_templates_sha256(make_planner):
+    import hashlib
+
+    from imaginenav.core.protocols import UsesPrompts
+    from imaginenav.vlm.client import load_prompt
+
+    planner = make_planner()
+    assert isinstance(planner, UsesPrompts)
+    hashes = planner.prompt_hashes()
+    assert hashes["choose_view.txt"] == hashlib.sha256(load_prompt("choose_view.txt").encode()).hexdigest()
+    assert set(hashes) == {"choose_view.txt", "choose_current_view.txt", "choose_view_correction.txt"}
 
 
 def test_reply_in_code_fence(server, options, make_planner):

@@ -284,7 +284,7 @@ class ImagineNavAgent:
         options, proposals = [], []
         for i, (view, proposal, image) in enumerate(zip(views, proposed, imagined)):
             body = body_pose_of(view, proposal.pose)
-            options.append(Option(view=image, pose=body, label=f"{i + 1}"))
+            options.append(Option(view=image, pose=body, label=f"{i + 1}", imagined=self.config.imagine))
             proposals.append(
                 {
                     "view": i,

@@ -18,12 +18,21 @@ from imaginenav.compose.build import build_agent, build_env, seed_everything
 from imaginenav.compose.config import RunConfig
 from imaginenav.core.files import file_sha256
 from imaginenav.core.loop import drive_episode
-from imaginenav.core.protocols import LoadsWeights, RecordsHistory
+from imaginenav.core.protocols import LoadsWeights, RecordsHistory, UsesPrompts
 from imaginenav.core.provenance import git_revision
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["EpisodeRun", "FolderRun", "run_episode", "run_episode_to_folder", "checkpoint_hashes", "agent_records", "run_demo"]
+__all__ = [
+    "EpisodeRun",
+    "FolderRun",
+    "run_episode",
+    "run_episode_to_folder",
+    "checkpoint_hashes",
+    "prompt_hashes",
+    "agent_records",
+    "run_demo",
+]
 
 
 @dataclass
@@ -92,6 +101,16 @@ def checkpoint_hashes(agent: Any) -> dict[str, str]:
     return out
 
 
+def prompt_hashes(agent: Any) -> dict[str, dict[str, str]]:
+    """sha256 of the prompt templates the agent's components send (``UsesPrompts``), by class name
+    and template name: a run records which prompt text its model read."""
+    out = {}
+    for part in (vars(agent) if hasattr(agent, "__dict__") else {}).values():
+        if isinstance(part, UsesPrompts):
+            out[type(part).__name__] = part.prompt_hashes()
+    return out
+
+
 def agent_records(agent: Any) -> tuple[list[Any], list[dict[str, Any]]]:
     """The agent's planning cycles and events where it keeps them (``RecordsHistory``), else empty."""
     if isinstance(agent, RecordsHistory):
@@ -127,6 +146,7 @@ def run_episode_to_folder(
             "seeds": {"run": config.seed},
             "git_revision": git_revision(),
             "checkpoints": checkpoint_hashes(run.agent),
+            "prompts": prompt_hashes(run.agent),
             "episode_id": metrics["episode_id"],
         }
         write_episode_folder(

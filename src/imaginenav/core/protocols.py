@@ -33,6 +33,7 @@ from imaginenav.core.types import CycleRecord, Decision, View
 
 __all__ = [
     "LoadsWeights",
+    "UsesPrompts",
     "missing_members",
     "PoseRenderer",
     "EpisodePoseRenderer",
@@ -123,6 +124,11 @@ class Option:
     pose: RelativePose
     """The waypoint in the agent's body frame (what the controller will drive to)."""
     label: str = ""
+    """A name for logs (the agent's: the view's place in the panorama, from 1); planners number
+    the options they are given 1..n themselves."""
+    imagined: bool = True
+    """Whether ``view`` is imagined at the waypoint; False: a current view (the no-imagination
+    ablation), which a planner must not describe as imagined."""
 
 
 @runtime_checkable
@@ -197,6 +203,15 @@ class RecordsHistory(Protocol):
     """One record per planning cycle, in order."""
     events: list[dict[str, Any]]
     """Everything else worth recording (target seen, approach, stop), each with its ``step`` and ``event``."""
+
+
+@runtime_checkable
+class UsesPrompts(Protocol):
+    """A component that sends prompt templates to a model (run records hash them)."""
+
+    def prompt_hashes(self) -> dict[str, str]:
+        """sha256 of each prompt template's text, by the template's name."""
+        ...
 
 
 @runtime_checkable

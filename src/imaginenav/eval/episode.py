@@ -14,7 +14,7 @@ from typing import Any
 
 from imaginenav.compose.build import build_env
 from imaginenav.compose.config import RunConfig
-from imaginenav.compose.episode import agent_records, checkpoint_hashes
+from imaginenav.compose.episode import agent_records, checkpoint_hashes, prompt_hashes
 from imaginenav.compose.episode import run_episode as run_config_episode
 from imaginenav.eval.jobs import EpisodeJob
 from imaginenav.eval.methods import JobConfig
@@ -64,7 +64,7 @@ def run_episode(job: EpisodeJob) -> dict[str, Any]:
             history=history,
             events=events,
             env=run.env,
-            run_record={"job": dataclasses.asdict(job), "checkpoints": checkpoint_hashes(agent)},
+            run_record={"job": dataclasses.asdict(job), "checkpoints": checkpoint_hashes(agent), "prompts": prompt_hashes(agent)},
             target=metrics["object_category"],
         )
         row["run_folder"] = str(out)

@@ -1,10 +1,13 @@
 """The paper's high-level planner: a VLM picks one of the imagined views (section 3.3, appendix A.1).
 
-The option views are stitched into one labelled grid image; the prompt (package data
-``prompts/choose_view.txt``) gives the goal, every option's relative pose, the paper's rule ("Your
+The option views are stitched into one grid image, each tile headed by its option number (the
+paper's option labels); the prompt gives the goal, one line per option, the paper's rule ("Your
 choice should first be based on discovering navigation targets, followed by the potential of
 unexplored areas...") and the answer format ``{"Reason": ..., "Choice": k}`` with options numbered
-from 1. A reply that cannot be parsed, or names no option, is asked again once with a short
+from 1. One template per ablation: ``prompts/choose_view.txt`` for imagined views and
+``prompts/choose_current_view.txt`` for current ones (the no-imagination row; ``Option.imagined``
+says which). ``show_poses`` (ours, off as in the paper) adds each option's relative pose to its
+line and its tile header. A reply that cannot be parsed, or names no option, is asked again once with a short
 correction; if that fails too, or the server fails after the client's retries, the planner makes a
 recorded fallback choice: the option with the most free space ahead in its view's depth. A call the
 client refuses without sending (circuit open, a VLM time budget spent) falls back at once, its
@@ -18,6 +21,7 @@ mean the run cannot measure what it is meant to.
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import math
 from collections.abc import Mapping, Sequence
@@ -51,7 +55,14 @@ class VLMPlannerConfig:
     vlm: VLMConfig = field(default_factory=VLMConfig)
     """Endpoint, model, retries, cache and budget of the model called."""
     prompt_template: str = "choose_view.txt"
-    """Shipped prompt name (``imaginenav/prompts/``) or a path; ``$goal``, ``$num_options``, ``$options``."""
+    """The prompt for imagined views: a shipped prompt name (``imaginenav/prompts/``) or a path;
+    ``$goal``, ``$num_options``, ``$options``, ``$pose_note``."""
+    current_views_template: str = "choose_current_view.txt"
+    """The prompt for current views (the no-imagination ablation: options with ``imagined=False``);
+    the same placeholders."""
+    show_poses: bool = False
+    """Show each option's relative pose (dx, dy, heading) in its prompt line and tile header. Off by
+    default: the paper's VLM sees option labels only."""
     correction_template: str = "choose_view_correction.txt"
     """The re-ask message after a bad reply; ``$problem``, ``$num_options``."""
     system_prompt: str | None = None
@@ -102,33 +113,54 @@ class VLMPlanner(Planner):
         self.config = config or VLMPlannerConfig()
         self.client = client if client is not None else VLMClient(self.config.vlm)
         self._template = load_prompt(self.config.prompt_template)
+        self._current_template = load_prompt(self.config.current_views_template)
         self._correction = load_prompt(self.config.correction_template)
 
     def __repr__(self) -> str:
         return f"VLMPlanner(client={self.client!r}, prompt={self.config.prompt_template!r})"
 
+    def prompt_hashes(self) -> dict[str, str]:
+        """sha256 of the prompt templates' texts, by name (``core.protocols.UsesPrompts``)."""
+        texts = {
+            self.config.prompt_template: self._template,
+            self.config.current_views_template: self._current_template,
+            self.config.correction_template: self._correction,
+        }
+        return {name: hashlib.sha256(text.encode("utf-8")).hexdigest() for name, text in texts.items()}
+
     def option_labels(self, options: Sequence[Option]) -> list[str]:
-        """Tile headers: option number (1-based) and relative pose."""
-        return [format_pose_label(index + 1, option.pose) for index, option in enumerate(options)]
+        """Tile headers: the option number (1-based), with its relative pose when ``show_poses``."""
+        if self.config.show_poses:
+            return [format_pose_label(index + 1, option.pose) for index, option in enumerate(options)]
+        return [str(index + 1) for index in range(len(options))]
 
     def build_prompt(self, target: str, options: Sequence[Option]) -> str:
-        """The prompt text for ``target`` and ``options`` (numbered 1..N)."""
+        """The prompt text for ``target`` and ``options`` (numbered 1..N): the current-views
+        template when the options' views are not imagined."""
         lines = []
         for index, option in enumerate(options):
-            dx, dy, theta_deg = pose_numbers(option.pose)
-            line = (
-                f"Option {index + 1}: dx {dx:+.2f} m, dy {dy:+.2f} m, "
-                f"heading {theta_deg:+.0f} deg ({option.pose.distance:.2f} m away)"
-            )
-            if option.label:
-                line += f" - {option.label}"
+            line = f"Option {index + 1}"
+            if self.config.show_poses:
+                dx, dy, theta_deg = pose_numbers(option.pose)
+                line += f": dx {dx:+.2f} m, dy {dy:+.2f} m, heading {theta_deg:+.0f} deg ({option.pose.distance:.2f} m away)"
             lines.append(line)
+        imagined = all(option.imagined for option in options)
+        if not imagined and any(option.imagined for option in options):
+            raise PlannerInputError("options mix imagined and current views; one prompt describes one kind")
+        pose_note = (
+            " and the waypoint's position relative to you now (dx: metres to your right, dy: metres forward, "
+            "and the change of heading in degrees, positive to the left)"
+            if self.config.show_poses
+            else ""
+        )
+        name = self.config.prompt_template if imagined else self.config.current_views_template
         return render_template(
-            self._template,
-            self.config.prompt_template,
+            self._template if imagined else self._current_template,
+            name,
             goal=goal_display_name(target),
             num_options=len(options),
             options="\n".join(lines),
+            pose_note=pose_note,
         )
 
     def stitch(self, options: Sequence[Option], highlight: int | None = None) -> np.ndarray:
