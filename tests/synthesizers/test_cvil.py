@@ -18,12 +18,17 @@ from imaginenav.synthesizers.cvil import (
     CVILCheckoutError,
     CVILDiffusionSynthesizer,
     CVILSamplingError,
+    calibrate_pose_scale,
+    calibration_pairs,
     camera_pitch,
     center_crop_box,
     center_crop_resize,
+    letterbox_box,
+    letterbox_resize,
     normalized_focal,
     paste_center,
     relative_camera_matrix,
+    unletterbox,
 )
 
 
@@ -50,8 +55,8 @@ def test_relative_camera_matrix_with_pitch_keeps_the_motion_horizontal():
 
 def test_normalized_focal_and_crop():
     habitat = Intrinsics.from_hfov(640, 480, 79.0)
-    assert normalized_focal(habitat) == pytest.approx((320 / math.tan(math.radians(39.5))) / 480)
-    assert normalized_focal(Intrinsics.from_hfov(256, 256, 90.0)) == pytest.approx(0.5)
+    assert normalized_focal(habitat, "crop") == pytest.approx((320 / math.tan(math.radians(39.5))) / 480)
+    assert normalized_focal(Intrinsics.from_hfov(256, 256, 90.0), "crop") == pytest.approx(0.5)
     assert center_crop_box(640, 480) == (80, 0, 560, 480)
     assert center_crop_box(480, 640) == (0, 80, 480, 560)
     rgb = np.zeros((480, 640, 3), np.uint8)
@@ -141,16 +146,85 @@ def _view(seed: int) -> View:
     )
 
 
-def test_photoconsistent_adapter_runs_the_documented_script(tmp_path):
+def test_letterbox_keeps_the_whole_frame():
+    habitat = Intrinsics.from_hfov(640, 480, 79.0)
+    # The letterbox square's side is the frame's width: its focal over 640, the full 79° across.
+    assert normalized_focal(habitat) == pytest.approx(0.5 / math.tan(math.radians(39.5)))
+    assert letterbox_box(640, 480) == (0, 80, 640, 560) and letterbox_box(640, 480, 256) == (0, 32, 256, 224)
+    rgb = np.zeros((480, 640, 3), np.uint8)
+    rgb[:, :80] = 200  # the left eighth a centre crop would drop
+    rgb[:, 80:] = 100
+    square, box = letterbox_resize(rgb, 256)
+    assert square.shape == (256, 256, 3) and box == (0, 32, 256, 224)
+    assert square[:30].max() == 0 and square[226:].max() == 0  # the bars
+    assert abs(int(square[128, 10, 0]) - 200) <= 2 and abs(int(square[128, 128, 0]) - 100) <= 2
+    back = unletterbox(square, box, 640, 480)
+    assert back.shape == (480, 640, 3) and abs(int(back[240, 20, 0]) - 200) <= 3 and abs(int(back[240, 400, 0]) - 100) <= 3
+
+
+def test_photoconsistent_letterboxed_scaled_and_without_depth(tmp_path):
     root = _fake_checkout(tmp_path, "photoconsistent")
     synth = CVILDiffusionSynthesizer(root, python=sys.executable, steps=10)
+    view = _view(0)
+    (got,) = synth.imagine_batch([view], [RelativePose(0.0, 2.0, 0.0)])
+    spec = json.loads((root / "last-spec.json").read_text())
+    assert spec["focal_y"] == pytest.approx(normalized_focal(view.intrinsics, "letterbox"))
+    assert got.meta["valid_box"] == [0, 0, 640, 480] and got.meta["framing"] == "letterbox"
+    assert got.rgb[:, :80].max() > 0, "the whole frame is imagined, no black margin"
+    src = letterbox_resize(view.rgb)[0][128, 128].astype(int)
+    assert np.abs(got.rgb[240, 320].astype(int) - (255 - src)).max() <= 40  # the fake inverts a 2-unit move
+    assert np.isnan(got.depth).all() and got.meta["has_depth"] is False  # no depth, not zeros
+    # pose_scale: model units per metre. At 0.5 the 2 m move is 1 unit: the fake does not invert.
+    half = CVILDiffusionSynthesizer(root, python=sys.executable, steps=10, pose_scale=0.5)
+    (near,) = half.imagine_batch([view], [RelativePose(0.0, 2.0, 0.0)])
+    spec = json.loads((root / "last-spec.json").read_text())
+    np.testing.assert_allclose(spec["poses"][1], relative_camera_matrix(RelativePose(0.0, 1.0, 0.0)), atol=1e-9)
+    assert np.abs(near.rgb[240, 320].astype(int) - src).max() <= 40 and near.meta["pose_scale"] == 0.5
+    with pytest.raises(ValueError, match="pose_scale must be positive"):
+        CVILDiffusionSynthesizer(root, pose_scale=0.0)
+
+
+def test_calibrate_pose_scale_finds_the_models_units():
+    """Pairs at known distances from a renderer; a "model" that moves half a metre per unit is
+    matched best at 2 units per metre."""
+    intrinsics = Intrinsics.from_hfov(32, 24, 79.0)
+
+    def pattern(forward: float) -> np.ndarray:
+        cols = np.arange(32, dtype=float)[None, :, None]
+        return np.broadcast_to((cols * 7 + 40.0 * forward) % 256, (24, 32, 3)).astype(np.uint8)
+
+    def render_pose(position, yaw, heading_offsets=(0.0,), pitch=0.0):
+        forward = -float(np.asarray(position, dtype=float)[2])  # yaw 0 faces -z
+        view = View(pattern(forward), np.full((24, 32), 2.0, np.float32), intrinsics, np.eye(4), meta={"forward": forward})
+        return [view]
+
+    class HalfMetreUnits:
+        def __init__(self):
+            self.config = type("Config", (), {"pose_scale": 1.0})()
+
+        def imagine_batch(self, views, poses):
+            moved = [v.meta["forward"] + p.dy * self.config.pose_scale / 2.0 for v, p in zip(views, poses)]
+            return [v.with_(rgb=pattern(f)) for v, f in zip(views, moved)]
+
+    pairs = calibration_pairs(render_pose, [([0.0, 0.0, 0.0], 0.0), ([0.0, 0.0, -1.0], 0.0)], distances=(0.5, 1.0, 2.0))
+    assert len(pairs) == 6 and pairs[2][1] == RelativePose(0.0, 2.0, 0.0)
+    assert pairs[2][2].meta["forward"] == pytest.approx(2.0)  # the true view 2 m ahead
+    synth = HalfMetreUnits()
+    result = calibrate_pose_scale(synth, pairs, scales=(0.5, 1.0, 2.0, 4.0))
+    assert result["pose_scale"] == 2.0 and result["curve"][2.0] == 100.0 and result["curve"][1.0] < 100.0
+    assert synth.config.pose_scale == 1.0, "the synthesizer's scale is restored"
+
+
+def test_photoconsistent_adapter_runs_the_documented_script(tmp_path):
+    root = _fake_checkout(tmp_path, "photoconsistent")
+    synth = CVILDiffusionSynthesizer(root, python=sys.executable, steps=10, framing="crop")
     assert isinstance(synth, ViewSynthesizer) and synth.has_semantics is False
     views = [_view(0), _view(1)]
     poses = [RelativePose(0.0, 2.0, 0.0), RelativePose(0.5, 1.0, 0.3)]
     out = synth.imagine_batch(views, poses)
     spec = json.loads((root / "last-spec.json").read_text())
     assert spec["generation_order"] == [1, 3] and spec["dependencies"] == [None, [0], None, [2]]
-    assert spec["focal_y"] == pytest.approx(normalized_focal(views[0].intrinsics))
+    assert spec["focal_y"] == pytest.approx(normalized_focal(views[0].intrinsics, "crop"))
     np.testing.assert_allclose(spec["poses"][1], relative_camera_matrix(poses[0]), atol=1e-9)
     np.testing.assert_allclose(spec["poses"][0], np.eye(4))
     for view, got, inverted in zip(views, out, (True, False)):
@@ -168,8 +242,8 @@ def test_polyoculus_adapter_runs_encode_then_sample(tmp_path):
     synth = CVILDiffusionSynthesizer(root, model="polyoculus", python=sys.executable)
     view = _view(2)
     got = synth.imagine(view, RelativePose(0.0, 2.0, 0.0))
-    crop = center_crop_resize(view.rgb)[0]
-    np.testing.assert_array_equal(paste_center(crop[:, ::-1], (80, 0, 560, 480), 640, 480), got.rgb)
+    square, box = letterbox_resize(view.rgb)
+    np.testing.assert_array_equal(unletterbox(square[:, ::-1], box, 640, 480), got.rgb)
     assert not list((root / "instance_data-fake").glob("imaginenav-*"))
 
 

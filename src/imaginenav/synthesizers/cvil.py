@@ -33,10 +33,36 @@ script run (one model load); poses are 4x4 camera-to-world matrices of a Blender
 focal length divided by the (square) image side; images are 256x256.
 
 Camera conversions (pure, tested): ``relative_camera_matrix`` (our ``RelativePose`` -> 4x4 pose of
-the target camera in the source camera's frame), ``normalized_focal``, ``center_crop_box`` /
-``center_crop_resize`` (square centre crop, resized to 256) and ``paste_center`` (the generated
-square put back in a source-sized frame, margins black). An imagined ``View`` keeps the source's
-intrinsics and resolution; ``meta["valid_box"]`` marks the generated part.
+the target camera in the source camera's frame, its translation times ``pose_scale``),
+``normalized_focal``, and the framing of a non-square frame in the models' square:
+
+* ``framing="letterbox"`` (the default): the whole frame padded to a square with black bars
+  (``letterbox_box`` / ``letterbox_resize``), so the model sees the camera's full field of view (a
+  640x480 habitat frame keeps all of it; a centre crop would drop a quarter), and the generated
+  square cropped back to the frame (``unletterbox``): the imagined view covers the whole frame.
+* ``framing="crop"``: the largest centred square (``center_crop_box`` / ``center_crop_resize``), put
+  back with black margins (``paste_center``); ``meta["valid_box"]`` marks the generated part.
+
+An imagined ``View`` keeps the source's intrinsics and resolution. It has **no depth** (diffusion
+gives no geometry): its ``depth`` is all NaN, "no reading" at every pixel, and ``meta["has_depth"]``
+is False; depth readers skip non-finite values (``planners.vlm.free_space_ahead``,
+``planners.semantic``), where zeros would read as "an obstacle at 0 m" to any that does not.
+
+**Pose scale.** Photoconsistent-NVS was trained on RealEstate10K, whose camera poses come from
+structure-from-motion: each clip's scale is arbitrary, not metres. ``pose_scale`` (model units per
+metre) multiplies our metric translations; 1.0 assumes metres, which nothing guarantees. Calibrate it
+once per model and camera (:func:`calibrate_pose_scale`):
+
+1. render pairs at known distances with a real renderer (any env's ``PoseRenderer``; in habitat,
+   ``HabitatNavEnv.render_pose``): a source view and the true view ``d`` metres ahead, for ``d`` in,
+   say, 0.5, 1, 2 and 3 m, at a few dozen places (:func:`calibration_pairs`);
+2. imagine each target from its source at every candidate scale (e.g. 0.25 to 4, log-spaced);
+3. score each scale by the mean photometric agreement (PSNR of grey levels) between imagined and
+   true targets, and keep the best (:func:`calibrate_pose_scale` returns the whole curve: a flat
+   one says the model barely moves the camera, and no scale will help).
+
+Then pass it: ``--kwargs '{"checkout": ..., "pose_scale": S}'`` to the server. The rotation needs
+no scale (angles are angles).
 """
 
 from __future__ import annotations
@@ -48,9 +74,10 @@ import re
 import shutil
 import subprocess
 import uuid
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from PIL import Image
@@ -74,7 +101,12 @@ __all__ = [
     "center_crop_box",
     "center_crop_resize",
     "paste_center",
+    "letterbox_box",
+    "letterbox_resize",
+    "unletterbox",
     "resize_rgb",
+    "calibration_pairs",
+    "calibrate_pose_scale",
 ]
 
 
@@ -87,17 +119,20 @@ def camera_pitch(c2w: np.ndarray) -> float:
     return float(math.asin(max(-1.0, min(1.0, forward[1] / max(np.linalg.norm(forward), 1e-12)))))
 
 
-def relative_camera_matrix(pose: RelativePose, pitch: float = 0.0) -> np.ndarray:
+def relative_camera_matrix(pose: RelativePose, pitch: float = 0.0, scale: float = 1.0) -> np.ndarray:
     """4x4 camera-to-world pose of the target camera expressed in the source camera's frame.
 
     Both cameras are OpenGL/Blender cameras (look down -z, +y up, +x right) at the same height and
     pitch; the target is ``pose`` away in the body's ground plane (dx right, dy forward, theta CCW).
-    With zero pitch this is ``[[R_y(theta), (dx, 0, -dy)], [0, 1]]``.
+    With zero pitch this is ``[[R_y(theta), (dx, 0, -dy)], [0, 1]]``. ``scale``: the model's units
+    per metre (the translation is multiplied by it; see the module docstring).
     """
     source = camera_to_world(np.zeros(3), 0.0, pitch)
     position, yaw = apply_relative_pose(np.zeros(3), 0.0, pose)
     target = camera_to_world(position, yaw, pitch)
-    return np.linalg.inv(source) @ target
+    rel = np.linalg.inv(source) @ target
+    rel[:3, 3] *= float(scale)
+    return rel
 
 
 def target_camera_to_world(source_c2w: np.ndarray, pose: RelativePose) -> np.ndarray:
@@ -114,10 +149,49 @@ def center_crop_box(width: int, height: int) -> tuple[int, int, int, int]:
     return (u0, v0, u0 + side, v0 + side)
 
 
-def normalized_focal(intrinsics: Intrinsics) -> float:
-    """Focal length over the side of the centre square crop (``f / width`` once the image is square)."""
-    u0, v0, u1, v1 = center_crop_box(intrinsics.width, intrinsics.height)
-    return float(intrinsics.fy) / float(u1 - u0)
+def normalized_focal(intrinsics: Intrinsics, framing: str = "letterbox") -> float:
+    """Focal length over the side of the model's square: the letterbox's (the frame's longer side)
+    or the centre crop's (its shorter side)."""
+    if framing == "letterbox":
+        side = max(intrinsics.width, intrinsics.height)
+    else:
+        u0, v0, u1, v1 = center_crop_box(intrinsics.width, intrinsics.height)
+        side = u1 - u0
+    return float(intrinsics.fy) / float(side)
+
+
+def letterbox_box(width: int, height: int, size: int | None = None) -> tuple[int, int, int, int]:
+    """``(u0, v0, u1, v1)`` of a ``width`` x ``height`` frame centred in the square of its longer
+    side, in the pixels of that square resized to ``size`` (None: not resized)."""
+    side = max(width, height)
+    scale = 1.0 if size is None else size / side
+    u0, v0 = (side - width) / 2.0, (side - height) / 2.0
+    return (
+        int(round(u0 * scale)),
+        int(round(v0 * scale)),
+        int(round((u0 + width) * scale)),
+        int(round((v0 + height) * scale)),
+    )
+
+
+def letterbox_resize(rgb: np.ndarray, size: int = 256) -> tuple[np.ndarray, tuple[int, int, int, int]]:
+    """``rgb`` padded to a square with black bars and resized to ``size`` x ``size``, and the
+    frame's box in that square."""
+    rgb = np.asarray(rgb)
+    if rgb.ndim != 3 or rgb.shape[2] < 3:
+        raise ValueError(f"expected an (H, W, 3) image, got shape {rgb.shape}")
+    height, width = rgb.shape[:2]
+    side = max(width, height)
+    canvas = np.zeros((side, side, 3), np.uint8)
+    u0, v0, u1, v1 = letterbox_box(width, height)
+    canvas[v0:v1, u0:u1] = rgb[:, :, :3]
+    return resize_rgb(canvas, size, size), letterbox_box(width, height, size)
+
+
+def unletterbox(square: np.ndarray, box: tuple[int, int, int, int], width: int, height: int) -> np.ndarray:
+    """The frame part (``box``) of a generated square, resized to ``width`` x ``height``."""
+    u0, v0, u1, v1 = box
+    return resize_rgb(np.ascontiguousarray(np.asarray(square)[v0:v1, u0:u1, :3]).astype(np.uint8), width, height)
 
 
 def resize_rgb(rgb: np.ndarray, width: int, height: int) -> np.ndarray:
@@ -195,6 +269,12 @@ class CVILConfig:
     """PolyOculus: the config under ``src/configs/`` (``-c``)."""
     image_size: int = 256
     """The models' square image side."""
+    framing: str = "letterbox"
+    """How a non-square frame meets the square model: 'letterbox' (padded, the whole field of view
+    kept) or 'crop' (the centred square, the rest black)."""
+    pose_scale: float = 1.0
+    """Model units per metre, multiplying the translations sent (RealEstate10K's poses have no metric
+    scale); calibrate it with :func:`calibrate_pose_scale` (module docstring)."""
     timeout_s: float = 3600.0
     """Longest one sampling run may take, seconds."""
     keep_workdir: bool = False
@@ -229,6 +309,10 @@ class CVILDiffusionSynthesizer(ViewSynthesizer):
             setattr(cfg, key, value)
         if cfg.model not in _MODELS:
             raise ValueError(f"model must be one of {_MODELS}, got {cfg.model!r}")
+        if cfg.framing not in ("letterbox", "crop"):
+            raise ValueError(f"framing must be 'letterbox' or 'crop', got {cfg.framing!r}")
+        if not float(cfg.pose_scale) > 0:
+            raise ValueError(f"pose_scale must be positive, got {cfg.pose_scale}")
         self.config = cfg
         self.name = f"cvil-{cfg.model}"
         self._check_checkout()
@@ -275,28 +359,41 @@ class CVILDiffusionSynthesizer(ViewSynthesizer):
             raise ValueError(f"{len(views)} views but {len(poses)} poses")
         if not views:
             return []
-        focal = normalized_focal(views[0].intrinsics)
-        if any(abs(normalized_focal(v.intrinsics) - focal) > 1e-6 for v in views):
+        cfg = self.config
+        focal = normalized_focal(views[0].intrinsics, cfg.framing)
+        if any(abs(normalized_focal(v.intrinsics, cfg.framing) - focal) > 1e-6 for v in views):
             raise ValueError("all views of one batch must share intrinsics (the spec has one focal_y)")
-        crops, boxes = zip(*(center_crop_resize(v.rgb, self.config.image_size) for v in views))
-        relatives = [relative_camera_matrix(p, camera_pitch(v.camera_to_world)) for v, p in zip(views, poses)]
-        if self.config.model == "photoconsistent":
-            images = self._run_photoconsistent(list(crops), relatives, focal)
+        frame = letterbox_resize if cfg.framing == "letterbox" else center_crop_resize
+        squares, boxes = zip(*(frame(v.rgb, cfg.image_size) for v in views))
+        relatives = [relative_camera_matrix(p, camera_pitch(v.camera_to_world), cfg.pose_scale) for v, p in zip(views, poses)]
+        if cfg.model == "photoconsistent":
+            images = self._run_photoconsistent(list(squares), relatives, focal)
         else:
-            images = self._run_polyoculus(list(crops), relatives, focal)
+            images = self._run_polyoculus(list(squares), relatives, focal)
         out = []
         for view, pose, image, box in zip(views, poses, images, boxes):
-            rgb = paste_center(image, box, view.width, view.height)
+            if cfg.framing == "letterbox":
+                rgb, valid = unletterbox(image, box, view.width, view.height), [0, 0, view.width, view.height]
+            else:
+                rgb, valid = paste_center(image, box, view.width, view.height), list(box)
             out.append(
                 View(
                     rgb=rgb,
-                    # Diffusion gives no geometry: zero depth lies outside every sensor range.
-                    depth=np.zeros((view.height, view.width), np.float32),
+                    # No depth: diffusion gives no geometry, so no pixel has a reading (NaN), rather
+                    # than zeros, which read as an obstacle at 0 m.
+                    depth=np.full((view.height, view.width), np.nan, np.float32),
                     intrinsics=view.intrinsics,
                     camera_to_world=target_camera_to_world(view.camera_to_world, pose),
                     depth_range=view.depth_range,
                     heading_offset=view.heading_offset,
-                    meta={"synthesizer": self.name, "pose": pose.to_dict(), "valid_box": list(box), "has_depth": False},
+                    meta={
+                        "synthesizer": self.name,
+                        "pose": pose.to_dict(),
+                        "valid_box": valid,
+                        "has_depth": False,
+                        "pose_scale": float(cfg.pose_scale),
+                        "framing": cfg.framing,
+                    },
                 )
             )
         return out
@@ -382,3 +479,58 @@ class CVILDiffusionSynthesizer(ViewSynthesizer):
         finally:
             if not self.config.keep_workdir:
                 shutil.rmtree(rundir, ignore_errors=True)
+
+
+# ---------------------------------------------------------------------------------------------
+# Calibrating the pose scale.
+# ---------------------------------------------------------------------------------------------
+def calibration_pairs(
+    render_pose: Callable[..., list[View]],
+    starts: Sequence[tuple[Sequence[float], float]],
+    distances: Sequence[float] = (0.5, 1.0, 2.0, 3.0),
+) -> list[tuple[View, RelativePose, View]]:
+    """``(source view, pose, true target view)`` for each start ``(position, yaw)`` and distance:
+    the target ``d`` metres straight ahead, both rendered by ``render_pose(position, yaw)`` (a
+    ``PoseRenderer``'s; positions are floor points, the cameras at camera height above them)."""
+    pairs = []
+    for position, yaw in starts:
+        source = render_pose(position, yaw)[0]
+        for d in distances:
+            pose = RelativePose(0.0, float(d), 0.0)
+            ahead, ahead_yaw = apply_relative_pose(np.asarray(position, dtype=float), float(yaw), pose)
+            pairs.append((source, pose, render_pose(ahead, ahead_yaw)[0]))
+    return pairs
+
+
+def _grey_psnr(a: np.ndarray, b: np.ndarray) -> float:
+    ga = np.asarray(a, dtype=np.float64)[..., :3].mean(axis=-1)
+    gb = np.asarray(b, dtype=np.float64)[..., :3].mean(axis=-1)
+    mse = float(np.mean((ga - gb) ** 2))
+    return 100.0 if mse <= 1e-12 else 10.0 * math.log10(255.0**2 / mse)
+
+
+def calibrate_pose_scale(
+    synthesizer: CVILDiffusionSynthesizer | Any,
+    pairs: Sequence[tuple[View, RelativePose, View]],
+    scales: Sequence[float] = tuple(float(s) for s in np.geomspace(0.25, 4.0, 9)),
+) -> dict[str, Any]:
+    """The ``pose_scale`` whose imagined targets best match the true ones (mean grey PSNR over
+    ``pairs``), with the score of every scale tried; the synthesizer's scale is restored after.
+
+    ``synthesizer``: anything with a ``config.pose_scale`` and ``imagine_batch(views, poses)``."""
+    if not pairs:
+        raise ValueError("calibrate_pose_scale needs at least one (source, pose, target) pair")
+    sources = [p[0] for p in pairs]
+    poses = [p[1] for p in pairs]
+    saved = synthesizer.config.pose_scale
+    curve: dict[float, float] = {}
+    try:
+        for scale in scales:
+            synthesizer.config.pose_scale = float(scale)
+            imagined = synthesizer.imagine_batch(sources, poses)
+            curve[float(scale)] = float(np.mean([_grey_psnr(v.rgb, t.rgb) for v, (_, _, t) in zip(imagined, pairs)]))
+    finally:
+        synthesizer.config.pose_scale = saved
+    best = max(curve, key=lambda s: curve[s])
+    logger.info("pose scale calibration: best %.3g (PSNR %.2f dB) of %s", best, curve[best], curve)
+    return {"pose_scale": best, "psnr_db": curve[best], "curve": curve, "pairs": len(pairs)}

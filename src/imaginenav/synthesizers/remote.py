@@ -266,7 +266,8 @@ class RemoteViewSynthesizer(ViewSynthesizer):
             out.append(
                 View(
                     rgb=rgb,
-                    depth=np.zeros((view.height, view.width), np.float32),
+                    # No depth comes back: no pixel has a reading (NaN; meta["has_depth"] is False).
+                    depth=np.full((view.height, view.width), np.nan, np.float32),
                     intrinsics=view.intrinsics,
                     camera_to_world=target_camera_to_world(view.camera_to_world, pose),
                     semantic=sem,
