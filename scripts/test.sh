@@ -3,6 +3,8 @@
 # `--slow` runs the slow tests instead (no lint).
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/setup_env.sh"
+# habitat-lab's real dataset reader, config schema and Benchmark loop, in a venv of their own.
+source "$(dirname "${BASH_SOURCE[0]}")/setup_habitat_lab_env.sh"
 export LP_NUM_THREADS="${LP_NUM_THREADS:-2}"
 if [ "${1:-}" = "--slow" ]; then
   shift

@@ -42,7 +42,8 @@ def test_default_overrides_are_habitats_objectnav_body_on_hm3d_v1():
         f"{S}.radius=0.18",
         "habitat.simulator.forward_step_size=0.25",
         "habitat.simulator.turn_angle=30",
-        "habitat.simulator.tilt_angle=30",
+        "habitat.task.actions.look_up.tilt_angle=30",
+        "habitat.task.actions.look_down.tilt_angle=30",
         "habitat.simulator.habitat_sim_v0.allow_sliding=False",
         "habitat.simulator.habitat_sim_v0.gpu_device_id=0",
         "habitat.environment.max_episode_steps=500",
@@ -55,6 +56,7 @@ def test_default_overrides_are_habitats_objectnav_body_on_hm3d_v1():
     }
     assert expected <= overrides, expected - overrides
     assert not any("semantic_sensor" in o or o.startswith("habitat.simulator.scene_dataset=") for o in overrides)
+    assert not any(o.startswith("habitat.simulator.tilt_angle") for o in overrides)  # no such key in habitat-lab 0.3
     assert benchmark_config_path(HabitatEnvConfig()) == "benchmark/nav/objectnav/objectnav_hm3d.yaml"
     assert HabitatEnvConfig().benchmark == "objectnav_hm3d_v1"
 
@@ -186,7 +188,6 @@ class SimulatorConfig:
     forward_step_size: float = 0.25
     scene_dataset: str = "default"
     turn_angle: int = 10
-    tilt_angle: int = 15
     agents: dict[str, AgentConfig] = field(default_factory=dict)
     habitat_sim_v0: HabitatSimV0Config = field(default_factory=HabitatSimV0Config)
 
@@ -212,10 +213,23 @@ class DatasetConfig:
 
 
 @dataclass
+class TiltActionConfig:
+    tilt_angle: int = 15  # habitat-lab 0.3: the look actions' own field, not the simulator's
+
+
+@dataclass
+class TaskConfig:
+    actions: dict[str, TiltActionConfig] = field(
+        default_factory=lambda: {"look_up": TiltActionConfig(), "look_down": TiltActionConfig()}
+    )
+
+
+@dataclass
 class HabitatConfig:
     seed: int = 100
     environment: EnvironmentConfig = field(default_factory=EnvironmentConfig)
     simulator: SimulatorConfig = field(default_factory=SimulatorConfig)
+    task: TaskConfig = field(default_factory=TaskConfig)
     dataset: DatasetConfig = field(default_factory=DatasetConfig)
 
 
@@ -252,6 +266,7 @@ def test_overrides_parse_with_hydra_and_fit_habitats_types(benchmark):
     assert h.simulator.agents.main_agent.sim_sensors.depth_sensor.normalize_depth is False
     assert list(h.simulator.agents.main_agent.sim_sensors.rgb_sensor.position) == [0.0, 0.88, 0.0]
     assert h.simulator.habitat_sim_v0.allow_sliding is False and h.simulator.turn_angle == 30
+    assert h.task.actions.look_up.tilt_angle == 30 and h.task.actions.look_down.tilt_angle == 30
     assert list(h.dataset.content_scenes) == ["*"]
 
 

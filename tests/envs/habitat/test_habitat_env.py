@@ -130,7 +130,9 @@ class FakeEnv:
         self.config = config
         self._dataset = types.SimpleNamespace(category_to_task_category_id=dict(self.TABLE))
         self.current_episode = types.SimpleNamespace(
-            episode_id=7,
+            # habitat-lab's ObjectNavDatasetV1 numbers episodes from 0 in each scene's content file:
+            # both stand-in episodes are 0, in two scenes (our ids: "x:0", "y:0").
+            episode_id=0,
             scene_id="hm3d/val/x.basis.glb",
             object_category="bed",
             start_position=[1.0, 0.2, 3.0],
@@ -139,7 +141,7 @@ class FakeEnv:
             goals=[_goal([0.0, 0.2, 1.0]), _goal([0.5, 0.2, 1.0])],
         )
         other = types.SimpleNamespace(**vars(self.current_episode))
-        other.episode_id, other.object_category, other.goals = 8, "chair", [_goal([2.0, 0.2, 0.0])]
+        other.episode_id, other.object_category, other.goals = 0, "chair", [_goal([2.0, 0.2, 0.0])]
         other.scene_id = "hm3d/val/y.basis.glb"
         self.episodes = [self.current_episode, other]
         self.sim = FakeSim(self.current_episode.start_position, math.pi / 2)
@@ -285,17 +287,19 @@ def test_env_wiring_against_habitats_api(fake_habitat):
     m = env.get_metrics()
     assert m["num_steps"] == 3 and m["collisions"] == 1 and m["soft_spl"] == 0.3 and "top_down_map" not in m
     ep = env.current_episode
-    assert ep.episode_id == "7" and ep.object_category == "bed" and ep.info["geodesic_distance"] == 4.2
+    assert ep.episode_id == "x:0" and ep.object_category == "bed" and ep.info["geodesic_distance"] == 4.2
     assert ep.start_rotation == pytest.approx(quat_from_yaw(math.pi / 2))
     env.step(0)
     assert env.episode_over
     with pytest.raises(RuntimeError, match="episode is over"):
         env.step(1)
-    assert [e.episode_id for e in env.episodes] == ["7", "8"]
-    env.reset(episode_id="8")
+    assert [e.episode_id for e in env.episodes] == ["x:0", "y:0"]
+    env.reset(episode_id="y:0")
     assert env.current_episode.object_category == "chair" and not env.episode_over
-    with pytest.raises(KeyError, match="episode '99' is not in"):
-        env.reset(episode_id="99")
+    with pytest.raises(KeyError, match=r"episode 'x:99' is not in .*ids are <scene>:<habitat id>, e.g. x:0, y:0"):
+        env.reset(episode_id="x:99")
+    with pytest.raises(KeyError, match="episode '0' is not in"):
+        env.reset(episode_id="0")  # a bare habitat id names one episode in every scene: refused
     top = env.top_down_map(0.1)
     assert isinstance(top, TopDownMap) and top.plan is None
     assert top.navigable.shape == (60, 40) and top.origin == (-1.0, -2.0) and top.cell == 0.1
@@ -313,7 +317,7 @@ def test_stand_in_habitat_env_passes_the_conformance_check(fake_habitat):
 def test_habitat_scene_introspection_and_goal_override(fake_habitat):
     env = HabitatNavEnv(HabitatEnvConfig(width=64, height=48, normalize_depth=True, max_episode_steps=300))
     assert env.max_steps == 300
-    env.reset(episode_id="7")
+    env.reset(episode_id="x:0")
     assert isinstance(env, SceneIntrospection)
     for action in (2, 1, 1, 1):  # a left turn, then three forward steps (the stand-in's first one collides)
         env.step(action)
@@ -329,10 +333,10 @@ def test_habitat_scene_introspection_and_goal_override(fake_habitat):
     with pytest.raises(KeyError, match="'bed' only"):
         env.goal_view_points("chair")
     # habitat's task reads the goal from the dataset: only the episode's own goal is accepted.
-    env.reset(episode_id="8", goal="chair")
+    env.reset(episode_id="y:0", goal="chair")
     assert env.current_episode.object_category == "chair" and len(env.trajectory) == 1
     with pytest.raises(GoalChangeError, match="cannot give an episode another goal"):
-        env.reset(episode_id="8", goal="bed")
+        env.reset(episode_id="y:0", goal="bed")
     with pytest.raises(GoalChangeError, match="no episode_id"):
         env.reset(goal="bed")
     env.close()
@@ -362,7 +366,7 @@ def test_render_episode_pose_sets_and_restores_the_agent(fake_habitat):
 
 def test_render_world_pose_and_load_scene(fake_habitat):
     env = HabitatNavEnv(HabitatEnvConfig(width=64, height=48, normalize_depth=True))
-    env.reset(episode_id="7")
+    env.reset(episode_id="x:0")
     agent = env._env.sim.agent
     saved = agent.state
     # A world pose, as a Habitat-Web demonstration's agent state: heading 45 degrees in the world.
@@ -371,7 +375,7 @@ def test_render_world_pose_and_load_scene(fake_habitat):
     np.testing.assert_allclose(view.camera_to_world[:3, 3], [2.0, 0.2 + 0.88, -1.0], atol=1e-6)
     assert view.meta["source"] == "habitat render_world_pose"
     env.load_scene("data/scene_datasets/hm3d/val/y.basis.glb")  # by base name: habitat prefixes scenes_dir
-    assert env.current_episode.episode_id == "8"
+    assert env.current_episode.episode_id == "y:0"
     with pytest.raises(KeyError, match="no loaded habitat episode is in scene"):
         env.load_scene("z.glb")
     env.close()
@@ -383,9 +387,9 @@ def test_where2imagine_render_fn_switches_habitat_scenes(fake_habitat):
     env = HabitatNavEnv(HabitatEnvConfig(width=64, height=48, normalize_depth=True))
     render = habitat_render_fn([env])
     view = render("mp3d/y/y.basis.glb", np.array([0.0, 0.2, 0.0]), math.radians(-30))
-    assert env.current_episode.episode_id == "8" and int(view.rgb[0, 0, 0]) == -30 % 256
+    assert env.current_episode.episode_id == "y:0" and int(view.rgb[0, 0, 0]) == -30 % 256
     render("x.basis.glb", np.array([0.0, 0.2, 0.0]), 0.0)
-    assert env.current_episode.episode_id == "7"
+    assert env.current_episode.episode_id == "x:0"
 
 
 def test_cli_run_and_eval_on_habitat(fake_habitat, tmp_path, monkeypatch):
@@ -398,15 +402,15 @@ def test_cli_run_and_eval_on_habitat(fake_habitat, tmp_path, monkeypatch):
     opts = ["--env", "habitat", "--env-opt", "width=64", "--env-opt", "height=48", "--env-opt", "normalize_depth=true"]
     opts += ["--env-opt", "max_episode_steps=40"]
     run_dir = tmp_path / "run"
-    assert main(["run", *opts, "--agent", "random", "--episode", "8", "--out", str(run_dir)]) == 0
+    assert main(["run", *opts, "--agent", "random", "--episode", "y:0", "--out", str(run_dir)]) == 0
     metrics = json.loads((run_dir / "metrics.json").read_text())
-    assert metrics["episode_id"] == "8" and metrics["num_steps"] == 40
+    assert metrics["episode_id"] == "y:0" and metrics["num_steps"] == 40
     assert (run_dir / "topdown.png").is_file(), "the habitat env's own top-down map draws the picture"
     out = tmp_path / "eval"
     rc = main(["eval", *opts, "--methods", "random", "--run-folders", "--out", str(out), "--no-progress"])
     assert rc == 0
     rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
-    assert sorted(r["episode_id"] for r in rows) == ["7", "8"]
+    assert sorted(r["episode_id"] for r in rows) == ["x:0", "y:0"]
     # The habitat env's step limit (40), not the built-in sim's 500: the random agent's STOP is the budget.
     assert all(r["num_steps"] == 40 and r["failure_kind"] != "wrong_stop" for r in rows)
     assert all((Path(r["run_folder"]) / "topdown.png").is_file() for r in rows)
@@ -417,7 +421,9 @@ def test_cli_run_and_eval_on_habitat(fake_habitat, tmp_path, monkeypatch):
 def _habitat_data_root() -> str:
     root = os.environ.get("IMAGINENAV_HABITAT_DATA")
     if not root or not os.path.isdir(os.path.join(root, "data", "datasets", "objectnav", "hm3d", "v1", "val")):
-        pytest.skip("set IMAGINENAV_HABITAT_DATA to a folder with data/datasets/objectnav/hm3d/v1/val and data/scene_datasets/hm3d")
+        pytest.skip(
+            "set IMAGINENAV_HABITAT_DATA to a folder with data/datasets/objectnav/hm3d/v1/val and data/scene_datasets/hm3d"
+        )
     return root
 
 

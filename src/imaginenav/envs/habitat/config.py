@@ -3,7 +3,9 @@
 ``build_overrides(cfg)`` gives the Hydra override strings for
 ``habitat.get_config(benchmark_config_path(cfg), overrides=...)`` (habitat-lab 0.3.x key names:
 ``habitat.simulator.agents.main_agent.sim_sensors.rgb_sensor.width``, ``habitat.dataset.data_path``,
-``habitat.environment.max_episode_steps``, ``habitat.simulator.habitat_sim_v0.allow_sliding``, ...),
+``habitat.environment.max_episode_steps``, ``habitat.simulator.habitat_sim_v0.allow_sliding``,
+``habitat.task.actions.look_up.tilt_angle``, ...; checked against habitat-lab's real schema by
+``tests/envs/habitat/test_habitat_lab_real.py``),
 and ``extra_sensor_specs(cfg)`` the extra simulator sensors of a camera rig (``rgb_k`` / ``depth_k``
 turned by the rig's heading offsets, and the ``semantic`` sensors) that ``envs.habitat.env`` adds to
 ``sim_sensors`` as structured configs (a plain override cannot add a new typed sensor node).
@@ -197,7 +199,6 @@ def override_dict(cfg: HabitatEnvConfig) -> dict[str, Any]:
     simulator: dict[str, Any] = {
         "forward_step_size": float(cfg.forward_step),
         "turn_angle": int(cfg.turn_angle_deg),
-        "tilt_angle": int(cfg.tilt_angle_deg),
         "agents": {"main_agent": {"height": float(cfg.agent_height), "radius": float(cfg.agent_radius), "sim_sensors": sensors}},
         "habitat_sim_v0": {"allow_sliding": cfg.allow_sliding, "gpu_device_id": int(cfg.gpu_device_id)},
     }
@@ -211,6 +212,14 @@ def override_dict(cfg: HabitatEnvConfig) -> dict[str, Any]:
                 "iterator_options": {"shuffle": cfg.shuffle_episodes},
             },
             "simulator": simulator,
+            # The tilt is the look actions' own field in habitat-lab 0.3 (TiltActionConfig.tilt_angle;
+            # config/habitat/task/objectnav.yaml sets both to 30), not the simulator's.
+            "task": {
+                "actions": {
+                    "look_up": {"tilt_angle": int(cfg.tilt_angle_deg)},
+                    "look_down": {"tilt_angle": int(cfg.tilt_angle_deg)},
+                }
+            },
             "dataset": {
                 "split": cfg.split,
                 "data_path": cfg.data_path or bench["data_path"],

@@ -46,12 +46,29 @@ from imaginenav.envs.habitat.mapping import (
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["HabitatNavEnv", "HabitatNotInstalledError", "HABITAT_INSTALL_HINT", "import_habitat", "structured_sensor"]
+__all__ = [
+    "HabitatNavEnv",
+    "HabitatNotInstalledError",
+    "HABITAT_INSTALL_HINT",
+    "import_habitat",
+    "structured_sensor",
+    "episode_key",
+]
 
 HABITAT_INSTALL_HINT = (
     "habitat-sim 0.3.x and habitat-lab 0.3.x (no wheels for this Python; on Python 3.9 or 3.10: "
     "`conda install habitat-sim -c conda-forge -c aihabitat` and `pip install habitat-lab==0.3.*`; see docs/backends.md)"
 )
+
+
+def episode_key(ep: Any) -> str:
+    """Our id of a habitat episode: ``<scene base name>:<habitat episode_id>``. habitat-lab's
+    ``ObjectNavDatasetV1.from_json`` renumbers ``episode_id`` from 0 in each content (per-scene)
+    file (``habitat/datasets/object_nav/object_nav_dataset.py``: ``episode.episode_id = str(i)``),
+    so its ids repeat across the scenes of a split; with the scene they name one episode."""
+    from imaginenav.world.episodes import scene_basename
+
+    return f"{scene_basename(str(ep.scene_id))}:{ep.episode_id}"
 
 
 class HabitatNotInstalledError(MissingDependencyError):
@@ -182,9 +199,13 @@ class HabitatNavEnv:
         category (given with ``episode_id``); any other raises ``GoalChangeError``."""
         chosen = None
         if episode_id is not None:
-            matches = [ep for ep in self._env.episodes if str(ep.episode_id) == str(episode_id)]
+            matches = [ep for ep in self._env.episodes if episode_key(ep) == str(episode_id)]
             if not matches:
-                raise KeyError(f"episode {episode_id!r} is not in the loaded habitat split {self.config.split!r}")
+                some = ", ".join(episode_key(ep) for ep in list(self._env.episodes)[:3])
+                raise KeyError(
+                    f"episode {episode_id!r} is not in the loaded habitat split {self.config.split!r} "
+                    f"(ids are <scene>:<habitat id>, e.g. {some})"
+                )
             chosen = matches[0]
         if goal is not None and (chosen is None or goal != self._episode_spec(chosen).object_category):
             where = f"episode {episode_id!r} has its own" if chosen is not None else "no episode_id was given"
@@ -229,7 +250,7 @@ class HabitatNavEnv:
     @staticmethod
     def _episode_spec(ep: Any) -> EpisodeSpec:
         return EpisodeSpec(
-            episode_id=str(ep.episode_id),
+            episode_id=episode_key(ep),
             scene_id=str(ep.scene_id),
             object_category=str(getattr(ep, "object_category", "")),
             start_position=[float(v) for v in ep.start_position],
@@ -243,7 +264,7 @@ class HabitatNavEnv:
         metrics["collisions"] = self._collisions
         # The episode's identity, as the built-in env's metrics carry it (run folders and eval rows read it).
         ep = self._env.current_episode
-        metrics["episode_id"] = str(ep.episode_id)
+        metrics["episode_id"] = episode_key(ep)
         metrics["scene_id"] = str(ep.scene_id)
         metrics["object_category"] = str(getattr(ep, "object_category", ""))
         return metrics
@@ -295,7 +316,7 @@ class HabitatNavEnv:
             return
         for ep in self._env.episodes:
             if scene_basename(str(ep.scene_id)) == want:
-                self.reset(episode_id=str(ep.episode_id))
+                self.reset(episode_id=episode_key(ep))
                 return
         have = sorted({scene_basename(str(ep.scene_id)) for ep in self._env.episodes})
         raise KeyError(f"no loaded habitat episode is in scene {scene_id!r}; scenes: {', '.join(have[:5])}")
