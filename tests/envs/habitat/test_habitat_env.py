@@ -40,6 +40,8 @@ def test_missing_habitat_says_what_to_install():
 
 # ------------------------------------------------------------------------------ a stand-in habitat
 class FakeQuat:
+    """numpy-quaternion's ``quaternion(w, x, y, z)`` and its product (habitat-sim's rotations)."""
+
     def __init__(self, w, x, y, z):
         self.w, self.x, self.y, self.z = float(w), float(x), float(y), float(z)
 
@@ -53,6 +55,8 @@ class FakeQuat:
 
 
 class AgentState:
+    """habitat-sim's ``AgentState(position, rotation)`` with ``sensor_states`` (habitat_sim/agent/agent.py)."""
+
     def __init__(self, position=None, rotation=None):
         self.position = np.asarray(position, dtype=np.float32)
         self.rotation = rotation
@@ -60,6 +64,8 @@ class AgentState:
 
 
 class SixDOFPose:
+    """habitat-sim's ``SixDOFPose(position, rotation)`` (habitat_sim/agent/agent.py)."""
+
     def __init__(self, position=None, rotation=None):
         self.position, self.rotation = np.asarray(position), rotation
 
@@ -70,18 +76,23 @@ class FakeAgent:
         self.set_calls = []
 
     def get_state(self):
+        """habitat-sim ``Agent.get_state() -> AgentState``."""
         return self.state
 
     def set_state(self, state, reset_sensors=True, infer_sensor_states=True):
+        """habitat-sim ``Agent.set_state(state, reset_sensors=True, infer_sensor_states=True, is_initial=False)``."""
         self.set_calls.append((reset_sensors, infer_sensor_states))
         self.state = state
 
 
 class FakeSim:
+    """Stands in for habitat-sim's ``Simulator`` as habitat-lab's ``HabitatSim`` exposes it (``env.sim``)."""
+
     def __init__(self, start, yaw):
         self.agent = FakeAgent(None)
         self.place(start, yaw)
         self.previous_step_collided = False
+        # habitat-sim ``PathFinder.get_bounds() -> (lower, upper)`` of the navmesh.
         self.pathfinder = types.SimpleNamespace(get_bounds=lambda: (np.array([-1.0, 0, -2]), np.array([3.0, 1, 4])))
 
     def place(self, position, yaw):
@@ -95,10 +106,12 @@ class FakeSim:
         self.agent.state = state
 
     def get_agent(self, i):
+        """habitat-sim ``Simulator.get_agent(agent_id) -> Agent``."""
         assert i == 0
         return self.agent
 
     def get_sensor_observations(self):
+        """habitat-sim ``Simulator.get_sensor_observations(agent_ids=0) -> {uuid: image}`` (raw: rgba, depth in metres)."""
         # Encodes the rgb camera's world pose in the image, so the test can read what was set.
         pose = self.agent.state.sensor_states["rgb"]
         q = pose.rotation
@@ -110,6 +123,7 @@ class FakeSim:
         return {"rgb": rgb, "depth": depth}
 
     def semantic_annotations(self):
+        """habitat-sim ``Simulator.semantic_annotations() -> SemanticScene`` (none here)."""
         raise RuntimeError("no annotations in this stand-in")
 
 
@@ -362,6 +376,13 @@ def test_render_episode_pose_sets_and_restores_the_agent(fake_habitat):
     np.testing.assert_allclose(
         views_from_observations(obs, env.camera_spec)[0].camera_to_world, views[0].camera_to_world, atol=1e-6
     )
+
+
+def test_the_runs_split_is_habitats_unless_the_options_name_one(fake_habitat):
+    from imaginenav.envs.habitat.env import build_habitat_env
+
+    assert build_habitat_env({}, dataset_root="unused", split="train", sim=None).config.split == "train"
+    assert build_habitat_env({"split": "val"}, dataset_root="unused", split="train", sim=None).config.split == "val"
 
 
 def test_render_world_pose_and_load_scene(fake_habitat):

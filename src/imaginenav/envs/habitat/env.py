@@ -433,5 +433,6 @@ class HabitatNavEnv:
 # -- building from options (compose registry entry) --
 def build_habitat_env(options: Mapping[str, Any], *, dataset_root: str, split: str, sim: Any) -> HabitatNavEnv:
     """The ``habitat`` env: ``options`` are :class:`HabitatEnvConfig` fields, which hold habitat's own
-    dataset, split and sensors (``dataset_root``, ``split`` and ``sim`` are the built-in world's)."""
-    return HabitatNavEnv(config_of(HabitatEnvConfig, options))
+    dataset and sensors (``dataset_root`` and ``sim`` are the built-in world's); the run's ``split``
+    (``--split``) is habitat's split unless the options name one."""
+    return HabitatNavEnv(config_of(HabitatEnvConfig, {"split": split, **dict(options)}))
