@@ -86,9 +86,13 @@ class FakeAgent:
 
 
 class FakeSim:
-    """Stands in for habitat-sim's ``Simulator`` as habitat-lab's ``HabitatSim`` exposes it (``env.sim``)."""
+    """Stands in for habitat-sim's ``Simulator`` as habitat-lab's ``HabitatSim`` exposes it (``env.sim``).
 
-    def __init__(self, start, yaw):
+    With ``semantic`` it has a semantic sensor: instance 1 (a bed) fills the left eighth of every
+    image, instance 2 (a chair) nothing."""
+
+    def __init__(self, start, yaw, semantic=False):
+        self.semantic = semantic
         self.agent = FakeAgent(None)
         self.place(start, yaw)
         self.previous_step_collided = False
@@ -100,9 +104,8 @@ class FakeSim:
         x, y, z, w = quat_from_yaw(yaw)
         rotation = FakeQuat(w, x, y, z)
         state = AgentState(position, rotation)
-        state.sensor_states = {
-            u: SixDOFPose(np.asarray(position, dtype=float) + [0, 0.88, 0], rotation) for u in ("rgb", "depth")
-        }
+        uuids = ("rgb", "depth", "semantic") if self.semantic else ("rgb", "depth")
+        state.sensor_states = {u: SixDOFPose(np.asarray(position, dtype=float) + [0, 0.88, 0], rotation) for u in uuids}
         self.agent.state = state
 
     def get_agent(self, i):
@@ -120,11 +123,22 @@ class FakeSim:
         rgb[..., 0] = int(round(math.degrees(yaw))) % 256
         depth = np.full((48, 64), float(pose.position[1]) + 7.0, np.float32)  # 7.88 -> clipped to 5
         depth[0, 0] = 0.1
-        return {"rgb": rgb, "depth": depth}
+        raw = {"rgb": rgb, "depth": depth}
+        if "semantic" in self.agent.state.sensor_states:
+            raw["semantic"] = np.where(np.arange(64)[None, :] < 8, 1, 0).repeat(48, 0).astype(np.uint32)
+        return raw
 
     def semantic_annotations(self):
-        """habitat-sim ``Simulator.semantic_annotations() -> SemanticScene`` (none here)."""
-        raise RuntimeError("no annotations in this stand-in")
+        """habitat-sim ``Simulator.semantic_annotations() -> SemanticScene``: ``objects`` with
+        ``semantic_id`` and ``category.name()``; none without a semantic sensor."""
+        if not self.semantic:
+            raise RuntimeError("no annotations in this stand-in")
+        objects = [(1, "bed"), (2, "chair")]
+        return types.SimpleNamespace(
+            objects=[
+                types.SimpleNamespace(semantic_id=i, category=types.SimpleNamespace(name=lambda n=name: n)) for i, name in objects
+            ]
+        )
 
 
 def _goal(position):
@@ -158,7 +172,8 @@ class FakeEnv:
         other.episode_id, other.object_category, other.goals = 0, "chair", [_goal([2.0, 0.2, 0.0])]
         other.scene_id = "hm3d/val/y.basis.glb"
         self.episodes = [self.current_episode, other]
-        self.sim = FakeSim(self.current_episode.start_position, math.pi / 2)
+        sensors = config.habitat.simulator.agents.main_agent.sim_sensors if config is not None else {}
+        self.sim = FakeSim(self.current_episode.start_position, math.pi / 2, semantic="semantic_sensor" in sensors)
         self.episode_over = False
         self.actions = []
         self.closed = False
@@ -176,6 +191,7 @@ class FakeEnv:
             "rgb": self.sim.get_sensor_observations()["rgb"][:, :, :3],
             "depth": np.full((48, 64, 1), 0.5, np.float32),  # normalised (the configs say so below)
             "objectgoal": np.array([self.TABLE[ep.object_category]]),
+            **({"semantic": self.sim.get_sensor_observations()["semantic"][:, :, None]} if self.sim.semantic else {}),
             "gps": np.asarray(gps, np.float32),
             "compass": np.array([compass], np.float32),
         }
@@ -434,6 +450,28 @@ def test_cli_run_and_eval_on_habitat(fake_habitat, tmp_path, monkeypatch):
     assert sorted(r["episode_id"] for r in rows) == ["x:0", "y:0"]
     # The habitat env's step limit (40), not the built-in sim's 500: the random agent's STOP is the budget.
     assert all(r["num_steps"] == 40 and r["failure_kind"] != "wrong_stop" for r in rows)
+    assert all((Path(r["run_folder"]) / "topdown.png").is_file() for r in rows)
+    assert (out / "report.html").is_file()
+
+
+@pytest.mark.slow
+def test_cli_eval_of_every_named_method_on_habitat(fake_habitat, tmp_path, monkeypatch):
+    """``eval --table all`` with run folders and the report on the stand-in habitat with its
+    semantic sensor (the named methods' semantic detector reads habitat's semantic annotations)."""
+    import json
+
+    from imaginenav.cli import main
+    from imaginenav.eval.methods import TABLE1_METHODS, TABLE2_METHODS
+
+    monkeypatch.setattr(FakeEnv, "MAX_STEPS", 30)
+    opts = ["--env", "habitat", "--env-opt", "width=64", "--env-opt", "height=48", "--env-opt", "normalize_depth=true"]
+    opts += ["--env-opt", "max_episode_steps=30", "--env-opt", "semantic=true"]
+    out = tmp_path / "eval"
+    assert main(["eval", *opts, "--table", "all", "--run-folders", "--out", str(out), "--no-progress"]) == 0
+    rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
+    methods = set(TABLE1_METHODS + TABLE2_METHODS)
+    assert {r["method"] for r in rows} == methods and len(rows) == 2 * len(methods)
+    assert not [r for r in rows if r.get("error")], [r["error"] for r in rows if r.get("error")][:2]
     assert all((Path(r["run_folder"]) / "topdown.png").is_file() for r in rows)
     assert (out / "report.html").is_file()
 
