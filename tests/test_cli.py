@@ -38,6 +38,10 @@ class CountingSemanticPlanner:
         self.calls += 1
         return self._inner.choose(target, options)
 
+    def prompt_hashes(self) -> dict[str, str]:
+        """``core.protocols.UsesPrompts``: run.json records these."""
+        return {"my_prompt.txt": "ab" * 32}
+
 
 def _error_lines(stderr: str) -> list[str]:
     return [line for line in stderr.splitlines() if line.startswith("imaginenav: error:")]
@@ -172,6 +176,7 @@ def test_run_with_a_user_planner_writes_its_folder(two_room_dataset, tmp_path, c
     assert record["config"]["planner"] == {"name": planner, "options": {"tag": "mine"}}
     assert record["config"]["sim"]["sensor"]["width"] == 64
     assert "git_revision" in record and record["seeds"] == {"run": 0}
+    assert record["prompts"] == {"CountingSemanticPlanner": {"my_prompt.txt": "ab" * 32}}
     cycles = [json.loads(line) for line in (out / "events.jsonl").read_text().splitlines() if '"type": "cycle"' in line]
     assert len([c for c in cycles if c["decision"]["choice"] is not None]) == used.calls
     assert len(list(Path(out, "cycles").glob("cycle_*.png"))) == len(cycles)
@@ -236,7 +241,7 @@ def test_bad_input_is_one_line_and_exit_2_and_writes_nothing_outside(argv, expec
         (["eval", "--methods", "imaginenav", "--planner", "semantic"], "--planner: --methods names"),
         (["eval", "--methods", "random,fbe", "--proposer-opt", "margin=1"], "--proposer-opt: none of the methods"),
         (["run", "--agent", "fbe", "--planner", "vlm"], "--planner: agent 'fbe' has no planner"),
-        (["run", "--agent-opt", "map_size=3"], "the imaginenav agent takes no --agent-opt"),
+        (["run", "--agent-opt", "map_size=3"], "unknown option(s) ['map_size'] for the imaginenav agent (--agent-opt)"),
     ],
     ids=[
         "plugin-not-a-component",

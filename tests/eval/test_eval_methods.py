@@ -73,8 +73,12 @@ def _job_configs(*argv: str, track_given: bool = False) -> dict[str, dict]:
     }
 
 
-NEW_METHODS = {"fbe-forward": {"agent": "fbe", "detector": "semantic", "agent_options": {"sensing": "forward"}}}
-"""Methods added since (FBE under the common sensing contract)."""
+NEW_METHODS = {
+    "fbe-forward": {"agent": "fbe", "detector": "semantic", "agent_options": {"sensing": "forward"}},
+    "uniform-warp-no-pullback": {**OLD_METHODS["uniform-warp"], "proposer_options": {"pull_back": False}},
+    "imaginenav-no-pullback": {**OLD_METHODS["imaginenav"], "proposer_options": {"pull_back": False}},
+}
+"""Methods added since (FBE under the common sensing contract; the two pull-back ablations)."""
 
 
 def test_named_methods_have_their_old_json_form():
@@ -190,6 +194,15 @@ def test_component_options_override_every_method_that_has_the_kind_and_change_it
     # Options merge into a method's own (the vlm variant's client options stay; the given keys win).
     vlm = _job_configs("--methods", "imaginenav", "--vlm-model", "m", "--planner-opt", "model=other", "--planner-opt", "x=1")
     assert vlm["imaginenav-vlm"]["method"]["planner_options"] == {"cache_dir": "outputs/eval/vlm_cache", "model": "other", "x": 1}
+
+
+def test_agent_opt_switches_reach_the_imaginenav_methods_loop():
+    jobs = _job_configs("--methods", "imaginenav,uniform-warp-no-pullback", "--agent-opt", "revisit_radius=0")
+    for name, config in jobs.items():
+        assert config["method"]["agent_options"] == {"revisit_radius": 0}, name
+        run = JobConfig.from_dict(config).run_config(split="val", seed=0)
+        assert run.agent.revisit_radius == 0 and run.agent_options == {}, name
+    assert jobs["uniform-warp-no-pullback"]["method"]["proposer_options"] == {"pull_back": False}
 
 
 @pytest.mark.parametrize(

@@ -14,7 +14,7 @@ from typing import Any
 
 from imaginenav.compose.build import build_env
 from imaginenav.compose.config import RunConfig
-from imaginenav.compose.episode import agent_records, checkpoint_hashes
+from imaginenav.compose.episode import agent_records, checkpoint_hashes, prompt_hashes
 from imaginenav.compose.episode import run_episode as run_config_episode
 from imaginenav.eval.jobs import EpisodeJob
 from imaginenav.eval.methods import JobConfig
@@ -51,7 +51,8 @@ def run_episode(job: EpisodeJob) -> dict[str, Any]:
     row: dict[str, Any] = dict(metrics)
     row["cycles"] = len(history)
     row.update(_usage(history))
-    row.update(outcome_fields(run.env, agent, metrics, events, max_steps=getattr(config.sim, "max_steps", None)))
+    # The env's own limit (NavEnv.max_steps): habitat's comes from its config, not the built-in sim's.
+    row.update(outcome_fields(run.env, agent, metrics, events, max_steps=run.env.max_steps))
     folder = job.config.get("run_folders")
     if folder:
         from imaginenav.runs.episode_report import write_episode_folder
@@ -63,7 +64,7 @@ def run_episode(job: EpisodeJob) -> dict[str, Any]:
             history=history,
             events=events,
             env=run.env,
-            run_record={"job": dataclasses.asdict(job), "checkpoints": checkpoint_hashes(agent)},
+            run_record={"job": dataclasses.asdict(job), "checkpoints": checkpoint_hashes(agent), "prompts": prompt_hashes(agent)},
             target=metrics["object_category"],
         )
         row["run_folder"] = str(out)

@@ -1,8 +1,8 @@
 """HabitatNavEnv: its wiring against a stand-in for habitat-lab's API, and for real where habitat is installed.
 
 The real-habitat test needs habitat-sim/habitat-lab 0.3.x (conda, Python 3.9/3.10) and ObjectNav data:
-set IMAGINENAV_HABITAT_DATA to a folder holding ``data/datasets/objectnav/hm3d/v2/val`` and
-``data/scene_datasets/hm3d_v0.2`` (see docs/backends.md).
+set IMAGINENAV_HABITAT_DATA to a folder holding ``data/datasets/objectnav/hm3d/v1/val`` and
+``data/scene_datasets/hm3d`` (the paper's HM3D v1; see docs/backends.md).
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ import os
 import sys
 import types
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -39,6 +40,8 @@ def test_missing_habitat_says_what_to_install():
 
 # ------------------------------------------------------------------------------ a stand-in habitat
 class FakeQuat:
+    """numpy-quaternion's ``quaternion(w, x, y, z)`` and its product (habitat-sim's rotations)."""
+
     def __init__(self, w, x, y, z):
         self.w, self.x, self.y, self.z = float(w), float(x), float(y), float(z)
 
@@ -52,6 +55,8 @@ class FakeQuat:
 
 
 class AgentState:
+    """habitat-sim's ``AgentState(position, rotation)`` with ``sensor_states`` (habitat_sim/agent/agent.py)."""
+
     def __init__(self, position=None, rotation=None):
         self.position = np.asarray(position, dtype=np.float32)
         self.rotation = rotation
@@ -59,6 +64,8 @@ class AgentState:
 
 
 class SixDOFPose:
+    """habitat-sim's ``SixDOFPose(position, rotation)`` (habitat_sim/agent/agent.py)."""
+
     def __init__(self, position=None, rotation=None):
         self.position, self.rotation = np.asarray(position), rotation
 
@@ -69,18 +76,27 @@ class FakeAgent:
         self.set_calls = []
 
     def get_state(self):
+        """habitat-sim ``Agent.get_state() -> AgentState``."""
         return self.state
 
     def set_state(self, state, reset_sensors=True, infer_sensor_states=True):
+        """habitat-sim ``Agent.set_state(state, reset_sensors=True, infer_sensor_states=True, is_initial=False)``."""
         self.set_calls.append((reset_sensors, infer_sensor_states))
         self.state = state
 
 
 class FakeSim:
-    def __init__(self, start, yaw):
+    """Stands in for habitat-sim's ``Simulator`` as habitat-lab's ``HabitatSim`` exposes it (``env.sim``).
+
+    With ``semantic`` it has a semantic sensor: instance 1 (a bed) fills the left eighth of every
+    image, instance 2 (a chair) nothing."""
+
+    def __init__(self, start, yaw, semantic=False):
+        self.semantic = semantic
         self.agent = FakeAgent(None)
         self.place(start, yaw)
         self.previous_step_collided = False
+        # habitat-sim ``PathFinder.get_bounds() -> (lower, upper)`` of the navmesh.
         self.pathfinder = types.SimpleNamespace(get_bounds=lambda: (np.array([-1.0, 0, -2]), np.array([3.0, 1, 4])))
 
     def place(self, position, yaw):
@@ -88,16 +104,17 @@ class FakeSim:
         x, y, z, w = quat_from_yaw(yaw)
         rotation = FakeQuat(w, x, y, z)
         state = AgentState(position, rotation)
-        state.sensor_states = {
-            u: SixDOFPose(np.asarray(position, dtype=float) + [0, 0.88, 0], rotation) for u in ("rgb", "depth")
-        }
+        uuids = ("rgb", "depth", "semantic") if self.semantic else ("rgb", "depth")
+        state.sensor_states = {u: SixDOFPose(np.asarray(position, dtype=float) + [0, 0.88, 0], rotation) for u in uuids}
         self.agent.state = state
 
     def get_agent(self, i):
+        """habitat-sim ``Simulator.get_agent(agent_id) -> Agent``."""
         assert i == 0
         return self.agent
 
     def get_sensor_observations(self):
+        """habitat-sim ``Simulator.get_sensor_observations(agent_ids=0) -> {uuid: image}`` (raw: rgba, depth in metres)."""
         # Encodes the rgb camera's world pose in the image, so the test can read what was set.
         pose = self.agent.state.sensor_states["rgb"]
         q = pose.rotation
@@ -106,10 +123,22 @@ class FakeSim:
         rgb[..., 0] = int(round(math.degrees(yaw))) % 256
         depth = np.full((48, 64), float(pose.position[1]) + 7.0, np.float32)  # 7.88 -> clipped to 5
         depth[0, 0] = 0.1
-        return {"rgb": rgb, "depth": depth}
+        raw = {"rgb": rgb, "depth": depth}
+        if "semantic" in self.agent.state.sensor_states:
+            raw["semantic"] = np.where(np.arange(64)[None, :] < 8, 1, 0).repeat(48, 0).astype(np.uint32)
+        return raw
 
     def semantic_annotations(self):
-        raise RuntimeError("no annotations in this stand-in")
+        """habitat-sim ``Simulator.semantic_annotations() -> SemanticScene``: ``objects`` with
+        ``semantic_id`` and ``category.name()``; none without a semantic sensor."""
+        if not self.semantic:
+            raise RuntimeError("no annotations in this stand-in")
+        objects = [(1, "bed"), (2, "chair")]
+        return types.SimpleNamespace(
+            objects=[
+                types.SimpleNamespace(semantic_id=i, category=types.SimpleNamespace(name=lambda n=name: n)) for i, name in objects
+            ]
+        )
 
 
 def _goal(position):
@@ -123,12 +152,15 @@ class FakeEnv:
     stays), gps/compass as habitat's sensors, rgb rendered by the sim (so it encodes the heading)."""
 
     TABLE = {"chair": 0, "bed": 1, "tv_monitor": 4}
+    MAX_STEPS = 500
 
     def __init__(self, config=None):
         self.config = config
         self._dataset = types.SimpleNamespace(category_to_task_category_id=dict(self.TABLE))
         self.current_episode = types.SimpleNamespace(
-            episode_id=7,
+            # habitat-lab's ObjectNavDatasetV1 numbers episodes from 0 in each scene's content file:
+            # both stand-in episodes are 0, in two scenes (our ids: "x:0", "y:0").
+            episode_id=0,
             scene_id="hm3d/val/x.basis.glb",
             object_category="bed",
             start_position=[1.0, 0.2, 3.0],
@@ -137,9 +169,11 @@ class FakeEnv:
             goals=[_goal([0.0, 0.2, 1.0]), _goal([0.5, 0.2, 1.0])],
         )
         other = types.SimpleNamespace(**vars(self.current_episode))
-        other.episode_id, other.object_category, other.goals = 8, "chair", [_goal([2.0, 0.2, 0.0])]
+        other.episode_id, other.object_category, other.goals = 0, "chair", [_goal([2.0, 0.2, 0.0])]
+        other.scene_id = "hm3d/val/y.basis.glb"
         self.episodes = [self.current_episode, other]
-        self.sim = FakeSim(self.current_episode.start_position, math.pi / 2)
+        sensors = config.habitat.simulator.agents.main_agent.sim_sensors if config is not None else {}
+        self.sim = FakeSim(self.current_episode.start_position, math.pi / 2, semantic="semantic_sensor" in sensors)
         self.episode_over = False
         self.actions = []
         self.closed = False
@@ -157,6 +191,7 @@ class FakeEnv:
             "rgb": self.sim.get_sensor_observations()["rgb"][:, :, :3],
             "depth": np.full((48, 64, 1), 0.5, np.float32),  # normalised (the configs say so below)
             "objectgoal": np.array([self.TABLE[ep.object_category]]),
+            **({"semantic": self.sim.get_sensor_observations()["semantic"][:, :, None]} if self.sim.semantic else {}),
             "gps": np.asarray(gps, np.float32),
             "compass": np.array([compass], np.float32),
         }
@@ -168,7 +203,10 @@ class FakeEnv:
         return self._obs()
 
     def step(self, action):
+        # habitat's Env ends an episode at environment.max_episode_steps (habitat/core/env.py)
         self.actions.append(action)
+        if len(self.actions) >= self.MAX_STEPS:
+            self.episode_over = True
         self.sim.previous_step_collided = len(self.actions) == 2
         if action == "stop":
             self.episode_over = True
@@ -279,17 +317,19 @@ def test_env_wiring_against_habitats_api(fake_habitat):
     m = env.get_metrics()
     assert m["num_steps"] == 3 and m["collisions"] == 1 and m["soft_spl"] == 0.3 and "top_down_map" not in m
     ep = env.current_episode
-    assert ep.episode_id == "7" and ep.object_category == "bed" and ep.info["geodesic_distance"] == 4.2
+    assert ep.episode_id == "x:0" and ep.object_category == "bed" and ep.info["geodesic_distance"] == 4.2
     assert ep.start_rotation == pytest.approx(quat_from_yaw(math.pi / 2))
     env.step(0)
     assert env.episode_over
     with pytest.raises(RuntimeError, match="episode is over"):
         env.step(1)
-    assert [e.episode_id for e in env.episodes] == ["7", "8"]
-    env.reset(episode_id="8")
+    assert [e.episode_id for e in env.episodes] == ["x:0", "y:0"]
+    env.reset(episode_id="y:0")
     assert env.current_episode.object_category == "chair" and not env.episode_over
-    with pytest.raises(KeyError, match="episode '99' is not in"):
-        env.reset(episode_id="99")
+    with pytest.raises(KeyError, match=r"episode 'x:99' is not in .*ids are <scene>:<habitat id>, e.g. x:0, y:0"):
+        env.reset(episode_id="x:99")
+    with pytest.raises(KeyError, match="episode '0' is not in"):
+        env.reset(episode_id="0")  # a bare habitat id names one episode in every scene: refused
     top = env.top_down_map(0.1)
     assert isinstance(top, TopDownMap) and top.plan is None
     assert top.navigable.shape == (60, 40) and top.origin == (-1.0, -2.0) and top.cell == 0.1
@@ -307,7 +347,7 @@ def test_stand_in_habitat_env_passes_the_conformance_check(fake_habitat):
 def test_habitat_scene_introspection_and_goal_override(fake_habitat):
     env = HabitatNavEnv(HabitatEnvConfig(width=64, height=48, normalize_depth=True, max_episode_steps=300))
     assert env.max_steps == 300
-    env.reset(episode_id="7")
+    env.reset(episode_id="x:0")
     assert isinstance(env, SceneIntrospection)
     for action in (2, 1, 1, 1):  # a left turn, then three forward steps (the stand-in's first one collides)
         env.step(action)
@@ -323,10 +363,10 @@ def test_habitat_scene_introspection_and_goal_override(fake_habitat):
     with pytest.raises(KeyError, match="'bed' only"):
         env.goal_view_points("chair")
     # habitat's task reads the goal from the dataset: only the episode's own goal is accepted.
-    env.reset(episode_id="8", goal="chair")
+    env.reset(episode_id="y:0", goal="chair")
     assert env.current_episode.object_category == "chair" and len(env.trajectory) == 1
     with pytest.raises(GoalChangeError, match="cannot give an episode another goal"):
-        env.reset(episode_id="8", goal="bed")
+        env.reset(episode_id="y:0", goal="bed")
     with pytest.raises(GoalChangeError, match="no episode_id"):
         env.reset(goal="bed")
     env.close()
@@ -354,12 +394,94 @@ def test_render_episode_pose_sets_and_restores_the_agent(fake_habitat):
     )
 
 
+def test_the_runs_split_is_habitats_unless_the_options_name_one(fake_habitat):
+    from imaginenav.envs.habitat.env import build_habitat_env
+
+    assert build_habitat_env({}, dataset_root="unused", split="train", sim=None).config.split == "train"
+    assert build_habitat_env({"split": "val"}, dataset_root="unused", split="train", sim=None).config.split == "val"
+
+
+def test_render_world_pose_and_load_scene(fake_habitat):
+    env = HabitatNavEnv(HabitatEnvConfig(width=64, height=48, normalize_depth=True))
+    env.reset(episode_id="x:0")
+    agent = env._env.sim.agent
+    saved = agent.state
+    # A world pose, as a Habitat-Web demonstration's agent state: heading 45 degrees in the world.
+    view = env.render_world_pose([2.0, 0.2, -1.0], math.radians(45))[0]
+    assert agent.state is saved and int(view.rgb[0, 0, 0]) == 45  # not the episode frame's 90 + 45
+    np.testing.assert_allclose(view.camera_to_world[:3, 3], [2.0, 0.2 + 0.88, -1.0], atol=1e-6)
+    assert view.meta["source"] == "habitat render_world_pose"
+    env.load_scene("data/scene_datasets/hm3d/val/y.basis.glb")  # by base name: habitat prefixes scenes_dir
+    assert env.current_episode.episode_id == "y:0"
+    with pytest.raises(KeyError, match="no loaded habitat episode is in scene"):
+        env.load_scene("z.glb")
+    env.close()
+
+
+def test_where2imagine_render_fn_switches_habitat_scenes(fake_habitat):
+    from imaginenav.training.dataset import habitat_render_fn
+
+    env = HabitatNavEnv(HabitatEnvConfig(width=64, height=48, normalize_depth=True))
+    render = habitat_render_fn([env])
+    view = render("mp3d/y/y.basis.glb", np.array([0.0, 0.2, 0.0]), math.radians(-30))
+    assert env.current_episode.episode_id == "y:0" and int(view.rgb[0, 0, 0]) == -30 % 256
+    render("x.basis.glb", np.array([0.0, 0.2, 0.0]), 0.0)
+    assert env.current_episode.episode_id == "x:0"
+
+
+def test_cli_run_and_eval_on_habitat(fake_habitat, tmp_path, monkeypatch):
+    """``run`` and ``eval`` (run folders, report) with ``--env habitat`` on the stand-in habitat."""
+    import json
+
+    from imaginenav.cli import main
+
+    monkeypatch.setattr(FakeEnv, "MAX_STEPS", 40)
+    opts = ["--env", "habitat", "--env-opt", "width=64", "--env-opt", "height=48", "--env-opt", "normalize_depth=true"]
+    opts += ["--env-opt", "max_episode_steps=40"]
+    run_dir = tmp_path / "run"
+    assert main(["run", *opts, "--agent", "random", "--episode", "y:0", "--out", str(run_dir)]) == 0
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    assert metrics["episode_id"] == "y:0" and metrics["num_steps"] == 40
+    assert (run_dir / "topdown.png").is_file(), "the habitat env's own top-down map draws the picture"
+    out = tmp_path / "eval"
+    rc = main(["eval", *opts, "--methods", "random", "--run-folders", "--out", str(out), "--no-progress"])
+    assert rc == 0
+    rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
+    assert sorted(r["episode_id"] for r in rows) == ["x:0", "y:0"]
+    # The habitat env's step limit (40), not the built-in sim's 500: the random agent's STOP is the budget.
+    assert all(r["num_steps"] == 40 and r["failure_kind"] != "wrong_stop" for r in rows)
+    assert all((Path(r["run_folder"]) / "topdown.png").is_file() for r in rows)
+    assert (out / "report.html").is_file()
+
+
+@pytest.mark.slow
+def test_cli_eval_of_every_named_method_on_habitat(fake_habitat, tmp_path, monkeypatch):
+    """``eval --table all`` with run folders and the report on the stand-in habitat with its
+    semantic sensor (the named methods' semantic detector reads habitat's semantic annotations)."""
+    import json
+
+    from imaginenav.cli import main
+    from imaginenav.eval.methods import TABLE1_METHODS, TABLE2_METHODS
+
+    monkeypatch.setattr(FakeEnv, "MAX_STEPS", 30)
+    opts = ["--env", "habitat", "--env-opt", "width=64", "--env-opt", "height=48", "--env-opt", "normalize_depth=true"]
+    opts += ["--env-opt", "max_episode_steps=30", "--env-opt", "semantic=true"]
+    out = tmp_path / "eval"
+    assert main(["eval", *opts, "--table", "all", "--run-folders", "--out", str(out), "--no-progress"]) == 0
+    rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
+    methods = set(TABLE1_METHODS + TABLE2_METHODS)
+    assert {r["method"] for r in rows} == methods and len(rows) == 2 * len(methods)
+    assert not [r for r in rows if r.get("error")], [r["error"] for r in rows if r.get("error")][:2]
+    assert all((Path(r["run_folder"]) / "topdown.png").is_file() for r in rows)
+    assert (out / "report.html").is_file()
+
+
 # ------------------------------------------------------------------------------ real habitat
 def _habitat_data_root() -> str:
     root = os.environ.get("IMAGINENAV_HABITAT_DATA")
-    if not root or not os.path.isdir(os.path.join(root, "data", "datasets", "objectnav", "hm3d", "v2", "val")):
+    if not root or not os.path.isdir(os.path.join(root, "data", "datasets", "objectnav", "hm3d", "v1", "val")):
         pytest.skip(
-            "set IMAGINENAV_HABITAT_DATA to a folder with data/datasets/objectnav/hm3d/v2/val and data/scene_datasets/hm3d_v0.2"
+            "set IMAGINENAV_HABITAT_DATA to a folder with data/datasets/objectnav/hm3d/v1/val and data/scene_datasets/hm3d"
         )
     return root
 
