@@ -24,8 +24,10 @@ ALLOWED: dict[str, set[str]] = {
     "envs": {"core", "world"},
     "proposers": {"core", "where2imagine"},
     "synthesizers": {"core"},
-    "planners": {"core", "vlm"},
-    "detectors": {"core", "vlm"},
+    # View sets are rendered in the world's houses; the evaluation warps imagined views.
+    "perception": {"core", "world", "synthesizers"},
+    "planners": {"core", "vlm", "perception"},
+    "detectors": {"core", "vlm", "perception"},
     "controllers": {"core", "mapping"},
     # FBE approaches a seen target with the geometric controller; the shortest-path oracle agent
     # follows the built-in world's ground-truth grid.
@@ -42,6 +44,7 @@ ALLOWED: dict[str, set[str]] = {
         "synthesizers",
         "planners",
         "detectors",
+        "perception",
         "controllers",
         "agents",
         "runs",

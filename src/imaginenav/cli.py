@@ -13,6 +13,7 @@ Examples::
     imaginenav eval --dataset data/builtin --split val --episodes 50 --methods imaginenav,fbe,random
     imaginenav eval --config eval.yaml                # any command's flags from a YAML/JSON file
     imaginenav where2imagine train --data-dir data/w2i/pairs_t11 --out-dir outputs/w2i
+    imaginenav perception make-views --dataset data/builtin --split train --views 20000 --out data/perception/train
 
 Every command's flags are generated from its config dataclasses by :mod:`imaginenav.core.flags`
 (``run``: :class:`~imaginenav.compose.options.RunOptions` and
@@ -293,6 +294,10 @@ def build_parser() -> argparse.ArgumentParser:
     from imaginenav.training.cli import add_where2imagine_parser
 
     add_where2imagine_parser(sub)
+
+    from imaginenav.perception.cli import add_perception_parser
+
+    add_perception_parser(sub)
     return parser
 
 

@@ -1,0 +1,69 @@
+"""``imaginenav perception``: one-line errors on bad files and missing flags; evaluate end to end."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from imaginenav.cli import main
+
+from .conftest import write_synthetic_view_set
+
+
+def _one_line_error(capsys) -> str:
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.startswith("imaginenav: error:")]
+    assert "Traceback" not in err and len(lines) == 1, err
+    return lines[0]
+
+
+def test_evaluate_with_a_damaged_checkpoint_is_one_line_and_exit_2(tmp_path, capsys) -> None:
+    write_synthetic_view_set(tmp_path / "test", views=2)
+    (tmp_path / "seg.safetensors").write_bytes(b"not safetensors")
+    (tmp_path / "seg.json").write_text(
+        json.dumps({"format": "imaginenav.perception/v1", "architecture": "lraspp_mobilenet_v3_small"})
+    )
+    rc = main(
+        [
+            "perception",
+            "evaluate",
+            "--test-views",
+            str(tmp_path / "test"),
+            "--checkpoint",
+            str(tmp_path / "seg"),
+            "--out",
+            str(tmp_path / "p.md"),
+        ]
+    )
+    assert rc == 2 and "cannot read segmentation checkpoint" in _one_line_error(capsys)
+    assert not (tmp_path / "p.md").exists()
+
+
+@pytest.mark.parametrize(
+    "argv, expected",
+    [
+        (["perception", "make-views", "--out", "x"], "--dataset"),
+        (["perception", "train", "--train-views", "x"], "--val-views"),
+        (["perception", "evaluate"], "--test-views"),
+    ],
+)
+def test_missing_flags_are_one_line_errors(argv, expected, capsys) -> None:
+    assert main(argv) == 2
+    assert expected in _one_line_error(capsys)
+
+
+def test_evaluate_writes_the_report_and_prints_json_last(tiny_net, tmp_path, capsys) -> None:
+    from imaginenav.perception.checkpoint import save_segmentation_checkpoint
+
+    write_synthetic_view_set(tmp_path / "test", views=3)
+    save_segmentation_checkpoint(tiny_net, tmp_path / "seg")
+    argv = ["perception", "evaluate", "--test-views", str(tmp_path / "test"), "--checkpoint", str(tmp_path / "seg"),
+            "--imagined", "0", "--timing-repeats", "2", "--out", str(tmp_path / "perception.md")]  # fmt: skip
+    assert main(argv) == 0
+    result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert set(result["per_category"]) == {"chair", "bed", "wall"}
+    assert result["test_views"] == 3 and result["miou_imagined_warp"] is None
+    assert 0.0 <= result["miou_test"] <= 1.0 and result["ms_per_view"]["batch1_threads1"] > 0
+    text = (tmp_path / "perception.md").read_text()
+    assert "miou_test" in text and "| chair | yes |" in text and "closed-set" in text
