@@ -95,3 +95,57 @@ def test_planners_declare_whether_they_read_semantics() -> None:
     assert RandomPlanner().needs_semantics is False and isinstance(RandomPlanner(), Planner)
     # Both planners raise the one PlannerInputError, which is a ValueError.
     assert issubclass(SemanticsRequiredError, PlannerInputError) and issubclass(PlannerInputError, ValueError)
+
+
+# -- learned semantics: the model on each option's RGB, never the label channel --------------------
+class CountingSegmenter:
+    """Class 1 (chair) wherever the option's RGB is red; counts its batched calls."""
+
+    class_table = {"chair": 1}
+
+    def __init__(self) -> None:
+        self.calls: list[int] = []
+
+    def class_index(self, category: str, who: str = "") -> int:
+        if category not in self.class_table:
+            raise UnknownTargetError(f"{category}: closed-set")
+        return self.class_table[category]
+
+    def segment(self, views):
+        self.calls.append(len(views))
+        return [np.where(np.asarray(v.rgb)[..., 0] > 200, 1, 0) for v in views]
+
+
+def red_option(wall_depth: float, red_pixels: int) -> Option:
+    base = option(wall_depth, category=False)
+    rgb = np.zeros((64, 64, 3), np.uint8)
+    rgb.reshape(-1, 3)[:red_pixels, 0] = 255
+    return Option(view=base.view.with_(rgb=rgb), pose=base.pose)
+
+
+def test_learned_semantics_read_the_imagined_rgb_in_one_batch() -> None:
+    from imaginenav.planners.semantic import SemanticPlannerConfig
+
+    segmenter = CountingSegmenter()
+    planner = SemanticPlanner(SemanticPlannerConfig(semantics="learned"), segmenter=segmenter)
+    assert planner.needs_semantics is False and SemanticPlanner.needs_semantics is True
+    # No option carries a category channel; the second shows the most red (chair) pixels.
+    decision = planner.choose("chair", [red_option(4.0, 10), red_option(1.0, 300), red_option(3.0, 100)])
+    assert segmenter.calls == [3]
+    assert decision.choice == 1 and decision.raw["rule"] == "target" and decision.raw["semantics"] == "learned"
+    assert decision.raw["target_pixels"] == [10, 300, 100]
+    # Few red pixels: free space decides, as with labels.
+    assert planner.choose("chair", [red_option(2.0, 5), red_option(4.0, 5)]).raw["rule"] == "free_space"
+    with pytest.raises(UnknownTargetError, match="closed-set"):
+        planner.choose("bed", [red_option(2.0, 5)])
+
+
+def test_labels_semantics_ignore_the_rgb_and_bad_semantics_are_refused() -> None:
+    from imaginenav.planners.semantic import SemanticPlannerConfig
+
+    planner = SemanticPlanner(SemanticPlannerConfig(semantics="labels"), category_table=TABLE)
+    assert planner.segmenter is None and "semantics" not in planner.choose("chair", [option(2.0, 50)]).raw
+    with pytest.raises(SemanticsRequiredError, match="learned"):
+        planner.choose("chair", [red_option(2.0, 300)])
+    with pytest.raises(ValueError, match="semantics"):
+        SemanticPlanner(SemanticPlannerConfig(semantics="vlm"))

@@ -430,3 +430,15 @@ def test_chessboard_nearest_matches_scipy_including_ties() -> None:
         assert np.array_equal(distance[k], want_distance)
         assert np.array_equal(nearest[k] - k * 37 * 53, near_v * 53 + near_u)
     assert (distance[2] == -1).all()
+
+
+def test_carry_labels_false_warps_rgbd_only_with_the_same_pixels() -> None:
+    source = make_view(camera_to_world(SOURCE_POSITION, SOURCE_YAW, 0.0, CAMERA_HEIGHT))
+    assert source.category is not None
+    pose = RelativePose(0.2, 0.6, math.radians(10.0))
+    with_labels = WarpSynthesizer().imagine(source, pose)
+    rgbd_only = WarpSynthesizer(WarpConfig(carry_labels=False))
+    assert rgbd_only.has_semantics is False and WarpSynthesizer().has_semantics is True
+    imagined = rgbd_only.imagine(source, pose)
+    assert imagined.category is None and imagined.semantic is None
+    assert np.array_equal(imagined.rgb, with_labels.rgb) and np.array_equal(imagined.depth, with_labels.depth)

@@ -1,5 +1,5 @@
 """Target detectors: find the goal category in the current views
-(``core.protocols.TargetDetector``): ``semantic`` (ground-truth masks, an oracle) and ``vlm``.
+(``core.protocols.TargetDetector``): ``semantic`` (ground-truth masks, an oracle), ``learned`` (the segmentation model's masks) and ``vlm``.
 
-May import: ``core`` and ``vlm``.
+May import: ``core``, ``vlm`` and ``perception``.
 """

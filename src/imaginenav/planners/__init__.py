@@ -2,5 +2,5 @@
 (``core.protocols.Planner``): ``semantic`` (the offline stand-in, not a VLM), ``vlm`` (paper 3.3),
 ``random``.
 
-May import: ``core`` and ``vlm``.
+May import: ``core``, ``vlm`` and ``perception`` (the semantic planner's learned semantics).
 """

@@ -9,8 +9,14 @@ band of rows around the horizon; the mean over columns; pixels at the sensor's m
 max range, i.e. far). Ties go to the lower option index.
 
 It reads nothing but the option views (never the house's layout or object list, never the agent's
-history), so it needs a synthesizer whose views carry a category channel (``warp``, ``oracle``); a
-diffusion server's imagined images have none, and the planner says so.
+history). Where the target pixels come from is ``SemanticPlannerConfig.semantics``:
+
+* ``"labels"`` (oracle perception): the views' ``category`` channel, so it needs a synthesizer whose
+  views carry one (``warp``, ``oracle``); a diffusion server's imagined images have none, and the
+  planner says so;
+* ``"learned"``: the segmentation model run on each option's (imagined) RGB, all options in one
+  batched forward (:mod:`imaginenav.perception.segmenter`); any synthesizer feeds it, and what
+  counts is what can be recognised in the imagined pixels.
 """
 
 from __future__ import annotations
@@ -24,13 +30,18 @@ import numpy as np
 from imaginenav.core.build import BuildContext, config_of
 from imaginenav.core.categories import SemanticsRequiredError, resolve_category_id
 from imaginenav.core.errors import PlannerInputError
+from imaginenav.core.perception import DEFAULT_PERCEPTION, PERCEPTION_PLANNER_SEMANTICS
 from imaginenav.core.protocols import Option, Planner
 from imaginenav.core.types import Decision, View
 
 __all__ = [
+    "PLANNER_SEMANTICS",
     "SemanticPlannerConfig",
     "SemanticPlanner",
 ]
+
+PLANNER_SEMANTICS = ("labels", "learned")
+"""Where the semantic planner's target pixels come from: the oracle's labels, or the learned model."""
 
 
 @dataclass
@@ -42,6 +53,12 @@ class SemanticPlannerConfig:
     band: tuple[float, float] = (0.35, 0.65)
     """Rows (fractions of the height, top to bottom) whose depth measures how open the view is ahead;
     the default straddles the horizon at camera height, where walls and furniture stop the eye."""
+    semantics: str = PERCEPTION_PLANNER_SEMANTICS[DEFAULT_PERCEPTION]
+    """Where target pixels come from: "labels" (the views' category channel: oracle perception) or
+    "learned" (the segmentation model on each option's RGB); the default follows
+    ``core.perception.DEFAULT_PERCEPTION``."""
+    perception_checkpoint: str | None = None
+    """With semantics="learned": the segmentation checkpoint (None: the packaged one)."""
 
 
 class SemanticPlanner(Planner):
@@ -49,14 +66,31 @@ class SemanticPlanner(Planner):
 
     name = "semantic"
     needs_semantics = True
-    """It reads the options' category channel: the agent's builder refuses a synthesizer without one."""
+    """With semantics="labels" it reads the options' category channel: the agent's builder refuses a
+    synthesizer without one (False with semantics="learned")."""
 
-    def __init__(self, config: SemanticPlannerConfig | None = None, category_table: Mapping[str, int] | None = None) -> None:
+    def __init__(
+        self,
+        config: SemanticPlannerConfig | None = None,
+        category_table: Mapping[str, int] | None = None,
+        segmenter: Any = None,
+    ) -> None:
+        """``segmenter``: with semantics="learned", a ready segmenter instead of the checkpoint's (tests)."""
         self.config = config or SemanticPlannerConfig()
         lo, hi = self.config.band
         if not 0.0 <= lo < hi <= 1.0:
             raise ValueError(f"SemanticPlannerConfig.band must satisfy 0 <= lo < hi <= 1, got {self.config.band}")
+        if self.config.semantics not in PLANNER_SEMANTICS:
+            raise ValueError(f"SemanticPlannerConfig.semantics must be one of {PLANNER_SEMANTICS}, got {self.config.semantics!r}")
         self.category_table: dict[str, int] | None = dict(category_table) if category_table is not None else None
+        self.segmenter: Any = None
+        if self.config.semantics == "learned":
+            self.needs_semantics = False
+            if segmenter is None:
+                from imaginenav.perception.segmenter import shared_segmenter
+
+                segmenter = shared_segmenter(self.config.perception_checkpoint)
+            self.segmenter = segmenter
 
     def set_category_table(self, table: Mapping[str, int]) -> None:
         """Category name -> id of the views' ``category`` channel (e.g. ``env.category_table``)."""
@@ -65,16 +99,28 @@ class SemanticPlanner(Planner):
     def choose(self, target: str, options: Sequence[Option]) -> Decision:
         if len(options) == 0:
             raise PlannerInputError("SemanticPlanner.choose got no options")
-        for i, option in enumerate(options):
-            if option.view.category is None:
-                raise SemanticsRequiredError(
-                    f"option {i} has no category channel: the semantic planner needs a synthesizer with semantics "
-                    f"(warp or oracle); a diffusion server's views cannot feed it"
-                )
-        target_id = resolve_category_id(target, self.category_table, "SemanticPlanner")
-        target_pixels = [int(np.count_nonzero(option.view.category == target_id)) for option in options]
+        if self.segmenter is not None:
+            target_id = self.segmenter.class_index(target, "SemanticPlanner")
+            classes = self.segmenter.segment([option.view for option in options])
+            target_pixels = [int(np.count_nonzero(c == target_id)) for c in classes]
+        else:
+            for i, option in enumerate(options):
+                if option.view.category is None:
+                    raise SemanticsRequiredError(
+                        f"option {i} has no category channel: the semantic planner with semantics='labels' needs a "
+                        f"synthesizer with semantics (warp or oracle); with semantics='learned' it reads the RGB"
+                    )
+            target_id = resolve_category_id(target, self.category_table, "SemanticPlanner")
+            target_pixels = [int(np.count_nonzero(option.view.category == target_id)) for option in options]
         free_space = [self.free_space(option.view) for option in options]
-        raw = {"target": target, "target_id": target_id, "target_pixels": target_pixels, "free_space_m": free_space}
+        raw: dict[str, Any] = {
+            "target": target,
+            "target_id": target_id,
+            "target_pixels": target_pixels,
+            "free_space_m": free_space,
+        }
+        if self.segmenter is not None:
+            raw["semantics"] = "learned"  # labels-path records stay as they were
 
         threshold = self.config.min_target_pixels
         if max(target_pixels) > threshold:

@@ -77,6 +77,10 @@ class WarpConfig:
     surface_tolerance: float = 0.06
     """Points within this fraction of a pixel's nearest depth count as the same surface (a floor seen at
     5 m changes depth by under 4% a pixel); among them the one nearest the pixel centre wins."""
+    carry_labels: bool = True
+    """Warp the source views' label channels (semantic, category) too. False: imagined views carry
+    RGB-D only (``has_semantics`` False), as a robot's would: for learned perception, which reads
+    the pixels."""
 
 
 def camera_yaw_pitch(matrix: np.ndarray) -> tuple[float, float]:
@@ -109,6 +113,7 @@ class WarpSynthesizer(ViewSynthesizer):
 
     def __init__(self, config: WarpConfig | None = None) -> None:
         self.config = config or WarpConfig()
+        self.has_semantics = bool(self.config.carry_labels)
         self._ray_cache: dict[Intrinsics, tuple[np.ndarray, np.ndarray]] = {}
 
     # -- public API -----------------------------------------------------------------------------
@@ -122,6 +127,8 @@ class WarpSynthesizer(ViewSynthesizer):
         with the same intrinsics, depth range and label channels: a rig's panorama is one group)."""
         if len(views) != len(poses):
             raise WarpInputError(f"imagine_batch got {len(views)} views but {len(poses)} poses")
+        if not self.config.carry_labels:
+            views = [view.with_(semantic=None, category=None) for view in views]
         groups: dict[tuple[Any, ...], list[int]] = {}
         for i, (view, pose) in enumerate(zip(views, poses)):
             self._validate(view, pose)
