@@ -13,7 +13,7 @@ from imaginenav.core.errors import InputError
 from imaginenav.core.flags import given_flags
 from imaginenav.eval.cli import _methods, _vlm_options, add_eval_arguments, eval_options_from_args
 from imaginenav.eval.jobs import EpisodeJob, config_fingerprint
-from imaginenav.eval.methods import BASE_METHODS, JobConfig, MethodConfig, override_options, resolve_methods
+from imaginenav.eval.methods import BASE_METHODS, JobConfig, MethodConfig, UnknownMethodError, override_options, resolve_methods
 
 _IMAGINENAV = {"agent": "imaginenav", "planner": "semantic", "detector": "semantic", "controller": "geometric"}
 OLD_METHODS = {
@@ -244,3 +244,37 @@ def test_the_run_record_hashes_the_checkpoint_given_and_refuses_a_damaged_one(tm
     copy.write_bytes(copy.read_bytes()[:100])  # a torn header
     with pytest.raises(CheckpointError, match="cannot read Where2Imagine checkpoint"):
         _checkpoints(mine)
+
+
+def test_perception_suffixes_pin_learned_or_oracle_perception():
+    from imaginenav.core.perception import DEFAULT_PERCEPTION
+
+    assert DEFAULT_PERCEPTION == "oracle"  # switched by the lead once the shipped model is trained
+    methods = resolve_methods(
+        [
+            "imaginenav",
+            "imaginenav-learned-perception",
+            "imaginenav-oracle-perception",
+            "fbe-learned-perception",
+            "uniform-oracle-learned-perception",
+        ]
+    )
+    assert methods["imaginenav"].to_dict() == BASE_METHODS["imaginenav"].to_dict()
+    learned = methods["imaginenav-learned-perception"]
+    assert learned.detector == "learned" and learned.planner_options == {"semantics": "learned"}
+    assert learned.synthesizer_options == {"carry_labels": False}
+    oracle = methods["imaginenav-oracle-perception"]
+    assert oracle.detector == "semantic" and oracle.planner_options == {"semantics": "labels"}
+    assert oracle.synthesizer_options is None
+    assert methods["fbe-learned-perception"].to_dict() == {"agent": "fbe", "detector": "learned"}
+    # The oracle synthesizer keeps its labels; only its planner and detector change.
+    assert methods["uniform-oracle-learned-perception"].synthesizer_options is None
+    assert methods["uniform-oracle-learned-perception"].detector == "learned"
+
+
+def test_perception_suffix_goes_after_vlm_and_unknown_stems_are_refused():
+    methods = resolve_methods(["imaginenav-vlm-learned-perception"], vlm={"base_url": "http://x/v1", "model": "m"})
+    method = methods["imaginenav-vlm-learned-perception"]
+    assert method.planner == "vlm" and method.detector == "learned" and "semantics" not in (method.planner_options or {})
+    with pytest.raises(UnknownMethodError, match="perception"):
+        resolve_methods(["nothing-learned-perception"])

@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from imaginenav.core.build import OptionSchema
+from imaginenav.core.perception import DEFAULT_PERCEPTION, PERCEPTION_DETECTOR
 from imaginenav.core.protocols import Planner, PointGoalController, TargetDetector, ViewSynthesizer, WaypointProposer
 from imaginenav.core.registry import Registry
 
@@ -99,6 +100,13 @@ DETECTORS.register(
     options=OptionSchema(("imaginenav.detectors.semantic:SemanticDetector",), given=("category_table",)),
 )
 DETECTORS.register(
+    "learned",
+    "imaginenav.detectors.learned:build_learned_detector",
+    install_hint="a segmentation checkpoint (scripts/train_perception.sh; --detector-opt checkpoint=PATH)",
+    description="the learned segmentation model's masks, with depth",
+    options=OptionSchema(("imaginenav.detectors.learned:LearnedDetector",), given=("segmenter",)),
+)
+DETECTORS.register(
     "vlm",
     "imaginenav.detectors.vlm:build_vlm_detector",
     description="asks the VLM whether and where the target is",
@@ -178,7 +186,7 @@ COMPONENT_KINDS: tuple[ComponentKind, ...] = (
     ComponentKind("proposer", PROPOSERS, "where2imagine", WaypointProposer),
     ComponentKind("synthesizer", SYNTHESIZERS, "warp", ViewSynthesizer),
     ComponentKind("planner", PLANNERS, "semantic", Planner),
-    ComponentKind("detector", DETECTORS, "semantic", TargetDetector),
+    ComponentKind("detector", DETECTORS, PERCEPTION_DETECTOR[DEFAULT_PERCEPTION], TargetDetector),
     ComponentKind("controller", CONTROLLERS, "geometric", PointGoalController),
 )
 """The agent's component kinds, in the order they are built (building may draw on the seeded

@@ -20,6 +20,13 @@ method                 imagination  where2imagine  views
 ``imaginenav``         yes          yes            synthesized (``warp``)
 =====================  ===========  =============  ===========================
 
+Perception (``core.perception``): ``<method>-oracle-perception`` pins the ground truth (the
+``semantic`` detector, the semantic planner reading warped labels), ``<method>-learned-perception``
+the segmentation model (the ``learned`` detector, the planner reading imagined RGB through the
+model, the warp synthesizer carrying no labels); an unsuffixed method has
+``core.perception.DEFAULT_PERCEPTION`` (today the oracle's, in the JSON as before). The suffix goes
+last: ``imaginenav-vlm-learned-perception``.
+
 Sensing (``core.observations``): every method reads the forward camera on each step and the whole
 rig at a panorama, except ``fbe``, the frontier baseline as it always ran (every camera on every
 step; ``fbe-forward`` is FBE under the common contract).
@@ -38,6 +45,7 @@ from imaginenav.compose.config import ComponentSpec, RunConfig, sim_for
 from imaginenav.compose.options import UnusedFlagError
 from imaginenav.compose.registry import COMPONENT_KINDS, component_kind
 from imaginenav.core.errors import OptionError, UnknownOptionError
+from imaginenav.core.perception import DEFAULT_PERCEPTION, PERCEPTION_DETECTOR, PERCEPTION_PLANNER_SEMANTICS, PERCEPTIONS
 
 __all__ = [
     "MethodConfig",
@@ -46,6 +54,8 @@ __all__ = [
     "TABLE2_METHODS",
     "TABLE1_METHODS",
     "resolve_methods",
+    "with_perception",
+    "PERCEPTION_SUFFIXES",
     "override_options",
     "UnknownMethodError",
 ]
@@ -113,8 +123,10 @@ def _imaginenav_variant(proposer: str, synthesizer: str) -> MethodConfig:
 
 BASE_METHODS: dict[str, MethodConfig] = {
     "random": MethodConfig(agent="random"),
-    "fbe": MethodConfig(agent="fbe", detector="semantic"),  # FBEAgentConfig's default sensing: 'rig'
-    "fbe-forward": MethodConfig(agent="fbe", detector="semantic", agent_options={"sensing": "forward"}),
+    "fbe": MethodConfig(agent="fbe", detector=PERCEPTION_DETECTOR[DEFAULT_PERCEPTION]),  # FBEAgentConfig's default sensing: 'rig'
+    "fbe-forward": MethodConfig(
+        agent="fbe", detector=PERCEPTION_DETECTOR[DEFAULT_PERCEPTION], agent_options={"sensing": "forward"}
+    ),
     "no-imagination": _imaginenav_variant("none", "warp"),
     "uniform-oracle": _imaginenav_variant("uniform", "oracle"),
     "imaginenav-oracle": _imaginenav_variant("where2imagine", "oracle"),
@@ -125,6 +137,31 @@ TABLE1_METHODS = ("random", "fbe", "imaginenav", "imaginenav-oracle")
 TABLE2_METHODS = ("no-imagination", "uniform-oracle", "imaginenav-oracle", "uniform-warp", "imaginenav")
 
 
+PERCEPTION_SUFFIXES: dict[str, str] = {f"-{p}-perception": p for p in PERCEPTIONS}
+"""Method-name suffix -> the perception it pins."""
+
+
+def with_perception(method: MethodConfig, perception: str) -> MethodConfig:
+    """``method`` reading ``perception`` (``"learned"`` | ``"oracle"``): its detector (if it has
+    one) is that perception's, its semantic planner reads labels or runs the model; with learned
+    perception a warp synthesizer carries no labels (nothing may read them)."""
+    if perception not in PERCEPTIONS:
+        raise OptionError(f"unknown perception {perception!r}; choose from {', '.join(PERCEPTIONS)}")
+    changes: dict[str, Any] = {}
+    if method.detector is not None:
+        changes.update(detector=PERCEPTION_DETECTOR[perception], detector_options=None)
+    if method.planner == "semantic":
+        changes["planner_options"] = {**(method.planner_options or {}), "semantics": PERCEPTION_PLANNER_SEMANTICS[perception]}
+    if method.synthesizer == "warp":
+        options = dict(method.synthesizer_options or {})
+        if perception == "learned":
+            options["carry_labels"] = False
+        else:
+            options.pop("carry_labels", None)
+        changes["synthesizer_options"] = options or None
+    return dataclasses.replace(method, **changes)
+
+
 def resolve_methods(
     names: Sequence[str], *, vlm: Mapping[str, Any] | None = None, overrides: Mapping[str, Any] | None = None
 ) -> dict[str, MethodConfig]:
@@ -132,18 +169,27 @@ def resolve_methods(
     ``overrides`` replaces fields of every method."""
     out: dict[str, MethodConfig] = {}
     for name in names:
-        base_name = name[: -len("-vlm")] if name.endswith("-vlm") else name
+        stem, perception = name, None
+        for suffix, pinned in PERCEPTION_SUFFIXES.items():
+            if stem.endswith(suffix):
+                stem, perception = stem[: -len(suffix)], pinned
+        base_name = stem[: -len("-vlm")] if stem.endswith("-vlm") else stem
         if base_name not in BASE_METHODS:
             raise UnknownMethodError(
-                f"unknown method {name!r}; choose from: {', '.join(BASE_METHODS)} (and <name>-vlm for ImagineNav variants)"
+                f"unknown method {name!r}; choose from: {', '.join(BASE_METHODS)} (and <name>-vlm for ImagineNav "
+                f"variants; a suffix {' or '.join(PERCEPTION_SUFFIXES)} pins the perception)"
             )
         method = copy.deepcopy(BASE_METHODS[base_name])
-        if name.endswith("-vlm"):
+        if perception is None and DEFAULT_PERCEPTION != "oracle":
+            perception = DEFAULT_PERCEPTION  # explicit in the JSON once the default is not the oracle's
+        if stem.endswith("-vlm"):
             if method.agent != "imaginenav":
                 raise UnknownMethodError(f"method {name!r}: only ImagineNav variants have a VLM planner")
             if not vlm:
                 raise OptionError(f"method {name!r} needs a VLM endpoint (--vlm-base-url / --vlm-model)")
             method = dataclasses.replace(method, planner="vlm", planner_options=dict(vlm))
+        if perception is not None:
+            method = with_perception(method, perception)
         out[name] = dataclasses.replace(method, **dict(overrides or {}))
     return out
 
