@@ -378,3 +378,50 @@ def test_agent_that_imagines_needs_a_synthesizer():
             detector=None,
             controller=None,
         )
+
+
+def test_approach_keeps_the_panorama_views_its_detections_index_when_a_later_look_sees_nothing() -> None:
+    """Seen by rig camera 3 in the panorama, then lost on the forward camera: the next attempt still
+    back-projects the detection through camera 3 (it indexed past the one forward view before)."""
+    import math
+
+    from imaginenav.agents.imaginenav import ImagineNavAgentConfig, approach_target
+    from imaginenav.core.observations import CameraSpec, camera_key
+    from imaginenav.core.protocols import Detection
+    from imaginenav.core.types import Action, Intrinsics
+
+    headings = tuple(math.radians(h) for h in (0, 60, 120, 180, 240, 300))
+    spec = CameraSpec(Intrinsics.from_hfov(16, 16, 79.0), rig_headings=headings)
+    obs = {"gps": np.zeros(2), "compass": np.zeros(1)}
+    for k in range(6):
+        obs[camera_key("rgb", k)] = np.zeros((16, 16, 3), np.uint8)
+        obs[camera_key("depth", k)] = np.full((16, 16, 1), 3.0, np.float32)
+    from imaginenav.core.observations import views_from_observations
+
+    panorama = views_from_observations(obs, spec)
+
+    class LosesIt:
+        def detect(self, target, views):
+            return []
+
+    class ReachesAtOnce:
+        status = "reached"
+
+        def reset(self, goal, obs=None):
+            pass
+
+        def act(self, obs):
+            return None
+
+    config = ImagineNavAgentConfig(sensing="forward", max_approach_attempts=2)
+    actions = approach_target(
+        obs, "bed", [Detection(view_index=3, pixel=(8, 8))], panorama, config=config, camera_spec=spec,
+        detector=LosesIt(), controller=ReachesAtOnce(), log=lambda kind, **data: None,
+    )  # fmt: skip
+    taken = [next(actions)]
+    try:
+        while True:
+            taken.append(actions.send(obs))
+    except StopIteration:
+        pass
+    assert taken[-1] == Action.STOP and len(taken) > 1

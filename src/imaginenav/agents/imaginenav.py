@@ -384,8 +384,9 @@ def approach_target(
     """
     cfg = config
     log("target_seen", target=target, views=[d.view_index for d in detections])
+    seen_in = views  # the views the detections index (later looks may see fewer cameras, or nothing)
     for attempt in range(cfg.max_approach_attempts):
-        points = target_surface_points(detections, views)
+        points = target_surface_points(detections, seen_in)
         if len(points) == 0:
             break
         me = agent_pose(obs)
@@ -418,14 +419,14 @@ def approach_target(
         views = driving_views(obs, camera_spec, cfg.sensing)
         new = detector.detect(target, views)
         if new:
-            detections = new
+            detections, seen_in = new, views
         else:
             # Lost sight of it (occluded or behind): turn toward where it was seen.
             obs = yield from _face(obs, nearest, cfg.turn_angle_deg)
             views = driving_views(obs, camera_spec, cfg.sensing)
             new = detector.detect(target, views)
             if new:
-                detections = new
+                detections, seen_in = new, views
     log("stop", distance=None)
     yield Action.STOP
 
