@@ -53,8 +53,13 @@ def test_missing_flags_are_one_line_errors(argv, expected, capsys) -> None:
     assert expected in _one_line_error(capsys)
 
 
-def test_evaluate_writes_the_report_and_prints_json_last(tiny_net, tmp_path, capsys) -> None:
+@pytest.mark.parametrize("timed", [pytest.param(True, marks=pytest.mark.slow), False])
+def test_evaluate_writes_the_report_and_prints_json_last(timed, tiny_net, tmp_path, capsys, monkeypatch) -> None:
+    from imaginenav.perception import evaluate
     from imaginenav.perception.checkpoint import save_segmentation_checkpoint
+
+    if not timed:  # timing 2 threads on a loaded machine takes seconds; the slow variant does it
+        monkeypatch.setattr(evaluate, "time_segmenter", lambda segmenter, batch, threads, repeats=30: 1.5 * batch)
 
     write_synthetic_view_set(tmp_path / "test", views=3)
     save_segmentation_checkpoint(tiny_net, tmp_path / "seg")

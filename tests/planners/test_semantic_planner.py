@@ -149,3 +149,22 @@ def test_labels_semantics_ignore_the_rgb_and_bad_semantics_are_refused() -> None
         planner.choose("chair", [red_option(2.0, 300)])
     with pytest.raises(ValueError, match="semantics"):
         SemanticPlanner(SemanticPlannerConfig(semantics="vlm"))
+
+
+def test_the_registry_builds_a_learned_planner_from_a_checkpoint_that_needs_no_labels(tmp_path) -> None:
+    import torch
+
+    from imaginenav.compose.registry import PLANNERS
+    from imaginenav.core.build import BuildContext
+    from imaginenav.perception.checkpoint import save_segmentation_checkpoint
+    from imaginenav.perception.model import SegmentationNet
+
+    torch.manual_seed(0)
+    save_segmentation_checkpoint(SegmentationNet(["none", "chair"], input_size=32), tmp_path / "seg")
+    options = {"semantics": "learned", "perception_checkpoint": str(tmp_path / "seg")}
+    PLANNERS.check_options("semantic", options)
+    ctx = BuildContext(camera_spec=None, category_table=TABLE, seed=0)  # type: ignore[arg-type]
+    planner = PLANNERS.resolve("semantic")(options, ctx)
+    assert planner.needs_semantics is False
+    decision = planner.choose("chair", [red_option(2.0, 0), red_option(4.0, 0)])
+    assert decision.raw["semantics"] == "learned" and len(decision.raw["target_pixels"]) == 2
