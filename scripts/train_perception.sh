@@ -57,9 +57,9 @@ depth_flag="--no-use-depth"; [ "$USE_DEPTH" = 1 ] && depth_flag="--use-depth"
 minutes_flag=(); [ -n "$MAX_MINUTES" ] && minutes_flag=(--max-minutes "$MAX_MINUTES")
 "$IMAGINENAV" perception train --train-views "$WORK/views_train" --val-views "$WORK/views_val" --out-dir "$RUN" \
   --architecture "$ARCH" --input-size "$RESOLUTION" "$depth_flag" --epochs "$EPOCHS" --batch-size "$BATCH_SIZE" \
-  --lr "$LR" --threads "$THREADS" --device "$DEVICE" --seed "$SEED" "${minutes_flag[@]}" | tail -n 1 > "$RUN/train_summary.json"
-cat "$RUN/train_summary.json"
-if ! grep -q '"finished": true' "$RUN/train_summary.json"; then
+  --lr "$LR" --threads "$THREADS" --device "$DEVICE" --seed "$SEED" ${minutes_flag[@]+"${minutes_flag[@]}"}
+# The trainer writes its summary to $RUN/summary.json too.
+if ! grep -q '"finished": true' "$RUN/summary.json"; then
   step "training stopped before its last epoch: run the script again to resume"
   exit 3
 fi

@@ -81,6 +81,9 @@ with --methods or --table (each method names its agent and components):
                  apply to every method
   --vlm-base-url, --vlm-model, --vlm-api-key-env
                  add a <name>-vlm variant of each ImagineNav method, whose planner gets them
+  <name>-oracle-perception, <name>-learned-perception (method names)
+                 pin the perception: ground-truth labels, or the segmentation model (the learned
+                 detector; the semantic planner reading imagined RGB through it); last in the name
 without --methods/--table: one method from the component flags; a flag for a kind the --agent has
 none of (--agent fbe --planner vlm), or --agent-opt for the imaginenav agent, is refused"""
 
