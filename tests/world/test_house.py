@@ -378,7 +378,13 @@ def _walkable_grid(scene, cell=0.05, radius=0.18, band=(0.05, 0.88)):
         i0, i1 = np.floor((tri[:, 2].min() - z0) / cell), np.floor((tri[:, 2].max() - z0) / cell)
         occupied[max(int(i0), 0) : int(i1) + 1, max(int(j0), 0) : int(j1) + 1] = True
     distance = ndimage.distance_transform_edt(~occupied) * cell
-    free = distance > radius + cell / 2
+    # Only floor inside the rooms: the empty part of a winged footprint's bounding box is outdoors
+    # (and can be larger than the house's walkable area).
+    jj, ii = np.meshgrid(x0 + (np.arange(nx) + 0.5) * cell, z0 + (np.arange(nz) + 0.5) * cell)
+    indoors = np.zeros_like(occupied)
+    for r in scene.rooms:
+        indoors |= (jj >= r.xmin) & (jj <= r.xmax) & (ii >= r.zmin) & (ii <= r.zmax)
+    free = (distance > radius + cell / 2) & indoors
     return free, (x0, z0)
 
 
