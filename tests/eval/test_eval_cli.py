@@ -45,6 +45,22 @@ def test_a_refused_resume_leaves_run_json_as_it_was(builtin_dataset, tmp_path):
     assert sorted(p.name for p in (tmp_path / "eval").iterdir()) == ["results.jsonl", "results.jsonl.lock", "run.json"]
 
 
+def test_results_of_another_dataset_are_not_resumed(builtin_dataset, tmp_path):
+    # The same folder made again (another generator, same seeds) is another dataset: its digest differs.
+    out = tmp_path / "eval"
+    evaluate(*_options(builtin_dataset, out))
+    record = json.loads((out / "run.json").read_text())
+    assert len(record["config"]["dataset"]["episodes_sha256"]) == 64
+    record["config"]["dataset"]["episodes_sha256"] = "f" * 64
+    stale = json.dumps(record).encode()
+    (out / "run.json").write_bytes(stale)
+    results = (out / "results.jsonl").read_bytes()
+    with pytest.raises(ResumeMismatchError, match="another dataset"):
+        evaluate(*_options(builtin_dataset, out))
+    assert (out / "run.json").read_bytes() == stale
+    assert (out / "results.jsonl").read_bytes() == results
+
+
 def test_a_second_eval_refused_by_the_lock_leaves_run_json_as_it_was(builtin_dataset, tmp_path):
     _earlier_run(tmp_path / "eval", [])
     with exclusive_lock(tmp_path / "eval" / "results.jsonl"):  # the first eval, still running
@@ -59,8 +75,13 @@ def test_an_unknown_component_option_with_methods_is_one_error_before_any_job(bu
         evaluate(*_options(builtin_dataset, tmp_path / "eval", "--methods", "random,imaginenav", "--planner-opt", "foo=1"))
     message = str(info.value)
     assert message.startswith("method 'imaginenav': unknown option(s) ['foo'] for planner 'semantic' (--planner-opt)")
-    assert "known: ['band', 'min_target_pixels']" in message and "\n" not in message
-    assert info.value.unknown == ["foo"] and info.value.known == ["band", "min_target_pixels"]
+    assert "known: ['band', 'min_target_pixels', 'perception_checkpoint', 'semantics']" in message and "\n" not in message
+    assert info.value.unknown == ["foo"] and info.value.known == [
+        "band",
+        "min_target_pixels",
+        "perception_checkpoint",
+        "semantics",
+    ]
     assert not (tmp_path / "eval" / "results.jsonl").exists()  # no job ran, not one error row per episode
 
 

@@ -270,7 +270,6 @@ def evaluate(run: RunOptions, options: EvalOptions, *, given: Collection[str] | 
     that differ from the defaults)."""
     from imaginenav.eval.jobs import build_jobs
     from imaginenav.eval.report import write_report
-    from imaginenav.eval.runinfo import write_run_record
     from imaginenav.eval.runner import run_jobs
 
     out = Path(options.out)
@@ -324,7 +323,7 @@ def evaluate(run: RunOptions, options: EvalOptions, *, given: Collection[str] | 
         ray_address=options.ray,
         progress=options.progress,
         # run.json only once the lock is held and the resume matches: a refused run leaves it as it was
-        on_start=lambda: write_run_record(out, record, seeds, checkpoints),
+        on_start=lambda: _start_run(out, record, seeds, checkpoints),
     )
     ok = [r for r in rows if r.get("status") == "ok"]
     table_md = write_tables(out, rows, pairs=_pairs(options, list(methods)))
@@ -458,6 +457,11 @@ def dataset_record(run: RunOptions) -> dict[str, Any]:
     record: dict[str, Any] = {"root": str(run.dataset), "split": run.split, "split_role": split_role(run.split), "env": run.env}
     manifest = read_manifest(run.dataset, run.split) if run.env == "builtin" else None
     if manifest is not None:
+        from imaginenav.core.files import file_sha256
+
+        # The episodes' bytes name the dataset: the same folder made again by another generator
+        # (other houses, same seeds) must not be resumed into the same results.
+        record["episodes_sha256"] = file_sha256(Path(run.dataset) / run.split)
         record["manifest"] = {
             k: manifest.get(k)
             for k in (
@@ -469,9 +473,44 @@ def dataset_record(run: RunOptions) -> dict[str, Any]:
                 "house_seeds",
                 "episodes_per_house",
                 "episodes_per_category",
+                "house_generator_version",
             )
         }
     return record
+
+
+def _start_run(out: Path, record: dict[str, Any], seeds: Mapping[str, int], checkpoints: Mapping[str, Any]) -> None:
+    """With the results locked: refuse another dataset's results, then write run.json."""
+    from imaginenav.eval.runinfo import write_run_record
+
+    check_same_dataset(out, record["dataset"])
+    write_run_record(out, record, seeds, checkpoints)
+
+
+def check_same_dataset(out: Path, dataset: Mapping[str, Any]) -> None:
+    """Refuse (:class:`ResumeMismatchError`) to add to ``out``'s results when its ``run.json`` was
+    written for another dataset: another episodes digest or house generator (a record without them,
+    from before they were kept, is not compared)."""
+    from imaginenav.eval.runner import ResumeMismatchError
+
+    path = out / "run.json"
+    if not path.is_file() or not (out / "results.jsonl").is_file():
+        return
+    try:
+        old = json.loads(path.read_text(encoding="utf-8")).get("config", {}).get("dataset") or {}
+    except (OSError, ValueError, AttributeError):
+        return  # an unreadable old record is replaced; the results' own resume check still applies
+    old_version = (old.get("manifest") or {}).get("house_generator_version")
+    new_version = (dataset.get("manifest") or {}).get("house_generator_version")
+    for key, was, now in (
+        ("episodes_sha256", old.get("episodes_sha256"), dataset.get("episodes_sha256")),
+        ("house_generator_version", old_version, new_version),
+    ):
+        if was is not None and now is not None and was != now:
+            raise ResumeMismatchError(
+                f"{out}: its results were run on another dataset ({key} {was} there, {now} now): "
+                "use a new --out for the new dataset"
+            )
 
 
 def _episode_keys(run: RunOptions) -> list[Any]:
