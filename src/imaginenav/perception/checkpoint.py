@@ -10,15 +10,14 @@ The shipped model is ``imaginenav/checkpoints/{DEFAULT_CHECKPOINT_NAME}`` (made 
 from __future__ import annotations
 
 import datetime as _dt
-import json
 import logging
 import os
 from pathlib import Path
 from typing import Any
 
 from imaginenav.core.errors import InputError
-from imaginenav.core.files import atomic_write_bytes
 from imaginenav.core.provenance import git_revision
+from imaginenav.core.weights import checkpoint_paths, read_float32_tensors, read_weights_config, storable_state, write_weights
 
 __all__ = [
     "CHECKPOINT_FORMAT",
@@ -52,29 +51,12 @@ def default_checkpoint_path() -> Path:
     return Path(__file__).resolve().parent.parent / "checkpoints" / f"{DEFAULT_CHECKPOINT_NAME}.safetensors"
 
 
-def checkpoint_paths(path: str | os.PathLike) -> tuple[Path, Path]:
-    """``(weights, config)`` paths of a checkpoint named with or without its extension."""
-    path = Path(path)
-    stem = path.with_suffix("") if path.suffix in (".safetensors", ".json") else path
-    return stem.with_name(stem.name + ".safetensors"), stem.with_name(stem.name + ".json")
-
-
 def save_segmentation_checkpoint(
     model: Any, path: str | os.PathLike, *, fp16: bool = True, extra: dict[str, Any] | None = None
 ) -> Path:
     """Write ``<path>.safetensors`` and ``<path>.json`` for a :class:`SegmentationNet`; returns the weights path."""
-    import torch
-    from safetensors.torch import save
-
-    weights_path, config_path = checkpoint_paths(path)
-    weights_path.parent.mkdir(parents=True, exist_ok=True)
-    tensors: dict[str, torch.Tensor] = {}
-    for name, tensor in model.state_dict().items():
-        tensor = tensor.detach().to("cpu")
-        # The input normalisation stays float32 (tiny, and its precision matters).
-        if fp16 and tensor.is_floating_point() and not name.startswith("input_"):
-            tensor = tensor.to(torch.float16)
-        tensors[name] = tensor.contiguous().clone()
+    # The input normalisation stays float32 (tiny, and its precision matters).
+    tensors = storable_state(model, fp16=fp16, keep_float32=("input_",))
     config: dict[str, Any] = {
         "format": CHECKPOINT_FORMAT,
         **model.config(),
@@ -84,9 +66,7 @@ def save_segmentation_checkpoint(
     }
     if extra:
         config["extra"] = extra
-    text = json.dumps(config, indent=2, sort_keys=True)
-    atomic_write_bytes(weights_path, save(tensors, metadata={"format": "pt", "config": text}))
-    atomic_write_bytes(config_path, (text + "\n").encode("utf-8"))
+    weights_path = write_weights(path, tensors, config)
     log.info("wrote segmentation checkpoint %s (%s)", weights_path, config["dtype"])
     return weights_path
 
@@ -100,22 +80,7 @@ def read_checkpoint_config(path: str | os.PathLike) -> dict[str, Any]:
             f"segmentation checkpoint not found: {weights_path} (train one with scripts/train_perception.sh, "
             "or pass checkpoint=PATH)"
         )
-    if config_path.is_file():
-        try:
-            config = json.loads(config_path.read_text(encoding="utf-8"))
-        except (OSError, ValueError) as exc:
-            raise PerceptionCheckpointError(f"cannot read checkpoint config {config_path}: {exc}") from exc
-    else:
-        from safetensors import safe_open
-
-        try:
-            with safe_open(str(weights_path), framework="pt") as handle:
-                metadata = handle.metadata() or {}
-        except Exception as exc:  # safetensors raises its own error types for corrupt headers
-            raise PerceptionCheckpointError(f"cannot read segmentation checkpoint {weights_path}: {exc}") from exc
-        if "config" not in metadata:
-            raise PerceptionCheckpointError(f"{weights_path} has no {config_path.name} beside it and no embedded config")
-        config = json.loads(metadata["config"])
+    config, _ = read_weights_config(weights_path, config_path, PerceptionCheckpointError, "segmentation")
     if not isinstance(config, dict) or config.get("format") != CHECKPOINT_FORMAT:
         found = config.get("format") if isinstance(config, dict) else None
         raise PerceptionCheckpointError(
@@ -126,21 +91,15 @@ def read_checkpoint_config(path: str | os.PathLike) -> dict[str, Any]:
 
 def load_segmentation_checkpoint(path: str | os.PathLike, *, device: str = "cpu") -> tuple[Any, dict[str, Any]]:
     """The :class:`SegmentationNet` of a checkpoint, float32 and in eval mode, with its config."""
-    from safetensors.torch import load_file
-
     from imaginenav.perception.model import SegmentationNet
 
     weights_path, _ = checkpoint_paths(path)
     config = read_checkpoint_config(weights_path)
-    try:
-        tensors = load_file(str(weights_path), device="cpu")
-    except Exception as exc:  # a truncated or garbled file
-        raise PerceptionCheckpointError(f"cannot read segmentation checkpoint {weights_path}: {exc}") from exc
+    state = read_float32_tensors(weights_path, PerceptionCheckpointError, "segmentation")
     try:
         model = SegmentationNet.from_config(config)
     except (KeyError, ValueError, TypeError) as exc:
         raise PerceptionCheckpointError(f"checkpoint config of {weights_path} is incomplete or invalid: {exc}") from exc
-    state = {name: t.float() if t.is_floating_point() else t for name, t in tensors.items()}
     missing, unexpected = model.load_state_dict(state, strict=False)
     if missing or unexpected:
         raise PerceptionCheckpointError(

@@ -12,7 +12,6 @@ they are cast back to float32 on load.
 from __future__ import annotations
 
 import datetime as _dt
-import json
 import logging
 import os
 from pathlib import Path
@@ -21,8 +20,8 @@ from typing import Any
 import torch
 
 from imaginenav.core.errors import InputError
-from imaginenav.core.files import atomic_write_bytes
 from imaginenav.core.provenance import git_revision
+from imaginenav.core.weights import checkpoint_paths, read_float32_tensors, read_weights_config, storable_state, write_weights
 from imaginenav.where2imagine.model import Where2ImagineNet
 
 __all__ = [
@@ -49,16 +48,6 @@ class MissingCheckpointError(CheckpointError, FileNotFoundError):
     """No checkpoint file where one was looked for."""
 
 
-def checkpoint_paths(path: str | os.PathLike) -> tuple[Path, Path]:
-    """``(weights, config)`` paths of a checkpoint named with or without its extension."""
-    path = Path(path)
-    if path.suffix in (".safetensors", ".json"):
-        stem = path.with_suffix("")
-    else:
-        stem = path
-    return stem.with_name(stem.name + ".safetensors"), stem.with_name(stem.name + ".json")
-
-
 def save_checkpoint(
     model: Where2ImagineNet,
     path: str | os.PathLike,
@@ -70,17 +59,7 @@ def save_checkpoint(
     extra: dict[str, Any] | None = None,
 ) -> Path:
     """Write ``<path>.safetensors`` and ``<path>.json``; returns the weights path."""
-    from safetensors.torch import save
-
-    weights_path, config_path = checkpoint_paths(path)
-    weights_path.parent.mkdir(parents=True, exist_ok=True)
-    tensors: dict[str, torch.Tensor] = {}
-    for name, tensor in model.state_dict().items():
-        tensor = tensor.detach().to("cpu")
-        # The normalisation buffers stay float32: they are tiny and their precision matters.
-        if fp16 and tensor.is_floating_point() and not name.startswith(("target_", "image_")):
-            tensor = tensor.to(torch.float16)
-        tensors[name] = tensor.contiguous().clone()
+    tensors = storable_state(model, fp16=fp16, keep_float32=("target_", "image_"))
     config: dict[str, Any] = {
         "format": CHECKPOINT_FORMAT,
         **model.config(),
@@ -94,9 +73,7 @@ def save_checkpoint(
     }
     if extra:
         config["extra"] = extra
-    config_text = json.dumps(config, indent=2, sort_keys=True)
-    atomic_write_bytes(weights_path, save(tensors, metadata={"format": "pt", "config": config_text}))
-    atomic_write_bytes(config_path, (config_text + "\n").encode("utf-8"))
+    weights_path = write_weights(path, tensors, config)
     log.info("wrote Where2Imagine checkpoint %s (%s)", weights_path, config["dtype"])
     return weights_path
 
@@ -106,22 +83,10 @@ def read_checkpoint_config(path: str | os.PathLike) -> dict[str, Any]:
     weights_path, config_path = checkpoint_paths(path)
     if not weights_path.is_file():
         raise MissingCheckpointError(f"Where2Imagine checkpoint not found: {weights_path}")
-    if config_path.is_file():
-        try:
-            return json.loads(config_path.read_text(encoding="utf-8"))
-        except (OSError, ValueError) as exc:
-            raise CheckpointError(f"cannot read checkpoint config {config_path}: {exc}") from exc
-    from safetensors import safe_open
-
-    try:
-        with safe_open(str(weights_path), framework="pt") as handle:
-            metadata = handle.metadata() or {}
-    except Exception as exc:  # safetensors raises its own error types for corrupt headers
-        raise CheckpointError(f"cannot read Where2Imagine checkpoint {weights_path}: {exc}") from exc
-    if "config" not in metadata:
-        raise CheckpointError(f"checkpoint {weights_path} has no {config_path.name} beside it and no embedded config")
-    log.warning("no %s beside %s; using the config embedded in the weights", config_path.name, weights_path.name)
-    return json.loads(metadata["config"])
+    config, from_header = read_weights_config(weights_path, config_path, CheckpointError, "Where2Imagine")
+    if from_header:
+        log.warning("no %s beside %s; using the config embedded in the weights", config_path.name, weights_path.name)
+    return config
 
 
 def _weights_and_config(path: str | os.PathLike) -> tuple[Path, dict[str, Any]]:
@@ -152,13 +117,8 @@ def check_checkpoint(path: str | os.PathLike) -> Path:
 
 def load_checkpoint(path: str | os.PathLike, *, device: str | torch.device = "cpu") -> tuple[Where2ImagineNet, dict[str, Any]]:
     """Rebuild the model of a checkpoint, in float32 and eval mode, with its config dict."""
-    from safetensors.torch import load_file
-
     weights_path, config = _weights_and_config(path)
-    try:
-        tensors = load_file(str(weights_path), device="cpu")
-    except Exception as exc:  # a truncated or garbled file
-        raise CheckpointError(f"cannot read Where2Imagine checkpoint {weights_path}: {exc}") from exc
+    state = read_float32_tensors(weights_path, CheckpointError, "Where2Imagine")
     try:
         model = Where2ImagineNet(
             backbone=config["backbone"],
@@ -170,7 +130,6 @@ def load_checkpoint(path: str | os.PathLike, *, device: str | torch.device = "cp
         )
     except (KeyError, ValueError) as exc:
         raise CheckpointError(f"checkpoint config of {weights_path} is incomplete or invalid: {exc}") from exc
-    state = {name: t.float() if t.is_floating_point() else t for name, t in tensors.items()}
     missing, unexpected = model.load_state_dict(state, strict=False)
     if missing or unexpected:
         raise CheckpointError(
