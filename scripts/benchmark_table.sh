@@ -4,7 +4,7 @@
 # with the paired comparisons that decide between rows. Resumable: the same command again skips the
 # episodes already in $OUT/results.jsonl (methods run one after another, so rows finish in order);
 # after each method the results and tables are copied to docs/eval/standard/, so a run cut short
-# keeps what it finished.
+# keeps what it finished, and a fresh clone (no $OUT yet) resumes from the rows committed there.
 #
 #   bash scripts/benchmark_table.sh                          # every row (hours on 2 cores)
 #   METHODS=random,fbe bash scripts/benchmark_table.sh       # some rows; later runs add the others
@@ -19,6 +19,13 @@ METHODS="${METHODS:-random,fbe,no-imagination,uniform-oracle,imaginenav-oracle,u
 PAIRS="imaginenav:no-imagination,imaginenav:uniform-warp,uniform-warp:uniform-warp-no-pullback,imaginenav:imaginenav-no-pullback,imaginenav-oracle:uniform-oracle,imaginenav-oracle:imaginenav,imaginenav:fbe,fbe:no-imagination,no-imagination:random,fbe:random"
 # One llvmpipe thread per renderer: the workers already use the cores.
 export LP_NUM_THREADS="${LP_NUM_THREADS:-1}"
+
+# A fresh clone resumes from the committed rows (docs/), not from nothing.
+if [[ ! -f "$OUT/results.jsonl" && -f "$DOCS/results.jsonl" ]]; then
+  mkdir -p "$OUT"
+  cp "$DOCS/results.jsonl" "$DOCS/run.json" "$OUT"/
+  echo "[benchmark] resuming from $DOCS/results.jsonl" >&2
+fi
 
 done_methods=""
 IFS=',' read -ra wanted <<< "$METHODS"
