@@ -139,7 +139,7 @@ CASES: tuple[ReliabilityCase, ...] = (
         "an option the component lacks, with --methods",
         "eval --dataset DATASET --methods random,imaginenav --planner-opt foo=1 --out OUT",
         2,
-        "method 'imaginenav': unknown option(s) ['foo'] for planner 'semantic' (--planner-opt); known: ['band', 'min_target_pixels']",
+        "method 'imaginenav': unknown option(s) ['foo'] for planner 'semantic' (--planner-opt); known: ['band', 'min_target_pixels', 'perception_checkpoint', 'semantics']",
     ),
     ReliabilityCase(
         "an option the env lacks", "run --dataset DATASET --env-opt foo=1", 2, "unknown option(s) ['foo'] for env 'builtin'"
