@@ -307,7 +307,7 @@ def first_episode_of_each_house(env) -> list[str]:
 
 
 @pytest.mark.gl
-@pytest.mark.parametrize("rig", [6, 1], ids=["six_camera_rig", "one_camera"])
+@pytest.mark.parametrize("rig", [pytest.param(6, marks=pytest.mark.slow), 1], ids=["six_camera_rig", "one_camera"])
 def test_covers_a_builtin_house(builtin_dataset, rig: int) -> None:
     env = builtin_env(builtin_dataset, rig, semantic=False)
     agent = FrontierExplorationAgent(FBEAgentConfig(), env.camera_spec)

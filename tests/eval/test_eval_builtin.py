@@ -44,6 +44,7 @@ def _rows(path):
     )
 
 
+@pytest.mark.slow
 def test_two_runs_with_the_same_seed_give_identical_episodes(builtin_dataset, tmp_path):
     first = evaluate(*_args(builtin_dataset, tmp_path / "a"))
     second = evaluate(*_args(builtin_dataset, tmp_path / "b"))

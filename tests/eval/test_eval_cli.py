@@ -47,14 +47,15 @@ def test_a_refused_resume_leaves_run_json_as_it_was(builtin_dataset, tmp_path):
 
 def test_results_of_another_dataset_are_not_resumed(builtin_dataset, tmp_path):
     # The same folder made again (another generator, same seeds) is another dataset: its digest differs.
+    from imaginenav.core.files import file_sha256
+    from imaginenav.eval.cli import dataset_record
+
     out = tmp_path / "eval"
-    evaluate(*_options(builtin_dataset, out))
-    record = json.loads((out / "run.json").read_text())
-    assert len(record["config"]["dataset"]["episodes_sha256"]) == 64
-    record["config"]["dataset"]["episodes_sha256"] = "f" * 64
-    stale = json.dumps(record).encode()
+    record = dataset_record(_options(builtin_dataset, out)[0])
+    assert record["episodes_sha256"] == file_sha256(builtin_dataset / "val")
+    stale = json.dumps({"config": {"dataset": {**record, "episodes_sha256": "f" * 64}}}).encode()
+    results = _earlier_run(out, [])
     (out / "run.json").write_bytes(stale)
-    results = (out / "results.jsonl").read_bytes()
     with pytest.raises(ResumeMismatchError, match="another dataset"):
         evaluate(*_options(builtin_dataset, out))
     assert (out / "run.json").read_bytes() == stale

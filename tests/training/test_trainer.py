@@ -146,6 +146,7 @@ def test_cli_reports_bad_data_dir_in_one_line(tmp_path, capsys):
     assert err.startswith("imaginenav where2imagine train: error: no Where2Imagine dataset manifest") and "\n" not in err
 
 
+@pytest.mark.slow
 def test_export_best_holds_the_weights_of_the_lowest_held_out_loss(tiny_dataset, tmp_path):
     summary = train(_config(tiny_dataset, tmp_path / "run", export_weights="best", max_steps=15, eval_every=3, lr=3e-3))
     records = [json.loads(line) for line in (tmp_path / "run" / "train_log.jsonl").read_text().splitlines()]
