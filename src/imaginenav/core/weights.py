@@ -16,7 +16,14 @@ from typing import Any
 
 from imaginenav.core.files import atomic_write_bytes
 
-__all__ = ["checkpoint_paths", "storable_state", "write_weights", "read_weights_config", "read_float32_tensors"]
+__all__ = [
+    "checkpoint_paths",
+    "storable_state",
+    "write_weights",
+    "read_weights_config",
+    "read_float32_tensors",
+    "load_state_exactly",
+]
 
 
 def checkpoint_paths(path: str | os.PathLike) -> tuple[Path, Path]:
@@ -84,3 +91,14 @@ def read_float32_tensors(weights_path: Path, error: type[Exception], what: str) 
     except Exception as exc:  # a truncated or garbled file
         raise error(f"cannot read {what} checkpoint {weights_path}: {exc}") from exc
     return {name: t.float() if t.is_floating_point() else t for name, t in tensors.items()}
+
+
+def load_state_exactly(model: Any, state: Mapping[str, Any], weights_path: Path, error: type[Exception], fits: str) -> None:
+    """Load ``state`` into ``model``; ``error`` naming what is missing and unexpected unless every
+    tensor fits (``fits`` says what the weights should have fitted, e.g. "a resnet18 model")."""
+    missing, unexpected = model.load_state_dict(dict(state), strict=False)
+    if missing or unexpected:
+        raise error(
+            f"checkpoint {weights_path} does not fit {fits} "
+            f"(missing {len(missing)} tensors, e.g. {missing[:2]}; unexpected {len(unexpected)}, e.g. {unexpected[:2]})"
+        )

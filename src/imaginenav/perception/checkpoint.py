@@ -17,7 +17,14 @@ from typing import Any
 
 from imaginenav.core.errors import InputError
 from imaginenav.core.provenance import git_revision
-from imaginenav.core.weights import checkpoint_paths, read_float32_tensors, read_weights_config, storable_state, write_weights
+from imaginenav.core.weights import (
+    checkpoint_paths,
+    load_state_exactly,
+    read_float32_tensors,
+    read_weights_config,
+    storable_state,
+    write_weights,
+)
 
 __all__ = [
     "CHECKPOINT_FORMAT",
@@ -100,11 +107,6 @@ def load_segmentation_checkpoint(path: str | os.PathLike, *, device: str = "cpu"
         model = SegmentationNet.from_config(config)
     except (KeyError, ValueError, TypeError) as exc:
         raise PerceptionCheckpointError(f"checkpoint config of {weights_path} is incomplete or invalid: {exc}") from exc
-    missing, unexpected = model.load_state_dict(state, strict=False)
-    if missing or unexpected:
-        raise PerceptionCheckpointError(
-            f"checkpoint {weights_path} does not fit a {config['architecture']} network "
-            f"(missing {len(missing)} tensors, e.g. {missing[:2]}; unexpected {len(unexpected)}, e.g. {unexpected[:2]})"
-        )
+    load_state_exactly(model, state, weights_path, PerceptionCheckpointError, f"a {config['architecture']} network")
     model.to(device).eval()
     return model, config

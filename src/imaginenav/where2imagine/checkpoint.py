@@ -21,7 +21,14 @@ import torch
 
 from imaginenav.core.errors import InputError
 from imaginenav.core.provenance import git_revision
-from imaginenav.core.weights import checkpoint_paths, read_float32_tensors, read_weights_config, storable_state, write_weights
+from imaginenav.core.weights import (
+    checkpoint_paths,
+    load_state_exactly,
+    read_float32_tensors,
+    read_weights_config,
+    storable_state,
+    write_weights,
+)
 from imaginenav.where2imagine.model import Where2ImagineNet
 
 __all__ = [
@@ -130,11 +137,6 @@ def load_checkpoint(path: str | os.PathLike, *, device: str | torch.device = "cp
         )
     except (KeyError, ValueError) as exc:
         raise CheckpointError(f"checkpoint config of {weights_path} is incomplete or invalid: {exc}") from exc
-    missing, unexpected = model.load_state_dict(state, strict=False)
-    if missing or unexpected:
-        raise CheckpointError(
-            f"checkpoint {weights_path} does not fit a {config['backbone']} Where2Imagine model "
-            f"(missing {len(missing)} tensors, e.g. {missing[:2]}; unexpected {len(unexpected)}, e.g. {unexpected[:2]})"
-        )
+    load_state_exactly(model, state, weights_path, CheckpointError, f"a {config['backbone']} Where2Imagine model")
     model.to(device).eval()
     return model, config
