@@ -16,7 +16,7 @@ DOCS="${DOCS:-docs/eval/standard}"
 WORKERS="${WORKERS:-2}"
 METHODS="${METHODS:-random,fbe,no-imagination,uniform-oracle,imaginenav-oracle,uniform-warp,imaginenav,uniform-warp-no-pullback,imaginenav-no-pullback}"
 # imagination vs none, Where2Imagine vs uniform (warp and oracle), oracle vs warp, the baseline
-PAIRS="imaginenav:no-imagination,uniform-warp:no-imagination,uniform-warp-no-pullback:no-imagination,imaginenav:uniform-warp,uniform-warp:uniform-warp-no-pullback,imaginenav:imaginenav-no-pullback,imaginenav-oracle:uniform-oracle,imaginenav-oracle:imaginenav,imaginenav:fbe,fbe:uniform-warp,fbe:no-imagination,no-imagination:random,fbe:random"
+PAIRS="imaginenav:no-imagination,uniform-oracle:uniform-warp,uniform-oracle:no-imagination,uniform-warp:no-imagination,uniform-warp-no-pullback:no-imagination,imaginenav:uniform-warp,uniform-warp:uniform-warp-no-pullback,imaginenav:imaginenav-no-pullback,imaginenav-oracle:uniform-oracle,imaginenav-oracle:imaginenav,imaginenav:fbe,fbe:uniform-warp,fbe:no-imagination,no-imagination:random,fbe:random"
 # One llvmpipe thread per renderer: the workers already use the cores.
 export LP_NUM_THREADS="${LP_NUM_THREADS:-1}"
 
