@@ -65,6 +65,14 @@ def test_running_again_skips_what_is_done(builtin_dataset, tmp_path):
     again = evaluate(*_args(builtin_dataset, tmp_path))
     assert again["episodes"] == 4
     assert (tmp_path / "results.jsonl").read_text() == before  # nothing re-run, nothing appended
+    # Every row says how trapped its trajectory was, whatever the method (random included).
+    rows = load_results(tmp_path / "results.jsonl")
+    for r in rows:
+        assert 0.0 <= r["revisit_share"] <= 1.0
+        assert r["area_seen_m2"] > 0.0 and r["area_seen_per_100_steps"] == pytest.approx(
+            100.0 * r["area_seen_m2"] / r["num_steps"], rel=1e-3
+        )
+    assert "Revisits (%)" in (tmp_path / "table_exploration.md").read_text()
 
 
 def test_dry_run_estimates_vlm_cost_without_calling(builtin_dataset, tmp_path):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from imaginenav.eval.failures import STUCK_SHARE, failure_kind, stuck_share
+from imaginenav.eval.failures import STUCK_LAG, STUCK_SHARE, failure_kind, revisit_share, stuck_share
 
 
 def _line(n: int, step: float = 0.25) -> np.ndarray:
@@ -76,3 +76,18 @@ def test_a_stop_as_the_budgets_last_action_is_steps_running_out():
     # The same STOP before the limit is a decision to stop, away from the goal.
     early = outcome_fields(circling, object(), {"success": 0.0, "num_steps": 120}, [], max_steps=500)
     assert early["failure_kind"] == "stop_away"
+
+
+def test_revisit_share_counts_the_steps_that_come_back():
+    assert revisit_share(_line(300)) == 0.0
+    assert revisit_share(np.zeros((1, 3))) == 0.0
+    # 50 steps out along a line of 0.25 m steps and 50 back: the k-th step back stands at cell
+    # 50 - k; positions at least 30 steps older reach out to cell 20 + k, so it is within 1 m
+    # (under 4 cells) of one of them once 50 - k - (20 + k) < 4, from k = 14 on: 37 of 100 steps.
+    out = _line(51)
+    path = np.concatenate([out, out[-2::-1]])
+    assert STUCK_LAG == 30
+    assert revisit_share(path) == 0.37
+    # The whole episode counts, not only its end (stuck_share's window).
+    assert revisit_share(np.concatenate([_circle(200), _line(400, step=2.0) + 100.0])) > 0.2
+    assert stuck_share(np.concatenate([_circle(200), _line(400, step=2.0) + 100.0])) == 0.0

@@ -48,6 +48,7 @@ __all__ = [
     "EnvBound",
     "Agent",
     "RecordsHistory",
+    "ReportsSeenArea",
 ]
 
 
@@ -203,6 +204,16 @@ class RecordsHistory(Protocol):
     """One record per planning cycle, in order."""
     events: list[dict[str, Any]]
     """Everything else worth recording (target seen, approach, stop), each with its ``step`` and ``event``."""
+
+
+@runtime_checkable
+class ReportsSeenArea(Protocol):
+    """An env that can say how much floor its current episode's trajectory revealed (eval reports it
+    beside the revisits; ``world.coverage`` defines it as habitat's fog of war does)."""
+
+    def seen_area_m2(self) -> float:
+        """Navigable floor area (m²) seen so far in the current episode."""
+        ...
 
 
 @runtime_checkable

@@ -99,6 +99,7 @@ class BuiltinNavEnv:
         self._scene: BuiltinScene | None = None
         self._state: BodyState | None = None
         self._positions: list[np.ndarray] = []
+        self._yaws: list[float] = []
         self._over = True
 
     @property
@@ -143,6 +144,7 @@ class BuiltinNavEnv:
         self._start_yaw = yaw
         self._goal_field = self._scene.goal_distance_field(self.dataset, episode.object_category)
         self._positions = [self._state.position.copy()]
+        self._yaws = [float(self._state.yaw)]
         self._actions: list[int] = []
         self._collisions = 0
         self._called_stop = False
@@ -176,6 +178,7 @@ class BuiltinNavEnv:
             limit = math.radians(cfg.max_tilt_deg)
             state.pitch = float(np.clip(state.pitch + sign * math.radians(cfg.tilt_angle_deg), -limit, limit))
         self._positions.append(state.position.copy())
+        self._yaws.append(float(state.yaw))
         if self._called_stop or len(self._actions) >= cfg.max_steps:
             self._over = True
         return self._observe()
@@ -222,6 +225,17 @@ class BuiltinNavEnv:
             "final_distance": float(self._scene.field_value(self._goal_field, self._state.position)),
             "success_distance": self.sim_config.success_distance,
         }
+
+    def seen_area_m2(self) -> float:
+        """Navigable floor area (m²) the trajectory so far revealed, by habitat's fog-of-war rule
+        (``world.coverage.seen_area_m2``: a 90° cone, 5 m, line of sight over the nav grid)."""
+        from imaginenav.world.coverage import seen_area_m2
+
+        self._require_episode()
+        grid = self.scene.grid
+        return seen_area_m2(
+            grid.navigable, (grid.origin[0], grid.origin[1]), grid.cell, np.asarray(self._positions), np.asarray(self._yaws)
+        )
 
     def episodes_with_goal(self, goal: str) -> list[ObjectNavEpisode]:
         """Episodes whose house has an object of category ``goal``."""

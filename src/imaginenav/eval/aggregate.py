@@ -15,6 +15,10 @@ SoftSPL are in percent, as in the paper's tables.
 VLM's: an evaluation against a dead endpoint shows 100 there instead of passing for a VLM row.
 ``vlm_decisions`` is their count.
 
+Being trapped (:data:`EXPLORATION_COLUMNS`): ``Revisit`` (per-episode ``revisit_share``, in %) and
+``Seen`` (``area_seen_per_100_steps``, m²) are metric columns like the others; ``Stuck`` counts
+the episodes whose ``failure_kind`` is ``stuck`` (None where no row has a kind).
+
 Comparisons (docs/evaluation.md): :func:`aggregate_by_geodesic` groups by start-to-goal geodesic
 bin (:data:`GEODESIC_BINS`, from the row's ``geodesic_distance``); :func:`paired_differences`
 gives, for chosen pairs of methods, the mean difference in SR and SPL over the episodes both ran,
@@ -56,6 +60,8 @@ METRICS: tuple[MetricSpec, ...] = (
     MetricSpec("SoftSPL", "soft_spl", 100.0, "SoftSPL (%)"),
     MetricSpec("DTG", "distance_to_goal", 1.0, "DTG (m)"),
     MetricSpec("Steps", "num_steps", 1.0, "Steps"),
+    MetricSpec("Revisit", "revisit_share", 100.0, "Revisits (%)"),
+    MetricSpec("Seen", "area_seen_per_100_steps", 1.0, "Seen (m²/100 steps)"),
 )
 METRIC_BY_COLUMN = {m.column: m for m in METRICS}
 PAPER_COLUMNS: tuple[str, ...] = ("method", "SR", "SPL", "SoftSPL", "DTG", "Steps", "N", "Fallbacks")
@@ -63,6 +69,9 @@ PAPER_COLUMNS: tuple[str, ...] = ("method", "SR", "SPL", "SoftSPL", "DTG", "Step
 share of VLM decisions that fell back."""
 CATEGORY_COLUMNS: tuple[str, ...] = ("method", "object_category", "SR", "SPL", "N")
 """The per-category table."""
+EXPLORATION_COLUMNS: tuple[str, ...] = ("method", "Revisit", "Seen", "Stuck", "N")
+"""Being trapped: the share of steps that revisit a place left 30 or more steps before, the floor area
+seen per 100 steps (habitat's fog-of-war rule) and the episodes whose steps ran out while stuck."""
 GEODESIC_COLUMNS: tuple[str, ...] = ("method", "geodesic_bin", "SR", "SPL", "N")
 """The per-geodesic-bin table."""
 PAIRED_COLUMNS: tuple[str, ...] = ("method", "reference", "dSR", "dSPL", "N")
@@ -86,6 +95,7 @@ COLUMN_LABELS = {
     "reference": "vs",
     "dSR": "ΔSR (pp)",
     "dSPL": "ΔSPL (pp)",
+    "Stuck": "Out of steps, stuck",
     **{m.column: m.label for m in METRICS},
 }
 
@@ -171,6 +181,8 @@ def aggregate(
         fallbacks = sum(_count(r.get("vlm_fallbacks")) for r in ok)
         agg["Fallbacks"] = 100.0 * fallbacks / decisions if decisions else None
         agg["vlm_decisions"] = decisions
+        kinds = [r.get("failure_kind") for r in ok]
+        agg["Stuck"] = sum(k == "stuck" for k in kinds) if any(k is not None for k in kinds) else None
         out.append(agg)
     return out
 

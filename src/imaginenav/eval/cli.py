@@ -365,12 +365,14 @@ def check_job_options(jobs: Mapping[str, JobConfig], *, split: str, seed: int) -
 def write_tables(out: Path, rows: list[dict], *, pairs: list[tuple[str, str]] | None = None) -> str:
     """The tables, each as ``<name>.md`` and ``<name>.csv`` in ``out``: ``table`` (by method),
     ``table_by_category``, ``table_by_geodesic``, ``table_paired`` (``pairs``; default: every method
-    against the first) and ``table_failures``; returns the main table's markdown."""
+    against the first), ``table_failures`` and ``table_exploration`` (revisits, area seen, stuck);
+    returns the main table's markdown."""
     from imaginenav.eval import aggregate as agg
 
     methods = list(dict.fromkeys(str(r.get("method")) for r in rows))
+    by_method = agg.aggregate(rows)
     tables = {
-        "table": (agg.aggregate(rows), agg.PAPER_COLUMNS),
+        "table": (by_method, agg.PAPER_COLUMNS),
         "table_by_category": (agg.aggregate_by_category(rows), agg.CATEGORY_COLUMNS),
         "table_by_geodesic": (agg.aggregate_by_geodesic(rows), agg.GEODESIC_COLUMNS),
         "table_paired": (
@@ -378,6 +380,7 @@ def write_tables(out: Path, rows: list[dict], *, pairs: list[tuple[str, str]] | 
             agg.PAIRED_COLUMNS,
         ),
         "table_failures": (agg.failure_counts(rows), agg.failure_columns()),
+        "table_exploration": (by_method, agg.EXPLORATION_COLUMNS),
     }
     texts = {}
     for name, (table, columns) in tables.items():

@@ -77,9 +77,11 @@ def outcome_fields(
     """What the comparing report reads of an episode beside its metrics: the start-to-goal
     ``geodesic_distance`` (the episode's ``info``; the built-in env's record), ``called_stop``, ``target_detected`` (a
     ``target_seen`` event; None for an agent that keeps no events or has no detector),
-    ``stuck_share`` and ``failure_kind`` (:mod:`imaginenav.eval.failures`)."""
-    from imaginenav.core.protocols import RecordsHistory
-    from imaginenav.eval.failures import failure_kind, stuck_share
+    ``stuck_share``, ``revisit_share`` and ``failure_kind`` (:mod:`imaginenav.eval.failures`), and
+    ``area_seen_m2`` with ``area_seen_per_100_steps`` from an env that reports it
+    (``core.protocols.ReportsSeenArea``; None otherwise)."""
+    from imaginenav.core.protocols import RecordsHistory, ReportsSeenArea
+    from imaginenav.eval.failures import failure_kind, revisit_share, stuck_share
 
     episode = getattr(env, "current_episode", None)
     info = getattr(episode, "info", None) or {}
@@ -102,11 +104,16 @@ def outcome_fields(
     detected: bool | None = None
     if isinstance(agent, RecordsHistory) and getattr(agent, "detector", None) is not None:
         detected = any(e.get("event") == "target_seen" for e in events)
+    seen = float(env.seen_area_m2()) if isinstance(env, ReportsSeenArea) else None
+    per_100 = None if seen is None or not steps else 100.0 * seen / int(steps)
     return {
         "geodesic_distance": None if geodesic is None else float(geodesic),
         "called_stop": None if called_stop is None else bool(called_stop),
         "target_detected": detected,
         "stuck_share": None if positions is None else round(stuck_share(positions), 4),
+        "revisit_share": None if positions is None else round(revisit_share(positions), 4),
+        "area_seen_m2": None if seen is None else round(seen, 3),
+        "area_seen_per_100_steps": None if per_100 is None else round(per_100, 3),
         "failure_kind": failure_kind(
             success=bool(metrics.get("success")), called_stop=stopped_early, target_detected=detected, positions=positions
         ),

@@ -12,6 +12,10 @@ Kinds, tested in this order (the first that holds):
 - ``exploring``: the steps ran out otherwise.
 - ``steps_out``: the steps ran out, and the trajectory is unknown (an env that does not give it).
 
+Being trapped, beside the kinds (every method, FBE and random included, since it is defined in
+steps): :func:`revisit_share` is the share of an episode's steps that end within
+:data:`STUCK_RADIUS_M` of a position the agent occupied at least :data:`STUCK_LAG` steps before.
+
 Imports numpy only.
 """
 
@@ -28,6 +32,7 @@ __all__ = [
     "STUCK_RADIUS_M",
     "STUCK_SHARE",
     "stuck_share",
+    "revisit_share",
     "failure_kind",
 ]
 
@@ -67,6 +72,23 @@ def stuck_share(
         if np.min(np.sum((earlier - xz[t]) ** 2, axis=1)) < radius * radius:
             revisits += 1
     return revisits / (n - first)
+
+
+def revisit_share(
+    positions: Sequence[Sequence[float]] | np.ndarray, *, lag: int = STUCK_LAG, radius: float = STUCK_RADIUS_M
+) -> float:
+    """Share of the episode's steps (positions 1..N-1; position 0 is the start) whose position lies
+    within ``radius`` m (x, z) of a position at least ``lag`` steps earlier. No step gives 0."""
+    p = np.asarray(positions, dtype=np.float64)
+    if len(p) < 2:
+        return 0.0
+    xz = p[:, [0, 2]] if p.shape[1] >= 3 else p[:, :2]
+    n = len(xz)
+    near = np.sum((xz[:, None, :] - xz[None, :, :]) ** 2, axis=-1) < radius * radius
+    # Position t is a revisit when some position s <= t - lag is near it: mask s > t - lag out.
+    t, s = np.arange(n)[:, None], np.arange(n)[None, :]
+    revisited = np.any(near & (s <= t - lag), axis=1)
+    return float(revisited[1:].mean())
 
 
 def failure_kind(

@@ -21,6 +21,7 @@ from imaginenav.core.errors import InputError
 from imaginenav.eval.aggregate import (
     CATEGORY_COLUMNS,
     COLUMN_LABELS,
+    EXPLORATION_COLUMNS,
     GEODESIC_COLUMNS,
     METRIC_BY_COLUMN,
     PAIRED_COLUMNS,
@@ -282,6 +283,14 @@ def write_report(
         parts.append(
             "<h2>Failure kinds</h2><p>Episodes per outcome (docs/evaluation.md defines each kind; "
             "'unrecorded': rows written before the kind was recorded).</p>" + _html_table(failures, failure_columns())
+        )
+
+    if any(r.get("Revisit") is not None or r.get("Seen") is not None for r in by_method):
+        parts.append(
+            "<h2>Being trapped</h2><p>Revisits: share of steps within 1 m of a place left 30 or more steps "
+            "before; seen: navigable floor revealed per 100 steps (habitat's fog of war: 90°, 5 m, line of "
+            "sight); stuck: episodes whose steps ran out while stuck (docs/evaluation.md).</p>"
+            + _html_table(by_method, EXPLORATION_COLUMNS)
         )
 
     run_json = out_dir / "run.json"

@@ -334,6 +334,9 @@ def test_env_wiring_against_habitats_api(fake_habitat):
     assert isinstance(top, TopDownMap) and top.plan is None
     assert top.navigable.shape == (60, 40) and top.origin == (-1.0, -2.0) and top.cell == 0.1
     assert top.navigable[1:-1, 1:-1].all() and not top.navigable[0].any()  # the border is not navigable
+    # The area seen is habitat's fog of war over that map, from the poses the sim reported.
+    assert len(env._positions) == len(env._yaws) == 1
+    assert 0.0 < env.seen_area_m2() <= 4.0 * 6.0
     env.close()
 
 

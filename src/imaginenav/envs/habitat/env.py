@@ -32,6 +32,7 @@ from imaginenav.core.types import Intrinsics, View
 from imaginenav.envs.base import EpisodeSpec, GoalChangeError, TopDownMap
 from imaginenav.envs.habitat.config import HabitatEnvConfig, benchmark_config_path, build_overrides, extra_sensor_specs
 from imaginenav.envs.habitat.mapping import (
+    agent_state_to_world,
     depth_to_metres,
     episode_to_world,
     goal_id_offset,
@@ -143,6 +144,8 @@ class HabitatNavEnv:
         self._called_stop = False
         self._positions: list[np.ndarray] = []
         """World positions of the agent this episode (after reset and after every step)."""
+        self._yaws: list[float] = []
+        """World headings beside ``_positions``."""
 
     @property
     def max_steps(self) -> int:
@@ -220,7 +223,8 @@ class HabitatNavEnv:
         self._num_steps = 0
         self._collisions = 0
         self._called_stop = False
-        self._positions = [self._agent_world_position()]
+        self._positions, self._yaws = [], []
+        self._record_pose()
         self._build_category_lut()
         return self._map(obs)
 
@@ -233,11 +237,14 @@ class HabitatNavEnv:
         self._called_stop = self._called_stop or name == "stop"
         if name == "move_forward" and bool(getattr(self._env.sim, "previous_step_collided", False)):
             self._collisions += 1
-        self._positions.append(self._agent_world_position())
+        self._record_pose()
         return self._map(obs)
 
-    def _agent_world_position(self) -> np.ndarray:
-        return np.asarray(self._env.sim.get_agent(0).get_state().position, dtype=float).reshape(3)
+    def _record_pose(self) -> None:
+        state = self._env.sim.get_agent(0).get_state()
+        position, yaw = agent_state_to_world(state.position, state.rotation)
+        self._positions.append(position)
+        self._yaws.append(float(yaw))
 
     @property
     def episode_over(self) -> bool:
@@ -380,6 +387,14 @@ class HabitatNavEnv:
         return self.render_episode_pose(position, yaw, heading_offsets, pitch)
 
     # -- SceneIntrospection ---------------------------------------------------------------------
+    def seen_area_m2(self) -> float:
+        """Navigable floor area (m²) the trajectory so far revealed, by habitat's fog-of-war rule
+        (``world.coverage.seen_area_m2``) over habitat's top-down map at the agent's floor."""
+        from imaginenav.world.coverage import seen_area_m2
+
+        top = self.top_down_map()
+        return seen_area_m2(top.navigable, top.origin, top.cell, np.asarray(self._positions), np.asarray(self._yaws))
+
     def top_down_map(self, meters_per_pixel: float = 0.05) -> TopDownMap:
         """habitat's own top-down map (``maps.get_topdown_map_from_sim``, what its ``TopDownMap``
         measure draws) at the agent's floor: rows along z and columns along x from the navmesh's lower bound."""
