@@ -119,3 +119,29 @@ def test_timeout_and_server_errors_are_recorded_not_raised(server, make_detector
 def test_no_views_is_a_clear_error(make_detector):
     with pytest.raises(DetectorInputError, match="no views"):
         make_detector().detect("bed", [])
+
+
+def test_the_check_before_stop_asks_one_narrow_yes_or_no_question(server, make_detector):
+    from imaginenav.core.protocols import ConfirmsTarget
+
+    server.reply('{"Reason": "a bed right ahead", "Answer": "yes"}').reply('{"Reason": "a sofa", "Answer": "no"}')
+    detector = make_detector()
+    assert isinstance(detector, ConfirmsTarget)
+    views = make_views(n=3)
+    assert detector.confirm("bed", views) is True
+    assert detector.confirm("bed", views) is False
+    first = server.requests[0]
+    (prompt,) = message_texts(first)
+    assert "about to stop" in prompt and "within about 1.5 metres" in prompt and '"Answer"' in prompt
+    (url,) = image_urls(first)  # the forward view alone, as it is
+    assert decode_data_url(url).size == (64, 64)
+    assert detector.last_record.reason == "a sofa" and detector.failures == 0
+
+
+def test_an_unusable_confirmation_is_a_no_and_is_recorded(server, make_detector):
+    server.reply("sure, looks like one").fail(500, "down").fail(500, "down")
+    detector = make_detector(max_retries=1)
+    assert detector.confirm("toilet", make_views(n=1)) is False
+    assert detector.last_record.failed and "no JSON object" in detector.last_record.errors[0]
+    assert detector.confirm("toilet", make_views(n=1)) is False
+    assert detector.failures == 2

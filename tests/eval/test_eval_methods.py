@@ -291,3 +291,27 @@ def test_perception_suffix_goes_after_vlm_and_unknown_stems_are_refused():
     assert method.planner == "vlm" and method.detector == "learned" and "semantics" not in (method.planner_options or {})
     with pytest.raises(UnknownMethodError, match="perception"):
         resolve_methods(["nothing-learned-perception"])
+
+
+def test_memory_is_one_switch_a_method_suffix_or_the_memory_flag():
+    """The ablation is one command: -memory-<kind> suffixes, or --memory for every ImagineNav method
+    (keyframes with the check before stopping); an --agent-opt of the same key wins."""
+    jobs = _job_configs("--methods", "imaginenav-memory-none,imaginenav,imaginenav-memory-keyframes,fbe")
+    assert jobs["imaginenav-memory-none"]["method"]["agent_options"] == {"memory": "none"}
+    assert "agent_options" not in jobs["imaginenav"]["method"]  # today's default, the README's fingerprint
+    keyframes = JobConfig.from_dict(jobs["imaginenav-memory-keyframes"]).run_config(split="val", seed=0)
+    assert keyframes.agent.memory == "keyframes" and keyframes.agent.confirm_stop is True
+    with pytest.raises(UnknownMethodError, match="only ImagineNav variants have a memory"):
+        resolve_methods(["fbe-memory-keyframes"])
+
+    jobs = _job_configs("--methods", "uniform-warp,no-imagination", "--memory", "keyframes", "--agent-opt", "confirm_stop=false")
+    for name in ("uniform-warp", "no-imagination"):
+        assert jobs[name]["method"]["agent_options"] == {"memory": "keyframes", "confirm_stop": False}
+    jobs = _job_configs("--methods", "uniform-warp,fbe", "--memory", "none")
+    assert jobs["uniform-warp"]["method"]["agent_options"] == {"memory": "none"} and "agent_options" not in jobs["fbe"]["method"]
+    for argv, message in (
+        (["--methods", "random,fbe", "--memory", "none"], "none of the methods"),
+        (["--methods", "imaginenav-memory-none", "--memory", "revisit"], "name their memory already"),
+    ):
+        with pytest.raises(UnusedFlagError, match=message):
+            _job_configs(*argv)

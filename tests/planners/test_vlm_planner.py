@@ -464,3 +464,24 @@ def test_a_server_echoing_the_key_gets_it_into_no_run_file_nor_the_log(
         if path.is_file() and path.suffix in (".jsonl", ".json", ".html", ".txt"):
             assert fake_key not in path.read_text(), path
     assert fake_key not in caplog.text
+
+
+def test_the_place_memory_adds_one_line_per_option_and_nothing_without_it(server, options, make_planner):
+    """With memory='keyframes' each option's line says whether it leads back to explored space; the
+    exact prompt, sent to the scripted server, is the paper's otherwise (the memory-free prompt is unchanged)."""
+    from dataclasses import replace
+
+    from imaginenav.agents.memory import OptionMemory
+
+    planner = make_planner()
+    plain = planner.build_prompt("bed", options[:2])
+    remembered = [replace(options[0], memory=OptionMemory(True, 42)), replace(options[1], memory=OptionMemory(False, None))]
+    server.reply('{"Reason": "new space", "Choice": 2}')
+    decision = planner.choose("bed", remembered)
+    assert decision.choice == 1
+    (prompt,) = message_texts(server.received[0].body)
+    assert prompt == plain.replace(
+        "Option 1\nOption 2\n",
+        "Option 1: leads back to explored space (visited 42 steps ago)\nOption 2: leads to space not visited yet\n",
+    )
+    assert "Option 1\nOption 2\n" in plain

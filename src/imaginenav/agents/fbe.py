@@ -488,7 +488,7 @@ class FrontierExplorationAgent:
             )
         return self.category_names[goal_id]
 
-    def _start_approach(self, obs: Mapping[str, Any], target: str, detections, views) -> Generator[int, Mapping[str, Any], None]:
+    def _start_approach(self, obs: Mapping[str, Any], target: str, detections, views) -> Generator[int, Mapping[str, Any], Any]:
         """The ImagineNav agent's approach-and-stop behaviour (``approach_target``), logged here."""
         cfg = self.config
         # The approach reads the cameras as the agent does (its sensing, not the approach config's).

@@ -20,6 +20,7 @@ with it in view, and calls STOP. The agent only ever reads observations.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from collections.abc import Callable, Generator, Mapping, Sequence
@@ -28,10 +29,12 @@ from typing import Any
 
 import numpy as np
 
+from imaginenav.agents.memory import MEMORY_KINDS, Candidate, OptionMemory, PlaceMemory
 from imaginenav.core.build import BuildContext, config_of
 from imaginenav.core.geometry import RelativePose, compose, relative_pose_to_goal, wrap_angle
 from imaginenav.core.observations import CameraSpec, agent_pose, check_sensing, forward_view, views_from_observations
 from imaginenav.core.protocols import (
+    ConfirmsTarget,
     Detection,
     Option,
     Planner,
@@ -51,6 +54,7 @@ __all__ = [
     "target_surface_points",
     "approach_target",
     "driving_views",
+    "confirm_target",
 ]
 
 
@@ -78,13 +82,32 @@ class ImagineNavAgentConfig:
     min_waypoint_distance: float = 0.5
     """Options whose waypoint (after the pull-back) is nearer than this are not offered: there is
     nothing to drive to. If none is left the agent turns around."""
+    memory: str = "revisit"
+    """What the agent remembers (``agents.memory.MEMORY_KINDS``): 'none' (the paper's agent: nothing);
+    'revisit' (the recent cycle starts, see ``revisit_radius``); 'keyframes' (the place memory:
+    keyframes, the options left behind and the trail; each option tells the planner whether it leads
+    to explored space, and when every option does, the agent backtracks to the most promising option
+    left behind, keyframe to keyframe; the revisit filter too)."""
     revisit_radius: float = 0.75
     """Options whose waypoint lies within this distance (m) of where a recent cycle started are not
-    offered, unless nothing else is left; 0 disables it. The paper's agent has no memory and says it
-    gets "trapped in local optima"; a greedy planner (the semantic stand-in) shuttles between two
-    open directions without this. Every method of the ablation shares it."""
+    offered, unless nothing else is left; 0 disables it (as ``memory='none'`` does). The paper's
+    agent has no memory and says it gets "trapped in local optima"; a greedy planner (the semantic
+    stand-in) shuttles between two open directions without this."""
     revisit_memory: int = 12
     """How many recent cycle starts ``revisit_radius`` remembers (odometry only, no map)."""
+    keyframe_spacing: float = 1.5
+    """memory='keyframes': a new keyframe where no kept one within this distance (m) looks alike."""
+    max_keyframes: int = 20
+    """memory='keyframes': keyframes kept at most (ImagineNav++ keeps about 20)."""
+    explored_radius: float = 1.0
+    """memory='keyframes': a waypoint within this distance (m) of the agent's trail is explored."""
+    max_candidates: int = 24
+    """memory='keyframes': options left behind kept at most (the oldest go first)."""
+    confirm_stop: bool = False
+    """Before STOP, confirm the target from a second view (at the stopping place, turned toward it):
+    the detector's narrow yes/no question where it has one (``core.protocols.ConfirmsTarget``), else
+    a detection near where it was. Unconfirmed: no STOP; the place is set aside and the agent
+    explores on ('stop_vetoed' events; eval counts the false stops it avoided)."""
     record_images: bool = True
     """Keep every cycle's views in ``history`` (for run folders); eval may turn it off."""
     turn_angle_deg: float = 30.0
@@ -96,6 +119,8 @@ class ImagineNavAgentConfig:
 
     def __post_init__(self) -> None:
         check_sensing(self.sensing, "ImagineNavAgentConfig")
+        if self.memory not in MEMORY_KINDS:
+            raise ValueError(f"ImagineNavAgentConfig.memory must be one of {', '.join(MEMORY_KINDS)}, got {self.memory!r}")
 
 
 def driving_views(obs: Mapping[str, Any], camera_spec: CameraSpec, sensing: str) -> list[View]:
@@ -146,17 +171,36 @@ class ImagineNavAgent:
         self._visited: list[tuple[float, float]] = []
         self._unreachable: list[tuple[float, float]] = []
         """Waypoints (episode frame) the controller could not take one step toward."""
+        self._set_aside: list[tuple[float, float]] = []
+        """Episode-frame (x, z) points of targets a stop check did not confirm (not approached again)."""
+        self.memory: PlaceMemory | None = None
+        """memory='keyframes': this episode's place memory (made by ``reset``)."""
+        self.reset()
 
     # ------------------------------------------------------------------ habitat Agent API
     def reset(self) -> None:
+        cfg = self.config
         self.history = []
         self.events = []
         self._gen = None
         self._steps = 0
         self._visited = []
         self._unreachable = []
+        self._set_aside = []
+        self.memory = (
+            PlaceMemory(
+                keyframe_spacing=cfg.keyframe_spacing,
+                max_keyframes=cfg.max_keyframes,
+                explored_radius=cfg.explored_radius,
+                max_candidates=cfg.max_candidates,
+            )
+            if cfg.memory == "keyframes"
+            else None
+        )
 
     def act(self, observations: Mapping[str, Any]) -> int:
+        if self.memory is not None:
+            self.memory.note_position(agent_pose(observations), self._steps)
         if self._gen is None:
             self._gen = self._behaviour(observations)
             action = next(self._gen)
@@ -179,6 +223,23 @@ class ImagineNavAgent:
         self.events.append(event)
         logger.debug("%s", event)
 
+    def _detect(self, target: str, views: Sequence[View]) -> list[Detection]:
+        """The detector's detections, less those of a target a stop check set aside."""
+        detections = self.detector.detect(target, views)
+        if not detections or not self._set_aside:
+            return detections
+        aside = np.asarray(self._set_aside)
+        kept = []
+        for det in detections:
+            points = target_surface_points([det], views)
+            if len(points) == 0:
+                kept.append(det)
+                continue
+            centre = points.mean(axis=0)
+            if np.min(np.hypot(aside[:, 0] - centre[0], aside[:, 1] - centre[1])) >= self.config.explored_radius:
+                kept.append(det)
+        return kept
+
     def _behaviour(self, obs: Mapping[str, Any]) -> Generator[int, Mapping[str, Any], None]:
         cfg = self.config
         target = self._target(obs)
@@ -188,21 +249,36 @@ class ImagineNavAgent:
                 views, obs = yield from self._turning_panorama(obs)
             else:
                 views = views_from_observations(obs, self.camera_spec)
-            detections = self.detector.detect(target, views)
+            detections = self._detect(target, views)
             if detections:
-                yield from self._approach(obs, target, detections, views)
-                return
+                stopped, obs = yield from self._approach(obs, target, detections, views)
+                if stopped:
+                    return
+                continue
             here = agent_pose(obs)
             record = CycleRecord(index=cycle, step=self._steps, pose=here.to_dict())
             # 2-4. Proposals, imagination, choice among the options worth driving to.
             options, proposals = self._options(views)
             offered = self._offered(options, here)
+            if self.memory is not None:
+                options = self._with_memory(options, here)
+                record.memory = {
+                    "keyframes": len(self.memory.keyframes),
+                    "candidates": len(self.memory.candidates),
+                    "explored": [bool(o.memory.explored) for o in options],
+                }
             record.proposals = proposals
             if cfg.record_images:
                 record.views = views
                 record.imagined = [o.view for o in options]
             self.history.append(record)
             self._visited.append((here.dx, here.dy))
+            if self.memory is not None and self.memory.candidates and all(options[i].memory.explored for i in offered):
+                # The area is exhausted: every option leads back to explored space (or none is left).
+                done, obs = yield from self._backtrack(obs, target, record, here, views)
+                if done:
+                    return
+                continue
             if not offered:
                 record.decision = {
                     "choice": None,
@@ -218,6 +294,14 @@ class ImagineNavAgent:
             chosen_index = offered[decision.choice]
             chosen = options[chosen_index]
             record.decision = {**_decision_dict(decision), "choice": chosen_index, "offered": offered}
+            if self.memory is not None:
+                self.memory.observe_cycle(
+                    step=self._steps,
+                    pose=here,
+                    views=views,
+                    offered=[(options[i].label, _episode_point(here, options[i].pose), options[i].view) for i in offered],
+                    taken=chosen.label,
+                )
             pulled = [p["view"] + 1 for p in proposals if p["pulled_back"]]
             logger.info(
                 # The planner numbers the offered views 1..n; the log names views by their place in the panorama.
@@ -233,19 +317,12 @@ class ImagineNavAgent:
             )
             # 5. Drive there, watching for the target.
             goal = chosen.pose
-            self.controller.reset(goal, obs)
             steps_before = self._steps
-            while True:
-                action = self.controller.act(obs)
-                if action is None:
-                    break
-                obs = yield action
-                views_now = driving_views(obs, self.camera_spec, cfg.sensing)
-                detections = self.detector.detect(target, views_now)
-                if detections:
-                    record.controller = {"status": "target_seen", "steps": self._steps - steps_before}
-                    yield from self._approach(obs, target, detections, views_now)
-                    return
+            done, obs = yield from self._drive(obs, goal, target, record, steps_before)
+            if done:
+                return
+            if record.controller.get("status") == "target_set_aside":
+                continue
             record.controller = {"status": self.controller.status, "steps": self._steps - steps_before}
             logger.info("cycle %d: the controller ended the sub-goal %s after %d steps", cycle, *record.controller.values())
             if self._steps == steps_before:
@@ -255,6 +332,69 @@ class ImagineNavAgent:
                 self._unreachable.append((target_pose.dx, target_pose.dy))
         self._log("max_cycles")
         yield Action.STOP
+
+    def _drive(self, obs, goal: RelativePose, target: str, record: CycleRecord, steps_before: int):
+        """Drive to ``goal`` (body frame now) watching for the target; approach it when seen.
+        Returns ``(done, obs)``: done once the agent called STOP."""
+        self.controller.reset(goal, obs)
+        while True:
+            action = self.controller.act(obs)
+            if action is None:
+                return False, obs
+            obs = yield action
+            views_now = driving_views(obs, self.camera_spec, self.config.sensing)
+            detections = self._detect(target, views_now)
+            if detections:
+                record.controller = {"status": "target_seen", "steps": self._steps - steps_before}
+                stopped, obs = yield from self._approach(obs, target, detections, views_now)
+                if not stopped:
+                    record.controller = {"status": "target_set_aside", "steps": self._steps - steps_before}
+                return stopped, obs
+
+    def _with_memory(self, options: Sequence[Option], here: RelativePose) -> list[Option]:
+        """The options, each with what the memory says of its waypoint."""
+        assert self.memory is not None
+        return [dataclasses.replace(o, memory=self.memory.recall(_episode_point(here, o.pose), self._steps)) for o in options]
+
+    def _backtrack(self, obs, target: str, record: CycleRecord, here: RelativePose, views: Sequence[View]):
+        """Go back to the most promising option left behind (the planner chooses among them, shown
+        their views), keyframe to keyframe. Returns ``(done, obs)``."""
+        assert self.memory is not None
+        # The most recent ones, at most a panorama's worth: what a VLM can compare in one image.
+        candidates: list[Candidate] = list(self.memory.candidates)[-self.config.num_views :]
+        shown = [
+            Option(
+                view=c.view,
+                pose=relative_pose_to_goal(here, RelativePose(c.goal[0], c.goal[1], here.theta)),
+                label=f"left behind at step {c.step}",
+                memory=OptionMemory(False, None),
+            )
+            for c in candidates
+        ]
+        decision = self.planner.choose(target, shown)
+        candidate = candidates[decision.choice]
+        self.memory.observe_cycle(step=self._steps, pose=here, views=views, offered=[], taken=None)
+        self.memory.take(candidate)
+        route = self.memory.route_to(candidate, here)
+        record.decision = {
+            **_decision_dict(decision),
+            "choice": None,
+            "backtrack": {"left_behind_at_step": candidate.step, "label": candidate.label, "route": [list(p) for p in route]},
+        }
+        self._log("backtrack", to=list(candidate.goal), legs=len(route), left_behind_at_step=candidate.step)
+        logger.info(
+            "cycle %d: every option leads to explored space; backtracking %d legs to %s", record.index, len(route), candidate.goal
+        )
+        steps_before = self._steps
+        for leg in route:
+            goal = relative_pose_to_goal(agent_pose(obs), RelativePose(leg[0], leg[1], 0.0))
+            if goal.distance < self.config.min_waypoint_distance:
+                continue
+            done, obs = yield from self._drive(obs, goal, target, record, steps_before)
+            if done or record.controller.get("status") == "target_set_aside":
+                return done, obs
+        record.controller = {"status": "backtracked", "steps": self._steps - steps_before}
+        return False, obs
 
     def _offered(self, options: Sequence[Option], here: RelativePose) -> list[int]:
         """Indices of the options worth offering: far enough to drive to, and not back to where a
@@ -270,6 +410,8 @@ class ImagineNavAgent:
             return bool(np.min(np.hypot(pts[:, 0] - goals[i].dx, pts[:, 1] - goals[i].dy)) < radius)
 
         reachable = [i for i in far if not near(self._unreachable, i, cfg.min_waypoint_distance)]
+        if cfg.memory == "none":
+            return reachable
         fresh = [i for i in reachable if not near(self._visited[-cfg.revisit_memory :], i, cfg.revisit_radius)]
         return fresh or reachable
 
@@ -319,19 +461,28 @@ class ImagineNavAgent:
         return target_surface_points(detections, views)
 
     def _approach(self, obs, target: str, detections, views):
-        return (
-            yield from approach_target(
-                obs,
-                target,
-                detections,
-                views,
-                config=self.config,
-                camera_spec=self.camera_spec,
-                detector=self.detector,
-                controller=self.controller,
-                log=self._log,
-            )
+        """Approach and STOP (``approach_target``); returns ``(stopped, obs)``. A target the stop
+        check does not confirm is set aside (its place is not approached again)."""
+        stopped, obs, place = yield from approach_target(
+            obs,
+            target,
+            detections,
+            views,
+            config=self.config,
+            camera_spec=self.camera_spec,
+            detector=self.detector,
+            controller=self.controller,
+            log=self._log,
         )
+        if not stopped and place is not None:
+            self._set_aside.append((float(place[0]), float(place[1])))
+        return stopped, obs
+
+
+def _episode_point(here: RelativePose, pose: RelativePose) -> tuple[float, float]:
+    """Episode-frame (right, forward) of a body-frame waypoint ``pose`` of an agent at ``here``."""
+    goal = compose(here, pose)
+    return (float(goal.dx), float(goal.dy))
 
 
 def target_surface_points(detections: Sequence[Detection], views: Sequence[View]) -> np.ndarray:
@@ -374,18 +525,22 @@ def approach_target(
     detector: TargetDetector,
     controller: PointGoalController,
     log: Callable[..., None],
-) -> Generator[int, Mapping[str, Any], None]:
+) -> Generator[int, Mapping[str, Any], tuple[bool, Mapping[str, Any], np.ndarray | None]]:
     """Approach a detected target and STOP: a generator of actions, sent each new observation.
 
     Up to ``config.max_approach_attempts`` times: drive (with ``controller``) to stand
     ``approach_distance`` short of the nearest observed surface point, on the line to it, then look
     again with ``detector`` (turning toward where it was seen when it is lost); once within
-    ``approach_distance + stop_tolerance``, face it and STOP. ``log(kind, **data)`` records the
-    'target_seen', 'approach' and 'stop' events.
+    ``approach_distance + stop_tolerance``, face it and STOP. With ``config.confirm_stop`` the STOP
+    waits for a second look from there (:func:`confirm_target`); unconfirmed, no STOP.
+    ``log(kind, **data)`` records the 'target_seen', 'approach', 'stop' and 'stop_vetoed' events.
+    Returns ``(stopped, obs, place)``: whether it called STOP, the last observation, and the
+    episode-frame (x, z) of the target's nearest surface point where the check refused it (else None).
     """
     cfg = config
     log("target_seen", target=target, views=[d.view_index for d in detections])
     seen_in = views  # the views the detections index (later looks may see fewer cameras, or nothing)
+    points = np.zeros((0, 2))
     for attempt in range(cfg.max_approach_attempts):
         points = target_surface_points(detections, seen_in)
         if len(points) == 0:
@@ -397,9 +552,25 @@ def approach_target(
         distance = float(dists.min())
         if distance <= cfg.approach_distance + cfg.stop_tolerance:
             obs = yield from _face(obs, nearest, cfg.turn_angle_deg)
+            if cfg.confirm_stop:
+                # The second look: facing it, then (not confirmed yet) one turn to either side, since
+                # facing turns in whole turn steps and a small target can sit at the image's edge.
+                confirmed = False
+                for turn in (0, 1, -2):
+                    if turn:
+                        obs = yield from _turn_by(obs, math.radians(turn * cfg.turn_angle_deg), cfg.turn_angle_deg)
+                    second = driving_views(obs, camera_spec, cfg.sensing)
+                    confirmed = confirm_target(
+                        detector, target, second, nearest, radius=cfg.approach_distance + cfg.stop_tolerance
+                    )
+                    if confirmed:
+                        break
+                if not confirmed:
+                    log("stop_vetoed", distance=distance, place=[float(nearest[0]), float(nearest[1])])
+                    return False, obs, nearest
             log("stop", distance=distance)
-            yield Action.STOP
-            return
+            obs = yield Action.STOP
+            return True, obs, None
         # Stand approach_distance short of the nearest surface point, on the line to it.
         direction = (nearest - here) / max(distance, 1e-6)
         stand = nearest - cfg.approach_distance * direction
@@ -428,8 +599,29 @@ def approach_target(
             new = detector.detect(target, views)
             if new:
                 detections, seen_in = new, views
+    if cfg.confirm_stop and len(points):
+        # The attempts ran out short of it: a STOP here would not be next to the target.
+        place = points[int(np.argmin(np.linalg.norm(points - np.array([agent_pose(obs).dx, -agent_pose(obs).dy]), axis=1)))]
+        log("stop_vetoed", distance=None, place=[float(place[0]), float(place[1])])
+        return False, obs, place
     log("stop", distance=None)
-    yield Action.STOP
+    obs = yield Action.STOP
+    return True, obs, None
+
+
+def confirm_target(detector: TargetDetector, target: str, views: Sequence[View], place: np.ndarray, *, radius: float) -> bool:
+    """The second look before STOP: the detector's own yes/no question where it has one
+    (:class:`~imaginenav.core.protocols.ConfirmsTarget`), else a detection in ``views`` whose surface
+    lies within ``radius`` m of ``place`` (episode-frame (x, z): where the target was seen)."""
+    if isinstance(detector, ConfirmsTarget):
+        return bool(detector.confirm(target, views))
+    detections = detector.detect(target, views)
+    if not detections:
+        return False
+    points = target_surface_points(detections, views)
+    if len(points) == 0:
+        return True  # seen again, without depth to place it: the detector's word stands
+    return bool(np.min(np.linalg.norm(points - np.asarray(place)[None, :], axis=1)) <= radius)
 
 
 def _turn_by(obs, angle: float, turn_angle_deg: float):

@@ -70,11 +70,18 @@ AGENT_SWITCHES = (
     "min_waypoint_distance",
     "revisit_radius",
     "revisit_memory",
+    "memory",
+    "keyframe_spacing",
+    "max_keyframes",
+    "explored_radius",
+    "max_candidates",
+    "confirm_stop",
     "max_cycles",
 )
 """The ImagineNav agent's fields that ``--agent-opt KEY=VALUE`` sets: our choices where the paper is
 silent (the approach rule: ``approach_distance``, ``stop_tolerance``, ``max_approach_attempts``;
-the revisit filter: ``revisit_radius`` (0: off), ``revisit_memory``; the near-waypoint filter) and the
+the revisit filter: ``revisit_radius`` (0: off), ``revisit_memory``; the near-waypoint filter), the
+memory (``memory`` none | revisit | keyframes and the place memory's sizes; ``confirm_stop``) and the
 cycle limit. The rest of its loop is set by ``--panorama``, the components and the env."""
 
 

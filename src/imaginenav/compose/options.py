@@ -56,6 +56,10 @@ class RunOptions:
     """Point-goal controller by name (listed below), or package.module:Class."""
     panorama: Literal["rig", "turn"] = "rig"
     """Six-camera rig, or one camera turning."""
+    memory: Literal["none", "revisit", "keyframes"] | None = None
+    """The ImagineNav agent's memory: none (the paper's), revisit (recent cycle starts; the default
+    when not given) or keyframes (the place memory with backtracking, and the check before stopping);
+    the same as --agent-opt memory=... (``agents.memory.MEMORY_AGENT_OPTIONS``)."""
     resolution: tuple[int, int] | None = None
     """Image width and height in pixels (None: the sensor's 256 256)."""
     vlm_base_url: str | None = None
@@ -97,6 +101,14 @@ class RunOptions:
                 vlm[key] = value
         return vlm
 
+    def imaginenav_switches(self) -> dict[str, Any]:
+        """The ImagineNav agent's switches: ``--memory``'s (``agents.memory.MEMORY_AGENT_OPTIONS``),
+        then ``--agent-opt`` (a key given there wins)."""
+        from imaginenav.agents.memory import MEMORY_AGENT_OPTIONS
+
+        memory = dict(MEMORY_AGENT_OPTIONS[self.memory]) if self.memory is not None else {}
+        return {**memory, **self.agent_options}
+
     def run_config(self) -> RunConfig:
         """The ImagineNav run these options describe (the ``--vlm-*`` flags go to every ``vlm`` component)."""
         vlm = self.vlm_client_options()
@@ -116,7 +128,7 @@ class RunOptions:
             dataset_root=self.dataset,
             split=self.split,
             sim=sim_for(resolution=self.resolution, panorama=self.panorama, max_steps=self.max_steps),
-            agent=imaginenav_config_for(panorama=self.panorama, switches=self.agent_options if imaginenav else None),
+            agent=imaginenav_config_for(panorama=self.panorama, switches=self.imaginenav_switches() if imaginenav else None),
             agent_name=self.agent,
             agent_options={} if imaginenav else dict(self.agent_options),
             seed=self.seed,
@@ -194,6 +206,8 @@ def run_options_from_args(namespace: argparse.Namespace) -> RunOptions:
     options = dataclass_from_args(RunOptions, namespace)
     options.env_options = parse_options(getattr(namespace, "env_opt", None))
     options.agent_options = parse_options(getattr(namespace, "agent_opt", None))
+    if options.memory is not None and options.agent != "imaginenav":
+        raise UnusedFlagError(f"--memory: the {options.agent} agent has no memory to choose; leave --memory out")
     AGENTS.check_name(options.agent)  # fail now, naming the choices
     options.component_options = {
         kind.name: parse_options(getattr(namespace, f"{kind.name}_opt", None)) for kind in COMPONENT_KINDS

@@ -44,11 +44,13 @@ __all__ = [
     "Planner",
     "Detection",
     "TargetDetector",
+    "ConfirmsTarget",
     "PointGoalController",
     "EnvBound",
     "Agent",
     "RecordsHistory",
     "ReportsSeenArea",
+    "ReportsGoalDistance",
 ]
 
 
@@ -130,6 +132,9 @@ class Option:
     imagined: bool = True
     """Whether ``view`` is imagined at the waypoint; False: a current view (the no-imagination
     ablation), which a planner must not describe as imagined."""
+    memory: Any = None
+    """What the agent's place memory says of the waypoint (``agents.memory.OptionMemory``: whether
+    it leads to explored space, and since how many steps); None without a memory."""
 
 
 @runtime_checkable
@@ -160,6 +165,14 @@ class TargetDetector(Protocol):
     """Finds the target category in the current views."""
 
     def detect(self, target: str, views: Sequence[View]) -> list[Detection]: ...
+
+
+@runtime_checkable
+class ConfirmsTarget(Protocol):
+    """A detector that can answer the narrow question asked before STOP: is the target right here,
+    in these views? (The VLM detector asks its model yes or no.)"""
+
+    def confirm(self, target: str, views: Sequence[View]) -> bool: ...
 
 
 @runtime_checkable
@@ -213,6 +226,16 @@ class ReportsSeenArea(Protocol):
 
     def seen_area_m2(self) -> float:
         """Navigable floor area (m²) seen so far in the current episode."""
+        ...
+
+
+@runtime_checkable
+class ReportsGoalDistance(Protocol):
+    """An env that can say how far from the goal the agent was at a past step of the episode (eval
+    tells a refused STOP that would have failed from one that would have succeeded)."""
+
+    def distance_to_goal_at_step(self, step: int) -> float:
+        """Geodesic distance (m) to the nearest view point of the goal after ``step`` actions."""
         ...
 
 

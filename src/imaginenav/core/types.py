@@ -132,9 +132,12 @@ class CycleRecord:
     controller: dict[str, Any] = field(default_factory=dict)
     views: list[View] = field(default_factory=list, repr=False)
     imagined: list[View] = field(default_factory=list, repr=False)
+    memory: dict[str, Any] | None = None
+    """What the agent's place memory held at the cycle (keyframes, candidates, which options lead to
+    explored space); None without one."""
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        out = {
             "index": self.index,
             "step": self.step,
             "pose": self.pose,
@@ -142,3 +145,6 @@ class CycleRecord:
             "decision": self.decision,
             "controller": self.controller,
         }
+        if self.memory is not None:
+            out["memory"] = self.memory
+        return out

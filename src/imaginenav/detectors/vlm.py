@@ -25,7 +25,7 @@ from imaginenav.core.protocols import Detection, TargetDetector
 from imaginenav.core.types import View
 from imaginenav.vlm.client import ExchangeLog, VLMClient, VLMConfig, VLMRequestError, load_prompt
 from imaginenav.vlm.components import goal_display_name, render_template, vlm_component_config
-from imaginenav.vlm.parsing import ParsedDetection, ReplyParseError, parse_detection_reply
+from imaginenav.vlm.parsing import ParsedDetection, ReplyParseError, parse_detection_reply, parse_yes_no_reply
 from imaginenav.vlm.stitch import stitch_options
 
 __all__ = ["VLMDetectorConfig", "VLMDetector", "DetectionRecord", "DetectorInputError"]
@@ -57,6 +57,8 @@ class VLMDetectorConfig:
     is in tile coordinates and is scaled back to each view's own size."""
     reask: bool = True
     """Ask once more, with a correction, after an unusable reply."""
+    confirm_template: str = "confirm_target.txt"
+    """The narrow yes/no question asked before STOP (``confirm``); ``$goal``."""
 
 
 @dataclass
@@ -81,6 +83,7 @@ class VLMDetector(TargetDetector):
         self.client = client if client is not None else VLMClient(self.config.vlm)
         self._template = load_prompt(self.config.prompt_template)
         self._correction = load_prompt(self.config.correction_template)
+        self._confirm = load_prompt(self.config.confirm_template)
         self.last_record: DetectionRecord | None = None
         self.failures = 0
         """Calls that ended without a usable answer."""
@@ -156,6 +159,35 @@ class VLMDetector(TargetDetector):
                 record.detections = [self._to_detection(parsed, views[parsed.view], width, height)]
         self.last_record = record
         return record
+
+    def confirm(self, target: str, views: Sequence[View]) -> bool:
+        """The check before STOP (``core.protocols.ConfirmsTarget``): one yes/no question on the
+        views now (the first, the forward camera, for the agent's stop check). No usable answer
+        (bad reply, failed request) is a no: the agent explores on rather than stop on a doubt."""
+        if len(views) == 0:
+            raise DetectorInputError(f"no views to confirm {target!r} in")
+        prompt = render_template(self._confirm, self.config.confirm_template, goal=goal_display_name(target))
+        exchange = ExchangeLog()
+        record = DetectionRecord(
+            target=target, detections=[], replies=exchange.replies, errors=exchange.errors, usage=exchange.usage
+        )
+        answer = False
+        try:
+            reply = self.client.chat(prompt, [views[0].rgb], system=self.config.system_prompt)
+            exchange.add(reply)
+            answer, reason = parse_yes_no_reply(reply.text)
+            record.reason = self.client.redact(reason)
+        except ReplyParseError as exc:
+            exchange.errors.append(f"confirm reply: {self.client.redact(exc.reason)}")
+            record.failed = True
+        except VLMRequestError as exc:
+            exchange.add_failure(exc)
+            record.failed = True
+        if record.failed:
+            self.failures += 1
+            logger.warning("VLM detector could not confirm %r: %s", target, "; ".join(exchange.errors))
+        self.last_record = record
+        return answer
 
     @staticmethod
     def _parse(

@@ -237,6 +237,13 @@ class BuiltinNavEnv:
             grid.navigable, (grid.origin[0], grid.origin[1]), grid.cell, np.asarray(self._positions), np.asarray(self._yaws)
         )
 
+    def distance_to_goal_at_step(self, step: int) -> float:
+        """Geodesic distance (m) to the goal's nearest view point after ``step`` actions (0: the start)."""
+        self._require_episode()
+        if not 0 <= step < len(self._positions):
+            raise IndexError(f"step {step} is not in this episode (0..{len(self._positions) - 1})")
+        return float(self._scene.field_value(self._goal_field, self._positions[step]))
+
     def episodes_with_goal(self, goal: str) -> list[ObjectNavEpisode]:
         """Episodes whose house has an object of category ``goal``."""
         found = [e for e in self.episodes if goal in self.dataset.categories_in_scene(e.scene_id)]

@@ -17,7 +17,9 @@ VLM's: an evaluation against a dead endpoint shows 100 there instead of passing 
 
 Being trapped (:data:`EXPLORATION_COLUMNS`): ``Revisit`` (per-episode ``revisit_share``, in %) and
 ``Seen`` (``area_seen_per_100_steps``, m²) are metric columns like the others; ``Stuck`` counts
-the episodes whose ``failure_kind`` is ``stuck`` (None where no row has a kind).
+the episodes whose ``failure_kind`` is ``stuck`` (None where no row has a kind); ``Vetoed`` and
+``Avoided`` sum ``stops_vetoed`` and ``false_stops_avoided`` (the stop check's refusals, and those
+that were away from every view point), None where no row recorded them.
 
 Comparisons (docs/evaluation.md): :func:`aggregate_by_geodesic` groups by start-to-goal geodesic
 bin (:data:`GEODESIC_BINS`, from the row's ``geodesic_distance``); :func:`paired_differences`
@@ -69,9 +71,10 @@ PAPER_COLUMNS: tuple[str, ...] = ("method", "SR", "SPL", "SoftSPL", "DTG", "Step
 share of VLM decisions that fell back."""
 CATEGORY_COLUMNS: tuple[str, ...] = ("method", "object_category", "SR", "SPL", "N")
 """The per-category table."""
-EXPLORATION_COLUMNS: tuple[str, ...] = ("method", "Revisit", "Seen", "Stuck", "N")
+EXPLORATION_COLUMNS: tuple[str, ...] = ("method", "Revisit", "Seen", "Stuck", "Vetoed", "Avoided", "N")
 """Being trapped: the share of steps that revisit a place left 30 or more steps before, the floor area
-seen per 100 steps (habitat's fog-of-war rule) and the episodes whose steps ran out while stuck."""
+seen per 100 steps (habitat's fog-of-war rule) and the episodes whose steps ran out while stuck; and
+the stop check: STOPs it refused, and how many of those would have been false stops."""
 GEODESIC_COLUMNS: tuple[str, ...] = ("method", "geodesic_bin", "SR", "SPL", "N")
 """The per-geodesic-bin table."""
 PAIRED_COLUMNS: tuple[str, ...] = ("method", "reference", "dSR", "dSPL", "N")
@@ -96,6 +99,8 @@ COLUMN_LABELS = {
     "dSR": "ΔSR (pp)",
     "dSPL": "ΔSPL (pp)",
     "Stuck": "Out of steps, stuck",
+    "Vetoed": "STOPs refused",
+    "Avoided": "False stops avoided",
     **{m.column: m.label for m in METRICS},
 }
 
@@ -149,6 +154,13 @@ def _count(value: Any) -> int:
     return int(number) if number is not None and number > 0 else 0
 
 
+def _sum_recorded(rows: Sequence[dict], key: str) -> int | None:
+    """The sum of a per-episode count over the rows that recorded it; None where none did."""
+    values = [_finite_number(r.get(key)) for r in rows]
+    recorded = [v for v in values if v is not None]
+    return int(sum(recorded)) if recorded else None
+
+
 def aggregate(
     results: Iterable[dict], by: Sequence[str] = ("method",), *, n_boot: int = 2000, alpha: float = 0.05, seed: int = 0
 ) -> list[dict]:
@@ -183,6 +195,8 @@ def aggregate(
         agg["vlm_decisions"] = decisions
         kinds = [r.get("failure_kind") for r in ok]
         agg["Stuck"] = sum(k == "stuck" for k in kinds) if any(k is not None for k in kinds) else None
+        agg["Vetoed"] = _sum_recorded(ok, "stops_vetoed")
+        agg["Avoided"] = _sum_recorded(ok, "false_stops_avoided")
         out.append(agg)
     return out
 

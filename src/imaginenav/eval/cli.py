@@ -157,9 +157,29 @@ def _custom_method(run: RunOptions) -> dict[str, MethodConfig]:
     if run.agent != "imaginenav":
         method = MethodConfig(agent=run.agent, agent_options=dict(run.agent_options) or None, **fields)
         return {run.agent.split(":")[-1]: method}
-    method = MethodConfig(agent="imaginenav", agent_options=dict(run.agent_options) or None, **fields)
+    method = MethodConfig(agent="imaginenav", agent_options=run.imaginenav_switches() or None, **fields)
     name = "-".join(str(fields[k]).split(":")[-1] for k in ("proposer", "synthesizer", "planner", "controller"))
     return {name: method}
+
+
+def with_memory(methods: dict[str, MethodConfig], memory: str) -> dict[str, MethodConfig]:
+    """``--memory``: every ImagineNav method with that memory (its ``-memory-<kind>`` options); refused
+    when no method is ImagineNav's, or one already names its memory."""
+    from imaginenav.agents.memory import MEMORY_AGENT_OPTIONS
+    from imaginenav.eval.methods import MEMORY_SUFFIXES
+
+    named = [name for name in methods if any(suffix in name for suffix in MEMORY_SUFFIXES)]
+    if named:
+        raise UnusedFlagError(f"--memory: the methods {named} name their memory already; leave --memory out or the suffix")
+    takers = [name for name, m in methods.items() if m.agent == "imaginenav"]
+    if not takers:
+        raise UnusedFlagError(f"--memory: none of the methods ({', '.join(methods)}) is an ImagineNav agent; leave --memory out")
+    out = dict(methods)
+    for name in takers:
+        out[name] = dataclasses.replace(
+            out[name], agent_options={**(out[name].agent_options or {}), **MEMORY_AGENT_OPTIONS[memory]}
+        )
+    return out
 
 
 def _method_names(run: RunOptions, options: EvalOptions) -> list[str]:
@@ -246,7 +266,10 @@ def _methods(
                 f"{', '.join(refused)}: {which} names each method's agent and components; leave {', '.join(refused)} "
                 f"out, or leave {which} out to evaluate the one method the component flags make"
             )
-        methods = resolve_methods(_method_names(run, options), vlm=vlm)
+        names = _method_names(run, options)
+        methods = resolve_methods(names, vlm=vlm)
+        if run.memory is not None:
+            methods = with_memory(methods, run.memory)  # before --agent-opt, whose keys win
         component_options = {kind.name: run.options_of(kind.name) for kind in COMPONENT_KINDS}
         return override_options(methods, component_options, run.agent_options)
     check_flags_used(run, given)

@@ -79,8 +79,11 @@ def outcome_fields(
     ``target_seen`` event; None for an agent that keeps no events or has no detector),
     ``stuck_share``, ``revisit_share`` and ``failure_kind`` (:mod:`imaginenav.eval.failures`), and
     ``area_seen_m2`` with ``area_seen_per_100_steps`` from an env that reports it
-    (``core.protocols.ReportsSeenArea``; None otherwise)."""
-    from imaginenav.core.protocols import RecordsHistory, ReportsSeenArea
+    (``core.protocols.ReportsSeenArea``; None otherwise); ``stops_vetoed`` (the agent's stop check
+    refused a STOP: 'stop_vetoed' events) and, from an env that knows the goal distance at each step
+    (``ReportsGoalDistance``), how many of those would have been false stops (``false_stops_avoided``:
+    farther than the success distance) and how many would have succeeded (``true_stops_vetoed``)."""
+    from imaginenav.core.protocols import RecordsHistory, ReportsGoalDistance, ReportsSeenArea
     from imaginenav.eval.failures import failure_kind, revisit_share, stuck_share
 
     episode = getattr(env, "current_episode", None)
@@ -105,6 +108,11 @@ def outcome_fields(
     if isinstance(agent, RecordsHistory) and getattr(agent, "detector", None) is not None:
         detected = any(e.get("event") == "target_seen" for e in events)
     seen = float(env.seen_area_m2()) if isinstance(env, ReportsSeenArea) else None
+    vetoes = [int(e["step"]) for e in events if e.get("event") == "stop_vetoed"]
+    avoided: int | None = None
+    if isinstance(env, ReportsGoalDistance) and record.get("success_distance") is not None:
+        limit = float(record["success_distance"])
+        avoided = sum(env.distance_to_goal_at_step(step) > limit for step in vetoes)
     per_100 = None if seen is None or not steps else 100.0 * seen / int(steps)
     return {
         "geodesic_distance": None if geodesic is None else float(geodesic),
@@ -114,6 +122,9 @@ def outcome_fields(
         "revisit_share": None if positions is None else round(revisit_share(positions), 4),
         "area_seen_m2": None if seen is None else round(seen, 3),
         "area_seen_per_100_steps": None if per_100 is None else round(per_100, 3),
+        "stops_vetoed": len(vetoes),
+        "false_stops_avoided": avoided,
+        "true_stops_vetoed": None if avoided is None else len(vetoes) - avoided,
         "failure_kind": failure_kind(
             success=bool(metrics.get("success")), called_stop=stopped_early, target_detected=detected, positions=positions
         ),

@@ -40,6 +40,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from imaginenav.agents.memory import MEMORY_AGENT_OPTIONS, MEMORY_KINDS
 from imaginenav.compose.config import AGENT_SWITCHES, ComponentSpec, RunConfig, imaginenav_config_for, sim_for
 from imaginenav.compose.options import UnusedFlagError
 from imaginenav.compose.registry import COMPONENT_KINDS, component_kind
@@ -142,6 +143,10 @@ TABLE2_METHODS = ("no-imagination", "uniform-oracle", "imaginenav-oracle", "unif
 
 PERCEPTION_SUFFIXES: dict[str, str] = {f"-{p}-perception": p for p in PERCEPTIONS}
 """Method-name suffix -> the perception it pins."""
+MEMORY_SUFFIXES: dict[str, str] = {f"-memory-{m}": m for m in MEMORY_KINDS}
+"""Method-name suffix -> the ImagineNav agent's memory (``ImagineNavAgentConfig.memory``):
+``imaginenav-memory-none``, ``imaginenav`` (the default, ``revisit``), ``imaginenav-memory-keyframes``
+(with the stop check, ``confirm_stop``); before a perception suffix."""
 
 
 def with_perception(method: MethodConfig, perception: str) -> MethodConfig:
@@ -172,15 +177,19 @@ def resolve_methods(
     ``overrides`` replaces fields of every method."""
     out: dict[str, MethodConfig] = {}
     for name in names:
-        stem, perception = name, None
+        stem, perception, memory = name, None, None
         for suffix, pinned in PERCEPTION_SUFFIXES.items():
             if stem.endswith(suffix):
                 stem, perception = stem[: -len(suffix)], pinned
+        for suffix, kind in MEMORY_SUFFIXES.items():
+            if stem.endswith(suffix):
+                stem, memory = stem[: -len(suffix)], kind
         base_name = stem[: -len("-vlm")] if stem.endswith("-vlm") else stem
         if base_name not in BASE_METHODS:
             raise UnknownMethodError(
                 f"unknown method {name!r}; choose from: {', '.join(BASE_METHODS)} (and <name>-vlm for ImagineNav "
-                f"variants; a suffix {' or '.join(PERCEPTION_SUFFIXES)} pins the perception)"
+                f"variants; a suffix {' or '.join(PERCEPTION_SUFFIXES)} pins the perception, "
+                f"{' | '.join(MEMORY_SUFFIXES)} the memory)"
             )
         method = copy.deepcopy(BASE_METHODS[base_name])
         if perception is None and DEFAULT_PERCEPTION != "oracle":
@@ -191,6 +200,10 @@ def resolve_methods(
             if not vlm:
                 raise OptionError(f"method {name!r} needs a VLM endpoint (--vlm-base-url / --vlm-model)")
             method = dataclasses.replace(method, planner="vlm", planner_options=dict(vlm))
+        if memory is not None:
+            if method.agent != "imaginenav":
+                raise UnknownMethodError(f"method {name!r}: only ImagineNav variants have a memory to choose")
+            method = dataclasses.replace(method, agent_options={**(method.agent_options or {}), **MEMORY_AGENT_OPTIONS[memory]})
         if perception is not None:
             method = with_perception(method, perception)
         out[name] = dataclasses.replace(method, **dict(overrides or {}))

@@ -8,8 +8,10 @@ of unexplored areas, measured as how far the view is open ahead (per column, the
 band of rows around the horizon; the mean over columns; pixels at the sensor's max range count as
 max range, i.e. far). Ties go to the lower option index.
 
-It reads nothing but the option views (never the house's layout or object list, never the agent's
-history). Where the target pixels come from is ``SemanticPlannerConfig.semantics``:
+It reads nothing but the option views (never the house's layout or object list) and, where the
+agent has a place memory, what it says of each option: among options that do not show the target,
+one that leads to space not visited yet goes before one that leads back to explored space. Where the
+target pixels come from is ``SemanticPlannerConfig.semantics``:
 
 * ``"labels"`` (oracle perception): the views' ``category`` channel, so it needs a synthesizer whose
   views carry one (``warp``, ``oracle``); a diffusion server's imagined images have none, and the
@@ -132,13 +134,18 @@ class SemanticPlanner(Planner):
                 f"(per option: {target_pixels}); the rule puts a visible navigation target first."
             )
         else:
-            choice = min(range(len(options)), key=lambda i: (-round(free_space[i], 3), i))
+            explored = [bool(o.memory is not None and o.memory.explored) for o in options]
+            choice = min(range(len(options)), key=lambda i: (explored[i], -round(free_space[i], 3), i))
             raw["rule"] = "free_space"
+            if any(o.memory is not None for o in options):
+                raw["explored"] = explored
             reason = (
                 f"No option shows the target '{target}' (at most {max(target_pixels)} pixels, threshold {threshold}); "
                 f"option {choice + 1} looks the most open ahead, mean free distance {free_space[choice]:.2f} m "
                 f"(per option: {', '.join(f'{f:.2f}' for f in free_space)} m), the most potential for unexplored areas."
             )
+            if explored[choice] is False and any(explored):
+                reason += f" Options {[i + 1 for i, e in enumerate(explored) if e]} lead back to explored space."
         return Decision(choice=choice, reason=reason, raw=raw)
 
     def free_space(self, view: View) -> float:

@@ -7,7 +7,9 @@ unexplored areas...") and the answer format ``{"Reason": ..., "Choice": k}`` wit
 from 1. One template per ablation: ``prompts/choose_view.txt`` for imagined views and
 ``prompts/choose_current_view.txt`` for current ones (the no-imagination row; ``Option.imagined``
 says which). ``show_poses`` (ours, off as in the paper) adds each option's relative pose to its
-line and its tile header. A reply that cannot be parsed, or names no option, is asked again once with a short
+line and its tile header. With the agent's place memory (``memory='keyframes'``) each option's line
+also says whether it leads back to explored space and how many steps ago the agent was there
+(``Option.memory``); without one the prompt is the paper's. A reply that cannot be parsed, or names no option, is asked again once with a short
 correction; if that fails too, or the server fails after the client's retries, the planner makes a
 recorded fallback choice: the option with the most free space ahead in its view's depth. A call the
 client refuses without sending (circuit open, a VLM time budget spent) falls back at once, its
@@ -143,6 +145,9 @@ class VLMPlanner(Planner):
             if self.config.show_poses:
                 dx, dy, theta_deg = pose_numbers(option.pose)
                 line += f": dx {dx:+.2f} m, dy {dy:+.2f} m, heading {theta_deg:+.0f} deg ({option.pose.distance:.2f} m away)"
+            if option.memory is not None:
+                # The agent's place memory (memory='keyframes'): a short line, about 12 tokens an option.
+                line += ("; " if self.config.show_poses else ": ") + option.memory.describe()
             lines.append(line)
         imagined = all(option.imagined for option in options)
         if not imagined and any(option.imagined for option in options):

@@ -26,6 +26,7 @@ __all__ = [
     "extract_json_object",
     "parse_choice_reply",
     "parse_detection_reply",
+    "parse_yes_no_reply",
 ]
 
 # A closed think block, or an unclosed one running to the end (a reply cut at max_tokens).
@@ -214,6 +215,18 @@ def parse_choice_reply(text: str, num_options: int) -> ParsedChoice:
     if not 1 <= number <= num_options:
         raise ReplyParseError(f"Choice {number} is out of range; options are numbered 1 to {num_options}")
     return ParsedChoice(choice=number - 1, reason=_reason_text(obj))
+
+
+def parse_yes_no_reply(text: str) -> tuple[bool, str]:
+    """Parse ``{"Reason": ..., "Answer": "yes" | "no"}`` (or true/false); returns (answer, reason)."""
+    obj = extract_json_object(text)
+    found, value = _get_key(obj, "Answer", "Confirmed", "Visible")
+    if not found:
+        raise ReplyParseError(f"JSON has no 'Answer' key (keys: {sorted(map(str, obj))})")
+    try:
+        return _as_bool(value), _reason_text(obj)
+    except ReplyParseError:
+        raise ReplyParseError(f"Answer {_quote(str(value))} is not yes or no") from None
 
 
 def _as_bool(value: Any) -> bool:
