@@ -485,3 +485,27 @@ def test_the_place_memory_adds_one_line_per_option_and_nothing_without_it(server
         "Option 1: leads back to explored space (visited 42 steps ago)\nOption 2: leads to space not visited yet\n",
     )
     assert "Option 1\nOption 2\n" in plain
+
+
+def test_memory_thumbnails_send_a_second_image_of_the_places_options_lead_back_to(server, options, make_planner):
+    from dataclasses import replace
+
+    from imaginenav.agents.memory import OptionMemory
+    from imaginenav.vlm.stitch import stitch_options
+
+    thumb = np.full((32, 32, 3), 200, np.uint8)
+    remembered = [
+        replace(options[0], memory=OptionMemory(False, None)),
+        replace(options[1], memory=OptionMemory(True, 30, thumb)),
+        replace(options[2], memory=OptionMemory(True, 8, thumb // 2)),
+    ]
+    server.reply('{"Reason": "new", "Choice": 1}').reply('{"Reason": "new", "Choice": 1}')
+    make_planner({"memory_thumbnails": True}).choose("bed", remembered)
+    body = server.received[0].body
+    (prompt,) = message_texts(body)
+    assert "A second image shows what you saw before at the places that options 2, 3 lead back to." in prompt
+    first, second = image_urls(body)
+    sent = np.asarray(decode_data_url(second).convert("RGB"))
+    assert np.array_equal(sent, stitch_options([thumb, thumb // 2], ["2", "3"], columns=2))
+    make_planner().choose("bed", remembered)  # off by default: one image, no sentence
+    assert len(image_urls(server.received[1].body)) == 1 and "second image" not in message_texts(server.received[1].body)[0]

@@ -67,6 +67,9 @@ class OptionMemory:
     """The waypoint lies within the memory's ``explored_radius`` of where the agent has been."""
     steps_since_seen: int | None
     """Steps since the agent was last within that radius of it; None: never."""
+    thumbnail: np.ndarray | None = field(default=None, repr=False, compare=False)
+    """Explored: the forward view of the kept keyframe nearest the waypoint (what the agent saw
+    there), for a VLM's strip of keyframes; None otherwise."""
 
     def describe(self) -> str:
         """One line a VLM can read."""
@@ -181,7 +184,12 @@ class PlaceMemory:
         if not near.any():
             return OptionMemory(False, None)
         last = max(s for s, n in zip(self._trail_steps, near) if n)
-        return OptionMemory(True, max(0, step - last))
+        thumbnail = None
+        if self.keyframes:
+            nearest = min(self.keyframes, key=lambda k: math.dist(k.position, point))
+            if math.dist(nearest.position, point) < self.keyframe_spacing:
+                thumbnail = nearest.thumbnail
+        return OptionMemory(True, max(0, step - last), thumbnail)
 
     # ------------------------------------------------------------------ keyframes and candidates
     def observe_cycle(

@@ -75,6 +75,10 @@ class VLMPlannerConfig:
     """(width, height) each option view is resized to when stitched; None keeps the first view's size."""
     reask: bool = True
     """Ask once more, with a correction, after a reply that names no valid option."""
+    memory_thumbnails: bool = False
+    """With the agent's place memory: send a second image, a strip of what the agent saw at the
+    places the options that lead back to explored space lead to (one keyframe thumbnail each,
+    headed by the option number; about 64 px a tile, so a few hundred image tokens at most)."""
     free_space_rows: tuple[float, float] = (0.5, 0.75)
     """Fallback: rows (fractions of the height) of the band whose median depth scores an option.
     Just below the horizon a camera at 0.88 m sees the floor 1.5 m and more ahead when it is free."""
@@ -158,6 +162,12 @@ class VLMPlanner(Planner):
             if self.config.show_poses
             else ""
         )
+        strip = self._memory_strip_options(options)
+        if strip:
+            lines.append(
+                f"A second image shows what you saw before at the places that options {', '.join(str(i + 1) for i in strip)} "
+                "lead back to."
+            )
         name = self.config.prompt_template if imagined else self.config.current_views_template
         return render_template(
             self._template if imagined else self._current_template,
@@ -167,6 +177,26 @@ class VLMPlanner(Planner):
             options="\n".join(lines),
             pose_note=pose_note,
         )
+
+    def _memory_strip_options(self, options: Sequence[Option]) -> list[int]:
+        """Indices of the options whose place-memory thumbnail goes in the strip (``memory_thumbnails``)."""
+        if not self.config.memory_thumbnails:
+            return []
+        return [i for i, o in enumerate(options) if o.memory is not None and getattr(o.memory, "thumbnail", None) is not None]
+
+    def memory_strip(self, options: Sequence[Option]) -> np.ndarray | None:
+        """The second image (``memory_thumbnails``): the thumbnails of the places explored options
+        lead back to, headed by the option number, in one row; None when there is none."""
+        strip = self._memory_strip_options(options)
+        if not strip:
+            return None
+        return stitch_options([options[i].memory.thumbnail for i in strip], [str(i + 1) for i in strip], columns=len(strip))
+
+    def _images(self, options: Sequence[Option]) -> list[np.ndarray]:
+        """What a request carries: the stitched options, then the memory strip when there is one."""
+        image = self.stitch(options)
+        strip = self.memory_strip(options)
+        return [image] if strip is None else [image, strip]
 
     def stitch(self, options: Sequence[Option], highlight: int | None = None) -> np.ndarray:
         """The stitched, labelled option image sent to the model (``highlight`` frames one tile)."""
@@ -184,11 +214,11 @@ class VLMPlanner(Planner):
         if len(options) == 1:
             return Decision(choice=0, reason="only one option", raw={"replies": [], "errors": []}, usage=ExchangeLog().usage)
         prompt = self.build_prompt(target, options)
-        image = self.stitch(options)
+        images = self._images(options)
         exchange = ExchangeLog()
         system = self.config.system_prompt
         try:
-            reply = self.client.chat(prompt, [image], system=system)
+            reply = self.client.chat(prompt, images, system=system)
             exchange.add(reply)
             try:
                 return self._decision(parse_choice_reply(reply.text, len(options)), exchange)
@@ -201,7 +231,7 @@ class VLMPlanner(Planner):
                 correction = render_template(
                     self._correction, self.config.correction_template, problem=problem, num_options=len(options)
                 )
-            reply = self.client.chat(prompt, [image], system=system, followups=[(reply.text, correction)])
+            reply = self.client.chat(prompt, images, system=system, followups=[(reply.text, correction)])
             exchange.add(reply)
             try:
                 return self._decision(parse_choice_reply(reply.text, len(options)), exchange)
