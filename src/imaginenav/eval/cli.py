@@ -157,9 +157,29 @@ def _custom_method(run: RunOptions) -> dict[str, MethodConfig]:
     if run.agent != "imaginenav":
         method = MethodConfig(agent=run.agent, agent_options=dict(run.agent_options) or None, **fields)
         return {run.agent.split(":")[-1]: method}
-    method = MethodConfig(agent="imaginenav", agent_options=dict(run.agent_options) or None, **fields)
+    method = MethodConfig(agent="imaginenav", agent_options=run.imaginenav_switches() or None, **fields)
     name = "-".join(str(fields[k]).split(":")[-1] for k in ("proposer", "synthesizer", "planner", "controller"))
     return {name: method}
+
+
+def with_memory(methods: dict[str, MethodConfig], memory: str) -> dict[str, MethodConfig]:
+    """``--memory``: every ImagineNav method with that memory (its ``-memory-<kind>`` options); refused
+    when no method is ImagineNav's, or one already names its memory."""
+    from imaginenav.agents.memory import MEMORY_AGENT_OPTIONS
+    from imaginenav.eval.methods import MEMORY_SUFFIXES
+
+    named = [name for name in methods if any(suffix in name for suffix in MEMORY_SUFFIXES)]
+    if named:
+        raise UnusedFlagError(f"--memory: the methods {named} name their memory already; leave --memory out or the suffix")
+    takers = [name for name, m in methods.items() if m.agent == "imaginenav"]
+    if not takers:
+        raise UnusedFlagError(f"--memory: none of the methods ({', '.join(methods)}) is an ImagineNav agent; leave --memory out")
+    out = dict(methods)
+    for name in takers:
+        out[name] = dataclasses.replace(
+            out[name], agent_options={**(out[name].agent_options or {}), **MEMORY_AGENT_OPTIONS[memory]}
+        )
+    return out
 
 
 def _method_names(run: RunOptions, options: EvalOptions) -> list[str]:
@@ -246,7 +266,10 @@ def _methods(
                 f"{', '.join(refused)}: {which} names each method's agent and components; leave {', '.join(refused)} "
                 f"out, or leave {which} out to evaluate the one method the component flags make"
             )
-        methods = resolve_methods(_method_names(run, options), vlm=vlm)
+        names = _method_names(run, options)
+        methods = resolve_methods(names, vlm=vlm)
+        if run.memory is not None:
+            methods = with_memory(methods, run.memory)  # before --agent-opt, whose keys win
         component_options = {kind.name: run.options_of(kind.name) for kind in COMPONENT_KINDS}
         return override_options(methods, component_options, run.agent_options)
     check_flags_used(run, given)
@@ -365,12 +388,14 @@ def check_job_options(jobs: Mapping[str, JobConfig], *, split: str, seed: int) -
 def write_tables(out: Path, rows: list[dict], *, pairs: list[tuple[str, str]] | None = None) -> str:
     """The tables, each as ``<name>.md`` and ``<name>.csv`` in ``out``: ``table`` (by method),
     ``table_by_category``, ``table_by_geodesic``, ``table_paired`` (``pairs``; default: every method
-    against the first) and ``table_failures``; returns the main table's markdown."""
+    against the first), ``table_failures`` and ``table_exploration`` (revisits, area seen, stuck);
+    returns the main table's markdown."""
     from imaginenav.eval import aggregate as agg
 
     methods = list(dict.fromkeys(str(r.get("method")) for r in rows))
+    by_method = agg.aggregate(rows)
     tables = {
-        "table": (agg.aggregate(rows), agg.PAPER_COLUMNS),
+        "table": (by_method, agg.PAPER_COLUMNS),
         "table_by_category": (agg.aggregate_by_category(rows), agg.CATEGORY_COLUMNS),
         "table_by_geodesic": (agg.aggregate_by_geodesic(rows), agg.GEODESIC_COLUMNS),
         "table_paired": (
@@ -378,6 +403,7 @@ def write_tables(out: Path, rows: list[dict], *, pairs: list[tuple[str, str]] | 
             agg.PAIRED_COLUMNS,
         ),
         "table_failures": (agg.failure_counts(rows), agg.failure_columns()),
+        "table_exploration": (by_method, agg.EXPLORATION_COLUMNS),
     }
     texts = {}
     for name, (table, columns) in tables.items():
