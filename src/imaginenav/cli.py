@@ -14,6 +14,8 @@ Examples::
     imaginenav eval --config eval.yaml                # any command's flags from a YAML/JSON file
     imaginenav where2imagine train --data-dir data/w2i/pairs_t11 --out-dir outputs/w2i
     imaginenav perception make-views --dataset data/builtin --split train --views 20000 --out data/perception/train
+    imaginenav ros sim --dataset data/demo            # the built-in world as a ROS 2 robot (pip install imaginenav[ros])
+    imaginenav ros agent -- --ros-args -p use_sim_time:=true
 
 Every command's flags are generated from its config dataclasses by :mod:`imaginenav.core.flags`
 (``run``: :class:`~imaginenav.compose.options.RunOptions` and
@@ -298,6 +300,10 @@ def build_parser() -> argparse.ArgumentParser:
     from imaginenav.perception.cli import add_perception_parser
 
     add_perception_parser(sub)
+
+    from imaginenav.ros.cli import add_ros_parser
+
+    add_ros_parser(sub)
     return parser
 
 

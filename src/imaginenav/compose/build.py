@@ -34,6 +34,7 @@ __all__ = [
     "build_component",
     "build_parts",
     "build_agent",
+    "build_agent_in",
 ]
 
 
@@ -160,7 +161,12 @@ def _imaginenav_options(config: RunConfig, ctx: BuildContext, parts: dict[str, A
 
 def build_agent(config: RunConfig, env: Any, *, target_name: str | None = None) -> Any:
     """The agent named by ``config.agent_name``, with the components the config names, for ``env``."""
-    ctx = _context(config, env)
+    return build_agent_in(config, _context(config, env), target_name=target_name)
+
+
+def build_agent_in(config: RunConfig, ctx: BuildContext, *, target_name: str | None = None) -> Any:
+    """:func:`build_agent` in a given context: a robot's cameras and category table, no env
+    (``ctx.env`` None: a component that must bind to a simulator is refused by its builder)."""
     parts = build_parts(config, ctx)
     ctx = dataclasses.replace(ctx, parts=parts, target_name=target_name)
     # The ImagineNav agent's options are the run config's typed loop config; other agents take plain options.

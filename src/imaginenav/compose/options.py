@@ -175,10 +175,14 @@ def components_epilog() -> str:
     return "\n".join(lines)
 
 
-def add_run_arguments(parser: argparse.ArgumentParser) -> None:
-    """The flags of :class:`RunOptions`, ``--env-opt`` and ``--<kind>-opt`` (repeatable ``KEY=VALUE``)."""
-    add_dataclass_arguments(parser, RunOptions)
-    parser.add_argument("--env-opt", action="append", metavar="KEY=VALUE", help="env adapter option (repeatable)")
+def add_run_arguments(
+    parser: argparse.ArgumentParser, *, exclude: Collection[str] = (), defaults: RunOptions | None = None
+) -> None:
+    """The flags of :class:`RunOptions` (less ``exclude``; ``defaults``: other defaults), ``--env-opt``
+    and ``--<kind>-opt`` (repeatable ``KEY=VALUE``)."""
+    add_dataclass_arguments(parser, RunOptions, exclude=tuple(exclude), defaults=defaults)
+    if "env_options" not in exclude:
+        parser.add_argument("--env-opt", action="append", metavar="KEY=VALUE", help="env adapter option (repeatable)")
     parser.add_argument(
         "--agent-opt",
         action="append",

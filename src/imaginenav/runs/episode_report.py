@@ -30,7 +30,7 @@ from imaginenav.envs.base import NavEnv, SceneIntrospection
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["write_episode_folder"]
+__all__ = ["write_episode_folder", "cycle_picture"]
 
 
 def _pose_label(pose: dict[str, float]) -> str:
@@ -70,8 +70,7 @@ def write_episode_folder(
     for rec in history:
         if not rec.imagined:
             continue
-        labels = [f"{i + 1}  ({_pose_label(p['body_frame'])})" for i, p in enumerate(rec.proposals)]
-        grid = stitch_options([v.rgb for v in rec.imagined], labels, highlight=rec.decision.get("choice"))
+        grid = cycle_picture(rec)
         name = f"cycle_{rec.index:03d}.png"
         Image.fromarray(grid).save(out_dir / "cycles" / name)
         views_name = None
@@ -88,6 +87,14 @@ def write_episode_folder(
 
     _write_html(out_dir / "index.html", metrics, cycle_rows, topdown, target)
     return out_dir
+
+
+def cycle_picture(rec: CycleRecord) -> np.ndarray:
+    """A cycle's imagined views stitched, each labelled with its pose, the chosen one framed (its ``imagined`` views kept)."""
+    from imaginenav.vlm.stitch import stitch_options
+
+    labels = [f"{i + 1}  ({_pose_label(p['body_frame'])})" for i, p in enumerate(rec.proposals)]
+    return stitch_options([v.rgb for v in rec.imagined], labels, highlight=rec.decision.get("choice"))
 
 
 def _write_topdown(
