@@ -1,0 +1,119 @@
+"""The agent node and the sim node over loopback DDS: parameters from the same options as the
+flags, the turning panorama driven through Twist and odometry, the stale-data stop, an odometry
+jump; and (slow) a whole episode that finds its target as the same run without ROS does."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+RESOLUTION = (64, 64)
+EPISODE = "7"
+"""An episode of the shared compact dataset (tests/conftest.py) that the offline stack solves in a few dozen steps."""
+
+
+def options(dataset, *, max_steps: int = 200, **agent):
+    from imaginenav.compose.options import RunOptions
+    from imaginenav.ros.options import RosAgentOptions, RosSimOptions
+
+    sim = RosSimOptions(
+        dataset=str(dataset), episode=EPISODE, resolution=RESOLUTION, category_topic="camera/category", real_time_factor=10.0, max_steps=max_steps
+    )
+    run = RunOptions(proposer="uniform", synthesizer="warp", panorama="turn", max_steps=max_steps)
+    fast = dict(max_linear_speed=1.0, max_angular_speed=3.0, max_linear_accel=4.0, max_angular_accel=12.0, write_run_folder=False)
+    return sim, run, RosAgentOptions(category_topic="camera/category", **{**fast, **agent})
+
+
+def test_message_builders_round_trip(rclpy_module) -> None:
+    from imaginenav.core.types import Intrinsics
+    from imaginenav.ros.convert import (
+        camera_info_message,
+        depth_message,
+        image_to_depth,
+        image_to_labels,
+        image_to_rgb,
+        intrinsics_from_camera_info,
+        labels_message,
+        rgb_message,
+        stamp_seconds,
+    )
+
+    rng = np.random.default_rng(0)
+    rgb = rng.integers(0, 256, (5, 7, 3), dtype=np.uint8)
+    depth = rng.uniform(0.5, 5.0, (5, 7)).astype(np.float32)
+    msg = rgb_message(rgb, 12.25, "cam")
+    assert stamp_seconds(msg.header.stamp) == 12.25 and msg.encoding == "rgb8"
+    np.testing.assert_array_equal(image_to_rgb(msg), rgb)
+    np.testing.assert_array_equal(image_to_depth(depth_message(depth, 0.0, "cam", "32FC1"), 0.5, 5.0), depth)
+    np.testing.assert_allclose(image_to_depth(depth_message(depth, 0.0, "cam", "16UC1"), 0.5, 5.0), depth, atol=5e-4)
+    labels = rng.integers(0, 40, (5, 7)).astype(np.int32)
+    np.testing.assert_array_equal(image_to_labels(labels_message(labels, 0.0, "cam")), labels)
+    intr = Intrinsics.from_hfov(64, 48, 79.0)
+    assert intrinsics_from_camera_info(camera_info_message(intr, 0.0, "cam")) == intr
+
+
+def test_loop_turns_through_twist_halts_on_stale_data_and_aborts_on_a_jump(builtin_dataset, ros_loop) -> None:
+    sim_options, run, agent_options = options(builtin_dataset, sensor_timeout=0.5)
+    # --ros-args overrides the value the options (the flags) gave.
+    loop = ros_loop(sim_options, run, agent_options, ros_args=["-p", "max_angular_speed:=2.5", "-p", "seed:=4"])
+    agent, sim = loop.agent, loop.sim
+    assert agent.options.max_angular_speed == 2.5 and agent.run_options.seed == 4
+    assert agent.options.max_linear_speed == 1.0  # the options' value where no override is given
+
+    # The sim publishes its goal; the panorama turns go out as Twists and come back as habitat's turns.
+    loop.wait(lambda: agent._goal == sim.goal and agent._steps >= 4 and agent.phase == "thinking", 30, "four actions")
+    assert all(abs(lin) < 1e-9 and abs(ang) <= 2.5 + 1e-9 for _, lin, ang in loop.twists)  # a turning panorama, under the limit
+    executed = sim.env.get_metrics()["num_steps"]
+    assert agent._steps - 1 <= executed <= agent._steps  # every action decided was executed, but the one moving now
+
+    # The camera falls silent: the base is stopped, the state says why, no command goes out.
+    sim.paused = {"camera"}
+    loop.wait(lambda: agent.halted and "camera" in agent.halted, 20, "the stale-data halt")
+    halted_at = loop.twists[-1][0]
+    assert loop.twists[-1][1:] == (0.0, 0.0)
+    assert any(s["state"] == "halted" and "camera" in s["why"] for s in loop.states)
+    # Halted, the motion under way was snapped: habitat's turns only, 30° each, and the agent's odometry is the sim's.
+    loop.wait(lambda: not sim._moving, 10, "the sim to take the zero twist")
+    executed = sim.env.get_metrics()["num_steps"]
+    x, y, yaw = sim.odometry_pose()
+    assert (x, y) == pytest.approx((0.0, 0.0), abs=1e-9)
+    assert math.degrees(yaw) % 360.0 == pytest.approx((30.0 * executed) % 360.0, abs=1e-6)
+    loop.wait(lambda: abs(agent._odom.yaw - yaw) < 1e-6, 10, "the agent's odometry")
+    steps = agent._steps
+    loop.wait(lambda: sim.time > 2.0 + max(t for t, _ in sim.frame_walls), 20, "two more simulated seconds")
+    assert agent._steps == steps and all(t == halted_at or (lin, ang) == (0.0, 0.0) for t, lin, ang in loop.twists if t >= halted_at)
+
+    # The camera is back: the agent goes on.
+    sim.paused = set()
+    loop.wait(lambda: agent._steps >= steps + 2, 30, "two actions after the camera came back")
+
+    # The odometry jumps a metre: zero velocity, the episode ends with a result that says why.
+    state = sim.env.agent_state
+    state.position = state.position + np.array([1.0, 0.0, 0.0])
+    result = loop.wait(lambda: agent.results, 20, "the result after the jump")[0]
+    assert result["status"] == "aborted" and "odometry jumped" in result["why"]
+    assert loop.twists[-1][1:] == (0.0, 0.0)
+    assert loop.wait(lambda: sim.metrics, 20, "the sim's metrics")["agent_result"]["status"] == "aborted"
+
+
+@pytest.mark.slow
+def test_loop_finds_the_target_as_the_run_without_ros(builtin_dataset, ros_loop, tmp_path) -> None:
+    from imaginenav.compose.episode import run_episode
+
+    sim_options, run, agent_options = options(builtin_dataset, max_steps=150, write_run_folder=True, out=str(tmp_path / "run"))
+    loop = ros_loop(sim_options, run, agent_options)
+    metrics = loop.wait(lambda: loop.sim.metrics, 240, "the episode's end")
+    assert metrics["success"] == 1.0 and metrics["num_steps"] <= 150
+    result = metrics["agent_result"]
+    assert result["status"] == "stopped" and result["steps"] == metrics["num_steps"]
+    assert (tmp_path / "run" / "index.html").exists() and list((tmp_path / "run" / "cycles").glob("cycle_*.png"))
+
+    # The same components on the same episode without ROS: the same actions, so the same metrics.
+    config = run.run_config()
+    config.dataset_root, config.sim.sensor.width, config.sim.sensor.height = str(builtin_dataset), *RESOLUTION
+    plain = run_episode(config, episode_id=EPISODE, record_images=False)
+    plain.close()
+    assert (plain.metrics["num_steps"], plain.metrics["success"]) == (metrics["num_steps"], metrics["success"])
+    assert plain.metrics["spl"] == pytest.approx(metrics["spl"])
