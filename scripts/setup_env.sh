@@ -38,7 +38,7 @@ fi
 if [ ! -f "$STAMP" ] || [ "$(cat "$STAMP")" != "$WANT" ]; then
   echo "[setup] installing imaginenav and its dependencies into .venv (first time: a few minutes)" >&2
   .venv/bin/python -m pip install -q --upgrade pip >/dev/null 2>&1 || true
-  if ! .venv/bin/python -m pip install -q -e ".[test,bench]" > .venv/pip-install.log 2>&1; then
+  if ! .venv/bin/python -m pip install -q -e ".[test,bench,ros]" > .venv/pip-install.log 2>&1; then
     grep -v "^WARNING: Location" .venv/pip-install.log >&2 || true
     echo "[setup] pip install failed (log: .venv/pip-install.log)" >&2
     exit 1

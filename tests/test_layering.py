@@ -53,6 +53,7 @@ ALLOWED: dict[str, set[str]] = {
 }
 """Package -> the packages it may import (besides itself). ``cli.py`` may import anything."""
 ALLOWED["eval"] = ALLOWED["compose"] | {"compose"}  # eval runs whatever composition can build
+ALLOWED["ros"] = ALLOWED["compose"] | {"compose"}  # the ROS nodes build the agent through composition; nothing imports them
 
 
 def _package_of(module: str) -> str | None:
@@ -118,3 +119,15 @@ def test_package_docstrings_say_what_they_may_import() -> None:
         if not doc or "import" not in doc.lower():
             missing.append(name)
     assert not missing, f"packages whose docstring does not say what they may import: {missing}"
+
+
+def test_nothing_but_the_command_line_imports_ros() -> None:
+    """``ros`` is an optional extra (rclpy): only ``cli.py`` names it, and it imports rclpy lazily."""
+    bad = [
+        f"{path.relative_to(ROOT)}:{line}"
+        for path in _modules()
+        if path.relative_to(ROOT).parts[0] not in ("ros", "cli.py")
+        for module, _, line in _imports(path)
+        if _package_of(module) == "ros"
+    ]
+    assert not bad, f"modules importing imaginenav.ros: {bad}"

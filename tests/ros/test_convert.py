@@ -196,3 +196,16 @@ def test_odometry_jumps_and_stale_data() -> None:
     assert stale_reason(10.0, {"camera": 9.5, "odometry": 9.9}, 1.0) is None
     assert stale_reason(10.0, {"camera": 8.0, "odometry": 9.9}, 1.0) == "camera is 2.00 s old (timeout 1.00 s)"
     assert stale_reason(10.0, {"camera": None}, 1.0) == "no camera received yet"
+
+
+def test_without_rclpy_the_commands_name_the_install(monkeypatch, capsys) -> None:
+    import sys
+
+    from imaginenav.cli import main
+    from imaginenav.ros import RosMissingError, require_rclpy
+
+    monkeypatch.setitem(sys.modules, "rclpy", None)  # import rclpy fails as when the extra is missing
+    with pytest.raises(RosMissingError, match=r"pip install imaginenav\[ros\]"):
+        require_rclpy()
+    assert main(["ros", "sim", "--dataset", "nowhere"]) == 2
+    assert "pip install imaginenav[ros]" in capsys.readouterr().err
