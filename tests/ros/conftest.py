@@ -61,7 +61,9 @@ class Loop:
         self.twists: list[tuple[float, float, float]] = []
         self.states: list[dict[str, Any]] = []
         self.agent.node.create_subscription(Twist, agent_options.cmd_vel_topic, self._on_twist, 100)
-        self.agent.node.create_subscription(String, agent_options.state_topic, lambda m: self.states.append(json.loads(m.data)), 100)
+        self.agent.node.create_subscription(
+            String, agent_options.state_topic, lambda m: self.states.append(json.loads(m.data)), 100
+        )
         self._stop = False
         self.executors = []
         self.threads = []

@@ -36,7 +36,12 @@ def image(array: np.ndarray, encoding: str, *, bigendian: bool = False, pad: int
     if pad:
         rows = np.concatenate([rows, np.full((rows.shape[0], pad), 7, np.uint8)], axis=1)
     return SimpleNamespace(
-        height=array.shape[0], width=array.shape[1], encoding=encoding, is_bigendian=int(bigendian), step=rows.shape[1], data=rows.tobytes()
+        height=array.shape[0],
+        width=array.shape[1],
+        encoding=encoding,
+        is_bigendian=int(bigendian),
+        step=rows.shape[1],
+        data=rows.tobytes(),
     )
 
 

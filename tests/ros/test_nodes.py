@@ -19,7 +19,12 @@ def options(dataset, *, max_steps: int = 200, **agent):
     from imaginenav.ros.options import RosAgentOptions, RosSimOptions
 
     sim = RosSimOptions(
-        dataset=str(dataset), episode=EPISODE, resolution=RESOLUTION, category_topic="camera/category", real_time_factor=10.0, max_steps=max_steps
+        dataset=str(dataset),
+        episode=EPISODE,
+        resolution=RESOLUTION,
+        category_topic="camera/category",
+        real_time_factor=10.0,
+        max_steps=max_steps,
     )
     run = RunOptions(proposer="uniform", synthesizer="warp", panorama="turn", max_steps=max_steps)
     fast = dict(max_linear_speed=1.0, max_angular_speed=3.0, max_linear_accel=4.0, max_angular_accel=12.0, write_run_folder=False)
@@ -83,7 +88,9 @@ def test_loop_turns_through_twist_halts_on_stale_data_and_aborts_on_a_jump(built
     loop.wait(lambda: abs(agent._odom.yaw - yaw) < 1e-6, 10, "the agent's odometry")
     steps = agent._steps
     loop.wait(lambda: sim.time > 2.0 + max(t for t, _ in sim.frame_walls), 20, "two more simulated seconds")
-    assert agent._steps == steps and all(t == halted_at or (lin, ang) == (0.0, 0.0) for t, lin, ang in loop.twists if t >= halted_at)
+    assert agent._steps == steps and all(
+        t == halted_at or (lin, ang) == (0.0, 0.0) for t, lin, ang in loop.twists if t >= halted_at
+    )
 
     # The camera is back: the agent goes on.
     sim.paused = set()
@@ -117,3 +124,92 @@ def test_loop_finds_the_target_as_the_run_without_ros(builtin_dataset, ros_loop,
     plain.close()
     assert (plain.metrics["num_steps"], plain.metrics["success"]) == (metrics["num_steps"], metrics["success"])
     assert plain.metrics["spl"] == pytest.approx(metrics["spl"])
+
+
+@pytest.fixture
+def lone_agent(rclpy_module):
+    """An agent node on its own context (no sim), and the Twists it published (linear, angular)."""
+    from rclpy.context import Context
+
+    from imaginenav.compose.options import RunOptions
+    from imaginenav.ros.agent_node import RosAgentNode
+    from imaginenav.ros.options import RosAgentOptions
+
+    context = Context()
+    rclpy_module.init(context=context)
+    made = []
+
+    def make(**options):
+        node = RosAgentNode(
+            RunOptions(proposer="uniform", panorama="turn"),
+            RosAgentOptions(category_topic="camera/category", write_run_folder=False, **options),
+            context=context,
+        )
+        node.twists = []
+        publish = node.cmd_pub.publish
+        node.cmd_pub.publish = lambda msg: (node.twists.append((msg.linear.x, msg.angular.z)), publish(msg))
+        made.append(node)
+        return node
+
+    yield make
+    for node in made:
+        node.destroy()
+    context.try_shutdown()
+
+
+def test_a_decision_slower_than_the_timeout_stops_the_base_and_ends_the_episode(lone_agent) -> None:
+    import threading
+    import time
+
+    from std_msgs.msg import String
+
+    agent = lone_agent(decision_timeout=0.2)
+    agent._on_goal(String(data="find a toilet"))
+    assert agent._goal == "toilet" and agent.phase == "waiting"
+    hung = threading.Event()
+    agent._phase, agent._future, agent._think_start = "thinking", agent._worker.submit(hung.wait), time.monotonic() - 1.0
+    agent._tick()
+    hung.set()
+    result = agent.results[-1]
+    assert result["status"] == "aborted" and "decision_timeout" in result["why"] and result["goal"] == "toilet"
+    assert agent.twists[-1] == (0.0, 0.0) and agent.phase == "idle"
+
+
+def test_an_error_in_the_agent_ends_the_episode_not_the_node(lone_agent) -> None:
+    from std_msgs.msg import String
+
+    class Failing:
+        def act(self, obs):
+            raise RuntimeError("the VLM server answered 500")
+
+    agent = lone_agent()
+    agent._on_goal(String(data="chair"))
+    agent._agent = Failing()
+    agent._phase, agent._think_start = "thinking", 0.0
+    agent.timings.append({"frame": 0.0, "cycles_before": 0})
+    agent._future = agent._worker.submit(agent._act, {})
+    agent._future.exception(timeout=5)
+    agent._tick()
+    assert agent.results[-1]["status"] == "aborted" and "the VLM server answered 500" in agent.results[-1]["why"]
+    assert agent.twists[-1] == (0.0, 0.0)
+    agent._on_goal(String(data="bed"))  # the node takes the next goal
+    assert agent._goal == "bed" and agent.phase == "waiting"
+
+
+def test_the_oracle_labels_need_the_sims_category_topic(rclpy_module) -> None:
+    from rclpy.context import Context
+
+    from imaginenav.compose.options import RunOptions
+    from imaginenav.core.errors import OptionError
+    from imaginenav.ros.agent_node import RosAgentNode
+    from imaginenav.ros.options import RosAgentOptions
+
+    context = Context()
+    rclpy_module.init(context=context)
+    try:
+        with pytest.raises(OptionError, match="--category-topic"):
+            RosAgentNode(RunOptions(panorama="turn"), RosAgentOptions(), context=context)
+        with pytest.raises(OptionError, match="--panorama turn"):
+            RosAgentNode(RunOptions(panorama="rig"), RosAgentOptions(category_topic="c"), context=context)
+    finally:
+        context.try_shutdown()

@@ -66,6 +66,20 @@ def goal_category(text: str, categories: Any = ()) -> str:
     return underscored if underscored in categories else name
 
 
+def _oracle_label_readers(config: Any) -> list[str]:
+    """The components of ``config`` that read the ground-truth category channel (the oracle perception)."""
+    from imaginenav.core.perception import DEFAULT_PERCEPTION, PERCEPTION_DETECTOR, PERCEPTION_PLANNER_SEMANTICS
+
+    readers = []
+    if config.detector is not None and config.detector.name == PERCEPTION_DETECTOR["oracle"]:
+        readers.append(f"--detector {config.detector.name}")
+    if config.planner is not None and config.planner.name == "semantic":
+        semantics = config.planner.options.get("semantics", PERCEPTION_PLANNER_SEMANTICS[DEFAULT_PERCEPTION])
+        if semantics == PERCEPTION_PLANNER_SEMANTICS["oracle"]:
+            readers.append(f"--planner semantic (semantics={semantics})")
+    return readers
+
+
 class RosAgentNode:
     """The agent node (see the module docstring). ``context``: an rclpy context (tests run two
     nodes in one process, each on its own DDS participant); ``use_sim_time``: read ``/clock``."""
@@ -136,6 +150,8 @@ class RosAgentNode:
         planning cycle."""
         self._episode_index = 0
         n.create_timer(1.0 / max(o.control_rate, 1e-3), self._tick)
+        # The worker triggers it when a decision is done: the executor's thread acts on it at once.
+        self._decided = n.create_guard_condition(self._tick)
         self._publish_state("idle", why="waiting for a goal on " + o.goal_topic)
 
     # ------------------------------------------------------------------ options
@@ -149,6 +165,14 @@ class RosAgentNode:
         check_flags_used(self.run_options)
         self.config = self.run_options.run_config()
         check_options(self.config)
+        if not self.options.category_topic:
+            oracle = _oracle_label_readers(self.config)
+            if oracle:
+                raise OptionError(
+                    f"{' and '.join(oracle)} read the oracle's category labels, which only the sim publishes: give "
+                    "--category-topic (the sim's: camera/category), or perception a robot has (--detector learned "
+                    "--planner-opt semantics=learned, or the vlm components)"
+                )
 
     def now(self) -> float:
         """The node clock in seconds (simulated time under use_sim_time)."""
@@ -158,12 +182,20 @@ class RosAgentNode:
     def _on_rgb(self, msg: Any) -> None:
         self.pairer.add_rgb(msg)
         self._frame_rx = self.now()
+        self._on_frame()
 
     def _on_depth(self, msg: Any) -> None:
         self.pairer.add_depth(msg)
+        self._on_frame()
+
+    def _on_frame(self) -> None:
+        """A frame that may complete a pair: decide now rather than at the next control tick."""
+        if self._phase == "waiting":
+            self._tick()
 
     def _on_category(self, msg: Any) -> None:
         self._categories.append((stamp_seconds(msg.header.stamp), msg))
+        self._on_frame()
 
     def _on_camera_info(self, msg: Any) -> None:
         self._camera_info = msg
@@ -304,12 +336,11 @@ class RosAgentNode:
             self._collect(now)
 
     def _halt(self, why: str) -> None:
+        """Stop the base and say why, once per halt (the motion under way resumes after it)."""
         if self._halted is None:
             self.stop_base()
             self._halted = why
-            if self._motion is not None:
-                self._motion.status = "running"
-        self._publish_state("halted", why=why)
+            self._publish_state("halted", why=why)
 
     def _resume(self) -> None:
         why, self._halted = self._halted, None
@@ -370,6 +401,7 @@ class RosAgentNode:
         cycles = len(getattr(self._agent, "history", ()))
         self.timings.append({"frame": stamp, "frame_rx": now, "cycles_before": cycles})
         self._future = self._worker.submit(self._act, obs)
+        self._future.add_done_callback(lambda _: self._decided.trigger())
         self._publish_state("thinking", why="deciding the next action")
 
     def _observation(self, rgb_msg: Any, depth_msg: Any, category_msg: Any) -> dict[str, Any]:
