@@ -392,6 +392,7 @@ class RosAgentNode:
             self._publish_state("waiting", why="waiting for a frame and odometry after the last motion")
             return
         stamp, rgb_msg, depth_msg, category_msg = frame
+        assert self._odom is not None  # its stamp was checked above
         if self._start is None:
             self._start = self._odom
             self._path = [self._odom]

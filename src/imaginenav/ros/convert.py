@@ -81,7 +81,7 @@ def stamp_parts(seconds: float) -> tuple[int, int]:
     return nanos // 1_000_000_000, nanos % 1_000_000_000
 
 
-def _pixels(msg: Any, dtype: np.dtype, channels: int) -> np.ndarray:
+def _pixels(msg: Any, dtype: Any, channels: int) -> np.ndarray:
     """The message's pixels as (H, W, channels) of ``dtype``, honouring its row ``step`` and byte order."""
     dtype = np.dtype(dtype).newbyteorder(">" if msg.is_bigendian else "<")
     height, width = int(msg.height), int(msg.width)

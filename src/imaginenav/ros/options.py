@@ -78,8 +78,8 @@ class RosAgentOptions(RosTopics, MotionLimits):
     """After a motion, the frame and odometry the agent reads are stamped at least this long after the stop, s."""
     sensor_timeout: float = 1.0
     """No command while the camera or the odometry has been silent longer than this, s (the base is stopped, the state says why)."""
-    decision_timeout: float = 60.0
-    """A decision (a planning cycle, a VLM call) taking longer than this stops the episode (zero velocity, state and result say why), s."""
+    decision_timeout: float = 120.0
+    """A decision (a planning cycle, a VLM call) taking longer than this, wall seconds, ends the episode (zero velocity, state and result say why); above the VLM client's call deadline (90 s), so that its fallback acts first."""
     max_jump_distance: float = 0.5
     """Consecutive odometry messages farther apart than this are a jump: the episode stops, m."""
     max_jump_angle_deg: float = 45.0

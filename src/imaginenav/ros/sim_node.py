@@ -158,7 +158,7 @@ class RosSimNode:
         self._publish_metrics(result)
 
     def _publish_metrics(self, result: dict[str, Any]) -> None:
-        metrics = {k: v for k, v in self.env.get_metrics().items() if isinstance(v, (int, float, str, bool))}
+        metrics: dict[str, Any] = {k: v for k, v in self.env.get_metrics().items() if isinstance(v, (int, float, str, bool))}
         metrics["agent_result"] = result
         self.metrics = metrics
         self.metrics_pub.publish(self._String(data=json.dumps(metrics)))
