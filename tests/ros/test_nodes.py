@@ -9,6 +9,8 @@ import math
 import numpy as np
 import pytest
 
+from imaginenav.core.geometry import wrap_angle
+
 RESOLUTION = (64, 64)
 EPISODE = "7"
 """An episode of the shared compact dataset (tests/conftest.py) that the offline stack solves in a few dozen steps."""
@@ -23,11 +25,12 @@ def options(dataset, *, max_steps: int = 200, **agent):
         episode=EPISODE,
         resolution=RESOLUTION,
         category_topic="camera/category",
-        real_time_factor=10.0,
+        real_time_factor=5.0,
         max_steps=max_steps,
+        cmd_timeout=0.2,  # × the speeds below: under half a step (0.1 m, 14°)
     )
     run = RunOptions(proposer="uniform", synthesizer="warp", panorama="turn", max_steps=max_steps)
-    fast = dict(max_linear_speed=1.0, max_angular_speed=3.0, max_linear_accel=4.0, max_angular_accel=12.0, write_run_folder=False)
+    fast = dict(max_linear_speed=0.5, max_angular_speed=1.2, max_linear_accel=2.0, max_angular_accel=6.0, write_run_folder=False)
     return sim, run, RosAgentOptions(category_topic="camera/category", **{**fast, **agent})
 
 
@@ -62,35 +65,33 @@ def test_message_builders_round_trip(rclpy_module) -> None:
 def test_loop_turns_through_twist_halts_on_stale_data_and_aborts_on_a_jump(builtin_dataset, ros_loop) -> None:
     sim_options, run, agent_options = options(builtin_dataset, sensor_timeout=0.5)
     # --ros-args overrides the value the options (the flags) gave.
-    loop = ros_loop(sim_options, run, agent_options, ros_args=["-p", "max_angular_speed:=2.5", "-p", "seed:=4"])
+    loop = ros_loop(sim_options, run, agent_options, ros_args=["-p", "max_angular_speed:=1.1", "-p", "seed:=4"])
     agent, sim = loop.agent, loop.sim
-    assert agent.options.max_angular_speed == 2.5 and agent.run_options.seed == 4
-    assert agent.options.max_linear_speed == 1.0  # the options' value where no override is given
+    assert agent.options.max_angular_speed == 1.1 and agent.run_options.seed == 4
+    assert agent.options.max_linear_speed == 0.5  # the options' value where no override is given
 
     # The sim publishes its goal; the panorama turns go out as Twists and come back as habitat's turns.
     loop.wait(lambda: agent._goal == sim.goal and agent._steps >= 4 and agent.phase == "thinking", 30, "four actions")
-    assert all(abs(lin) < 1e-9 and abs(ang) <= 2.5 + 1e-9 for _, lin, ang in loop.twists)  # a turning panorama, under the limit
+    assert all(abs(lin) < 1e-9 and abs(ang) <= 1.1 + 1e-9 for _, lin, ang in loop.twists)  # a turning panorama, under the limit
     executed = sim.env.get_metrics()["num_steps"]
     assert agent._steps - 1 <= executed <= agent._steps  # every action decided was executed, but the one moving now
 
     # The camera falls silent: the base is stopped, the state says why, no command goes out.
     sim.paused = {"camera"}
     loop.wait(lambda: agent.halted and "camera" in agent.halted, 20, "the stale-data halt")
+    loop.wait(lambda: loop.twists[-1][1:] == (0.0, 0.0), 10, "the zero twist")
     halted_at = loop.twists[-1][0]
-    assert loop.twists[-1][1:] == (0.0, 0.0)
-    assert any(s["state"] == "halted" and "camera" in s["why"] for s in loop.states)
+    loop.wait(lambda: any(s["state"] == "halted" and "camera" in s["why"] for s in loop.states), 10, "the halted state")
     # Halted, the motion under way was snapped: habitat's turns only, 30° each, and the agent's odometry is the sim's.
     loop.wait(lambda: not sim._moving, 10, "the sim to take the zero twist")
     executed = sim.env.get_metrics()["num_steps"]
     x, y, yaw = sim.odometry_pose()
     assert (x, y) == pytest.approx((0.0, 0.0), abs=1e-9)
-    assert math.degrees(yaw) % 360.0 == pytest.approx((30.0 * executed) % 360.0, abs=1e-6)
+    assert wrap_angle(yaw - math.radians(30.0 * executed)) == pytest.approx(0.0, abs=1e-9)
     loop.wait(lambda: abs(agent._odom.yaw - yaw) < 1e-6, 10, "the agent's odometry")
     steps = agent._steps
     loop.wait(lambda: sim.time > 2.0 + max(t for t, _ in sim.frame_walls), 20, "two more simulated seconds")
-    assert agent._steps == steps and all(
-        t == halted_at or (lin, ang) == (0.0, 0.0) for t, lin, ang in loop.twists if t >= halted_at
-    )
+    assert agent._steps == steps and all((lin, ang) == (0.0, 0.0) for t, lin, ang in loop.twists if t >= halted_at)
 
     # The camera is back: the agent goes on.
     sim.paused = set()
@@ -101,7 +102,7 @@ def test_loop_turns_through_twist_halts_on_stale_data_and_aborts_on_a_jump(built
     state.position = state.position + np.array([1.0, 0.0, 0.0])
     result = loop.wait(lambda: agent.results, 20, "the result after the jump")[0]
     assert result["status"] == "aborted" and "odometry jumped" in result["why"]
-    assert loop.twists[-1][1:] == (0.0, 0.0)
+    loop.wait(lambda: loop.twists[-1][1:] == (0.0, 0.0), 10, "the zero twist after the jump")
     assert loop.wait(lambda: sim.metrics, 20, "the sim's metrics")["agent_result"]["status"] == "aborted"
 
 

@@ -124,7 +124,12 @@ class RosAgentNode:
             n.create_subscription(Image, o.category_topic, self._on_category, qos_profile_sensor_data)
         n.create_subscription(String, o.goal_topic, self._on_goal, reliable)
         self.cmd_pub = n.create_publisher(Twist, o.cmd_vel_topic, reliable)
-        self.state_pub = n.create_publisher(String, o.state_topic, reliable)
+        # Transient local: `ros2 topic echo` started late still gets the current state.
+        self.state_pub = n.create_publisher(
+            String,
+            o.state_topic,
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL),
+        )
         self.result_pub = n.create_publisher(String, o.result_topic, latched)
         self.reason_pub = n.create_publisher(String, o.reason_topic, reliable)
         self.options_image_pub = n.create_publisher(Image, o.options_image_topic, latched)

@@ -128,8 +128,10 @@ class RosSimOptions(RosTopics):
     """Camera frames per simulated second."""
     odom_rate: float = 50.0
     """Odometry messages per simulated second."""
-    cmd_timeout: float = 0.5
-    """A twist older than this (simulated seconds) counts as zero: the motion ends and is snapped."""
+    cmd_timeout: float = 0.3
+    """A twist older than this (simulated seconds) counts as zero: the motion ends and is snapped. Keep
+    it times the agent's speeds under half a step (0.3 s × 0.25 m/s, × 0.8 rad/s: 0.075 m, 14°), so that
+    a late zero twist cannot add a step."""
     exit_after_episode: bool = False
     """Exit once the episode's metrics are published."""
 
