@@ -34,6 +34,7 @@ from imaginenav.compose.options import RunOptions
 from imaginenav.core.types import Action
 from imaginenav.ros import require_rclpy
 from imaginenav.ros.convert import (
+    ImageFormatError,
     PlanarPose,
     StampPairer,
     gps_compass_from_odometry,
@@ -416,6 +417,9 @@ class RosAgentNode:
         o = self.options
         rgb = image_to_rgb(rgb_msg)
         height, width = rgb.shape[:2]
+        info = (int(self._camera_info.width), int(self._camera_info.height))
+        if info != (width, height):
+            raise ImageFormatError(f"camera_info is for {info[0]}x{info[1]} images, the colour images are {width}x{height}")
         depth = resize_nearest(image_to_depth(depth_msg, o.min_depth, o.max_depth), height, width)
         assert self._start is not None and self._odom is not None
         gps, compass = gps_compass_from_odometry(self._start, self._odom)
