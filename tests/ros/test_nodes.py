@@ -210,7 +210,37 @@ def test_the_oracle_labels_need_the_sims_category_topic(rclpy_module) -> None:
     try:
         with pytest.raises(OptionError, match="--category-topic"):
             RosAgentNode(RunOptions(panorama="turn"), RosAgentOptions(), context=context)
-        with pytest.raises(OptionError, match="--panorama turn"):
+        with pytest.raises(OptionError, match="--panorama rig needs --rig-cameras"):
             RosAgentNode(RunOptions(panorama="rig"), RosAgentOptions(category_topic="c"), context=context)
+        with pytest.raises(OptionError, match="--rig-cameras goes with --panorama rig"):
+            RosAgentNode(
+                RunOptions(panorama="turn"), RosAgentOptions(category_topic="c", rig_cameras=("a", "b")), context=context
+            )
     finally:
         context.try_shutdown()
+
+
+@pytest.mark.slow
+def test_a_rig_of_six_camera_topics_finds_the_target_as_the_run_without_ros(builtin_dataset, ros_loop) -> None:
+    import dataclasses
+
+    from imaginenav.compose.episode import run_episode
+
+    names = tuple(f"rig/camera_{k}" for k in range(6))
+    sim_options, run, agent_options = options(builtin_dataset, max_steps=150)
+    sim_options = dataclasses.replace(sim_options, rig_cameras=names)
+    agent_options = dataclasses.replace(agent_options, rig_cameras=names)
+    run = dataclasses.replace(run, panorama="rig")
+    loop = ros_loop(sim_options, run, agent_options)
+    assert [topics[0] for topics in loop.agent.cameras] == [f"{n}/color/image_raw" for n in names]
+    metrics = loop.wait(lambda: loop.sim.metrics, 240, "the episode's end")
+    assert metrics["success"] == 1.0 and metrics["agent_result"]["status"] == "stopped"
+    spec = loop.agent._agent.camera_spec
+    assert len(spec.rig_headings) == 6 and math.degrees(spec.rig_headings[1]) == pytest.approx(60.0)
+
+    config = run.run_config()
+    config.dataset_root, config.sim.sensor.width, config.sim.sensor.height = str(builtin_dataset), *RESOLUTION
+    plain = run_episode(config, episode_id=EPISODE, record_images=False)
+    plain.close()
+    assert (plain.metrics["num_steps"], plain.metrics["success"]) == (metrics["num_steps"], metrics["success"])
+    assert plain.metrics["spl"] == pytest.approx(metrics["spl"])

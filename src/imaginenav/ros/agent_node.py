@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import dataclasses
+import functools
 import json
 import logging
 import math
@@ -50,7 +51,7 @@ from imaginenav.ros.convert import (
     stamp_seconds,
 )
 from imaginenav.ros.motion import Motion, odometry_jump, stale_reason
-from imaginenav.ros.options import AGENT_EXCLUDED, RosAgentOptions, declare_parameters, motion_limits
+from imaginenav.ros.options import AGENT_EXCLUDED, RosAgentOptions, camera_topics, declare_parameters, motion_limits
 
 logger = logging.getLogger(__name__)
 
@@ -117,12 +118,19 @@ class RosAgentNode:
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         n = self.node
-        n.create_subscription(Image, o.rgb_topic, self._on_rgb, qos_profile_sensor_data)
-        n.create_subscription(Image, o.depth_topic, self._on_depth, qos_profile_sensor_data)
-        n.create_subscription(CameraInfo, o.camera_info_topic, self._on_camera_info, qos_profile_sensor_data)
+        self.cameras = camera_topics(o)
+        """Each camera's (rgb, depth, camera_info, category) topics, camera 0 first."""
+        self.pairers = [StampPairer(o.pair_tolerance) for _ in self.cameras]
+        self._categories: list[deque[tuple[float, Any]]] = [deque(maxlen=8) for _ in self.cameras]
+        self._camera_infos: list[Any] = [None for _ in self.cameras]
+        self._frame_rxs: list[float | None] = [None for _ in self.cameras]
+        for k, (rgb_topic, depth_topic, info_topic, category_topic) in enumerate(self.cameras):
+            n.create_subscription(Image, rgb_topic, functools.partial(self._on_rgb, k), qos_profile_sensor_data)
+            n.create_subscription(Image, depth_topic, functools.partial(self._on_depth, k), qos_profile_sensor_data)
+            n.create_subscription(CameraInfo, info_topic, functools.partial(self._on_camera_info, k), qos_profile_sensor_data)
+            if category_topic:
+                n.create_subscription(Image, category_topic, functools.partial(self._on_category, k), qos_profile_sensor_data)
         n.create_subscription(Odometry, o.odom_topic, self._on_odom, qos_profile_sensor_data)
-        if o.category_topic:
-            n.create_subscription(Image, o.category_topic, self._on_category, qos_profile_sensor_data)
         n.create_subscription(String, o.goal_topic, self._on_goal, reliable)
         self.cmd_pub = n.create_publisher(Twist, o.cmd_vel_topic, reliable)
         # Transient local: `ros2 topic echo` started late still gets the current state.
@@ -135,13 +143,9 @@ class RosAgentNode:
         self.reason_pub = n.create_publisher(String, o.reason_topic, reliable)
         self.options_image_pub = n.create_publisher(Image, o.options_image_topic, latched)
         self.path_pub = n.create_publisher(PathMsg, o.path_topic, latched)
-        self.pairer = StampPairer(o.pair_tolerance)
-        self._categories: deque[tuple[float, Any]] = deque(maxlen=8)
-        self._camera_info: Any = None
         self._odom: PlanarPose | None = None
         self._odom_stamp: float | None = None
         self._odom_rx: float | None = None
-        self._frame_rx: float | None = None
         self._jump: str | None = None
         self._worker = concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="imaginenav-agent")
         self._goal: str | None = None
@@ -166,8 +170,15 @@ class RosAgentNode:
         from imaginenav.compose.options import check_flags_used
         from imaginenav.core.errors import OptionError
 
-        if self.run_options.panorama != "turn":
-            raise OptionError("imaginenav ros agent drives one camera (--panorama turn); a rig of camera topics is not built yet")
+        o = self.options
+        if self.run_options.panorama == "rig":
+            if len(o.rig_cameras) < 2 or len(o.rig_cameras) != len(o.rig_headings_deg):
+                raise OptionError(
+                    f"--panorama rig needs --rig-cameras NAME ... (two or more, forward first) and one "
+                    f"--rig-headings-deg each; got {len(o.rig_cameras)} cameras, {len(o.rig_headings_deg)} headings"
+                )
+        elif o.rig_cameras:
+            raise OptionError("--rig-cameras goes with --panorama rig (one camera: --panorama turn, its own topics)")
         check_flags_used(self.run_options)
         self.config = self.run_options.run_config()
         check_options(self.config)
@@ -185,13 +196,13 @@ class RosAgentNode:
         return self.node.get_clock().now().nanoseconds * 1e-9
 
     # ------------------------------------------------------------------ subscriptions
-    def _on_rgb(self, msg: Any) -> None:
-        self.pairer.add_rgb(msg)
-        self._frame_rx = self.now()
+    def _on_rgb(self, k: int, msg: Any) -> None:
+        self.pairers[k].add_rgb(msg)
+        self._frame_rxs[k] = self.now()
         self._on_frame()
 
-    def _on_depth(self, msg: Any) -> None:
-        self.pairer.add_depth(msg)
+    def _on_depth(self, k: int, msg: Any) -> None:
+        self.pairers[k].add_depth(msg)
         self._on_frame()
 
     def _on_frame(self) -> None:
@@ -199,12 +210,12 @@ class RosAgentNode:
         if self._phase == "waiting":
             self._tick()
 
-    def _on_category(self, msg: Any) -> None:
-        self._categories.append((stamp_seconds(msg.header.stamp), msg))
+    def _on_category(self, k: int, msg: Any) -> None:
+        self._categories[k].append((stamp_seconds(msg.header.stamp), msg))
         self._on_frame()
 
-    def _on_camera_info(self, msg: Any) -> None:
-        self._camera_info = msg
+    def _on_camera_info(self, k: int, msg: Any) -> None:
+        self._camera_infos[k] = msg
 
     def _on_odom(self, msg: Any) -> None:
         pose = planar_pose_from_odometry(msg)
@@ -315,7 +326,7 @@ class RosAgentNode:
         if self._jump is not None:
             self._finish("aborted", self._jump)
             return
-        stale = stale_reason(now, {"camera": self._frame_rx, "odometry": self._odom_rx}, o.sensor_timeout)
+        stale = stale_reason(now, {**self._camera_names(self._frame_rxs), "odometry": self._odom_rx}, o.sensor_timeout)
         if self._phase == "moving":
             if stale is not None:
                 self._halt(stale)
@@ -371,38 +382,48 @@ class RosAgentNode:
             "waiting", why=f"{motion.action.name.lower()} {status}", progress=round(motion.progress(self._odom), 4)
         )
 
-    def _frame(self, after: float) -> tuple[float, Any, Any, Any] | None:
-        """The newest RGB-D pair (and category image) stamped at or after ``after``, or None."""
-        pair = self.pairer.newest()
-        if pair is None or pair[0] < after:
-            return None
-        category = None
-        if self.options.category_topic:
-            near = [(abs(t - pair[0]), m) for t, m in self._categories if abs(t - pair[0]) <= self.options.pair_tolerance]
-            if not near:
+    def _camera_names(self, values: list[Any]) -> dict[str, Any]:
+        """``values`` (one per camera) by the cameras' names in messages: "camera", or "camera NAME" in a rig."""
+        if not self.options.rig_cameras:
+            return {"camera": values[0]}
+        return {f"camera {name}": value for name, value in zip(self.options.rig_cameras, values)}
+
+    def _frame(self, after: float) -> tuple[float, list[tuple[Any, Any, Any]]] | None:
+        """Camera 0's stamp and each camera's newest (rgb, depth, category) stamped at or after ``after``, or None."""
+        frames = []
+        for k, (_, _, _, category_topic) in enumerate(self.cameras):
+            pair = self.pairers[k].newest()
+            if pair is None or pair[0] < after:
                 return None
-            category = min(near, key=lambda item: item[0])[1]
-        return pair[0], pair[1], pair[2], category
+            category = None
+            if category_topic:
+                tolerance = self.options.pair_tolerance
+                near = [(abs(t - pair[0]), m) for t, m in self._categories[k] if abs(t - pair[0]) <= tolerance]
+                if not near:
+                    return None
+                category = min(near, key=lambda item: item[0])[1]
+            frames.append((pair, category))
+        return frames[0][0][0], [(pair[1], pair[2], category) for pair, category in frames]
 
     def _maybe_decide(self, now: float) -> None:
-        o = self.options
         max_steps = self.config.sim.max_steps
         if self._steps >= max_steps:
             self._finish("step_limit", f"{self._steps} steps taken (limit {max_steps})")
             return
-        if self._camera_info is None:
-            self._publish_state("waiting", why="no camera_info yet on " + o.camera_info_topic)
+        missing = [topics[2] for topics, info in zip(self.cameras, self._camera_infos) if info is None]
+        if missing:
+            self._publish_state("waiting", why="no camera_info yet on " + ", ".join(missing))
             return
         frame = self._frame(self._ready_after)
         if frame is None or self._odom_stamp is None or self._odom_stamp < self._ready_after:
             self._publish_state("waiting", why="waiting for a frame and odometry after the last motion")
             return
-        stamp, rgb_msg, depth_msg, category_msg = frame
+        stamp, messages = frame
         assert self._odom is not None  # its stamp was checked above
         if self._start is None:
             self._start = self._odom
             self._path = [self._odom]
-        obs = self._observation(rgb_msg, depth_msg, category_msg)
+        obs = self._observation(messages)
         self._phase = "thinking"
         self._think_start = time.monotonic()
         cycles = len(getattr(self._agent, "history", ()))
@@ -411,39 +432,48 @@ class RosAgentNode:
         self._future.add_done_callback(lambda _: self._decided.trigger())
         self._publish_state("thinking", why="deciding the next action")
 
-    def _observation(self, rgb_msg: Any, depth_msg: Any, category_msg: Any) -> dict[str, Any]:
+    def _observation(self, messages: list[tuple[Any, Any, Any]]) -> dict[str, Any]:
+        """The observation contract's dict: each camera's rgb, depth (and category), gps, compass, the goal."""
+        from imaginenav.core.observations import camera_key
         from imaginenav.world.categories import CATEGORIES
 
         o = self.options
-        rgb = image_to_rgb(rgb_msg)
-        height, width = rgb.shape[:2]
-        info = (int(self._camera_info.width), int(self._camera_info.height))
-        if info != (width, height):
-            raise ImageFormatError(f"camera_info is for {info[0]}x{info[1]} images, the colour images are {width}x{height}")
-        depth = resize_nearest(image_to_depth(depth_msg, o.min_depth, o.max_depth), height, width)
         assert self._start is not None and self._odom is not None
         gps, compass = gps_compass_from_odometry(self._start, self._odom)
         obs: dict[str, Any] = {
-            "rgb": rgb,
-            "depth": depth[..., None],
             "gps": gps.astype(np.float32),
             "compass": np.array([compass], dtype=np.float32),
             "objectgoal": np.array([CATEGORIES.get(str(self._goal), 0)], dtype=np.int64),
         }
-        if category_msg is not None:
-            obs["category"] = resize_nearest(image_to_labels(category_msg), height, width)[..., None]
+        for k, (rgb_msg, depth_msg, category_msg) in enumerate(messages):
+            rgb = image_to_rgb(rgb_msg)
+            height, width = rgb.shape[:2]
+            info = (int(self._camera_infos[k].width), int(self._camera_infos[k].height))
+            if info != (width, height):
+                raise ImageFormatError(f"camera_info is for {info[0]}x{info[1]} images, the colour images are {width}x{height}")
+            depth = resize_nearest(image_to_depth(depth_msg, o.min_depth, o.max_depth), height, width)
+            obs[camera_key("rgb", k)] = rgb
+            obs[camera_key("depth", k)] = depth[..., None]
+            if category_msg is not None:
+                obs[camera_key("category", k)] = resize_nearest(image_to_labels(category_msg), height, width)[..., None]
         return obs
 
     def _camera_spec(self) -> Any:
         from imaginenav.core.observations import CameraSpec
 
         o = self.options
+        intrinsics = [intrinsics_from_camera_info(info) for info in self._camera_infos]
+        if any(i != intrinsics[0] for i in intrinsics):
+            raise ImageFormatError(
+                f"the rig's cameras differ in their intrinsics ({intrinsics}); the agent takes one camera model"
+            )
+        headings = tuple(math.radians(h) for h in o.rig_headings_deg) if o.rig_cameras else (0.0,)
         return CameraSpec(
-            intrinsics=intrinsics_from_camera_info(self._camera_info),
+            intrinsics=intrinsics[0],
             camera_height=o.camera_height,
             min_depth=o.min_depth,
             max_depth=o.max_depth,
-            rig_headings=(0.0,),
+            rig_headings=headings,
             pitch=math.radians(o.camera_pitch_deg),
         )
 

@@ -21,7 +21,15 @@ from typing import Any, TypeVar
 from imaginenav.core.flags import field_docs
 from imaginenav.ros.motion import MotionLimits
 
-__all__ = ["RosTopics", "RosAgentOptions", "RosSimOptions", "AGENT_EXCLUDED", "declare_parameters", "motion_limits"]
+__all__ = [
+    "RosTopics",
+    "RosAgentOptions",
+    "RosSimOptions",
+    "AGENT_EXCLUDED",
+    "camera_topics",
+    "declare_parameters",
+    "motion_limits",
+]
 
 T = TypeVar("T")
 
@@ -39,6 +47,12 @@ class RosTopics:
     """sensor_msgs/Image, 32FC1 metres or 16UC1 millimetres, registered to the colour camera."""
     camera_info_topic: str = "camera/color/camera_info"
     """sensor_msgs/CameraInfo of the colour camera (its K gives the intrinsics)."""
+    rig_cameras: tuple[str, ...] = ()
+    """With --panorama rig: the rig's camera namespaces, camera 0 (forward) first; camera NAME's topics
+    are NAME/color/image_raw, NAME/depth/image_raw, NAME/color/camera_info (and NAME/category with a
+    category topic). Empty: the one camera of rgb_topic, depth_topic, camera_info_topic."""
+    rig_headings_deg: tuple[float, ...] = (0.0, 60.0, 120.0, 180.0, 240.0, 300.0)
+    """Heading of each rig camera from the base's, degrees CCW (one per rig camera)."""
     category_topic: str = ""
     """sensor_msgs/Image 32SC1 of category ids (the sim's oracle labels, for the oracle-perception
     components); empty: none (a real robot)."""
@@ -136,6 +150,21 @@ class RosSimOptions(RosTopics):
     """Exit once the episode's metrics are published."""
 
 
+def camera_topics(topics: RosTopics) -> list[tuple[str, str, str, str]]:
+    """``(rgb, depth, camera_info, category or "")`` topics of each camera, camera 0 first."""
+    if not topics.rig_cameras:
+        return [(topics.rgb_topic, topics.depth_topic, topics.camera_info_topic, topics.category_topic)]
+    return [
+        (
+            f"{n}/color/image_raw",
+            f"{n}/depth/image_raw",
+            f"{n}/color/camera_info",
+            f"{n}/category" if topics.category_topic else "",
+        )
+        for n in topics.rig_cameras
+    ]
+
+
 def motion_limits(options: MotionLimits) -> MotionLimits:
     """The :class:`MotionLimits` part of ``options``."""
     return MotionLimits(**{f.name: getattr(options, f.name) for f in dataclasses.fields(MotionLimits)})
@@ -159,6 +188,8 @@ def _coerce(tp: Any, value: Any) -> Any:
         return value
     if origin is tuple or tp is tuple:
         element = args[0] if args else str
+        if isinstance(value, str):  # an empty tuple travels as "" (ROS has no empty array of unknown type)
+            return tuple(element(v) for v in value.split(",") if v.strip())
         return tuple(element(v) for v in value)
     if origin is dict or tp is dict:
         return json.loads(value) if isinstance(value, str) else dict(value)
@@ -170,7 +201,7 @@ def _parameter_value(value: Any) -> Any:
     if isinstance(value, dict):
         return json.dumps(value, sort_keys=True)
     if isinstance(value, tuple):
-        return list(value)
+        return list(value) if value else ""
     return value
 
 

@@ -37,7 +37,7 @@ from imaginenav.ros.convert import (
     rgb_message,
     stamp_parts,
 )
-from imaginenav.ros.options import RosSimOptions, declare_parameters
+from imaginenav.ros.options import RosSimOptions, camera_topics, declare_parameters
 
 logger = logging.getLogger(__name__)
 
@@ -81,7 +81,11 @@ class RosSimNode:
         self.options = o = declare_parameters(self.node, options)
         if o.depth_encoding not in ("32FC1", "16UC1"):
             raise ValueError(f"depth_encoding {o.depth_encoding!r} is not 32FC1 or 16UC1")
-        sim = sim_for(resolution=o.resolution, panorama="turn", max_steps=o.max_steps)
+        sim = sim_for(resolution=o.resolution, panorama="rig" if o.rig_cameras else "turn", max_steps=o.max_steps)
+        if o.rig_cameras:
+            if len(o.rig_cameras) != len(o.rig_headings_deg):
+                raise ValueError(f"{len(o.rig_cameras)} rig cameras but {len(o.rig_headings_deg)} rig headings")
+            sim.sensor.rig_headings_deg = tuple(float(h) for h in o.rig_headings_deg)
         self.env = BuiltinNavEnv(
             BuiltinEnvConfig(dataset_root=o.dataset, split=o.split, sim=sim, semantic=bool(o.category_topic))
         )
@@ -96,10 +100,16 @@ class RosSimNode:
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         n = self.node
         self.clock_pub = n.create_publisher(ClockMsg, "/clock", reliable)
-        self.rgb_pub = n.create_publisher(Image, o.rgb_topic, qos_profile_sensor_data)
-        self.depth_pub = n.create_publisher(Image, o.depth_topic, qos_profile_sensor_data)
-        self.info_pub = n.create_publisher(CameraInfo, o.camera_info_topic, qos_profile_sensor_data)
-        self.category_pub = n.create_publisher(Image, o.category_topic, qos_profile_sensor_data) if o.category_topic else None
+        self.camera_pubs = [
+            (
+                n.create_publisher(Image, rgb, qos_profile_sensor_data),
+                n.create_publisher(Image, depth, qos_profile_sensor_data),
+                n.create_publisher(CameraInfo, info, qos_profile_sensor_data),
+                n.create_publisher(Image, category, qos_profile_sensor_data) if category else None,
+            )
+            for rgb, depth, info, category in camera_topics(o)
+        ]
+        """Each camera's (rgb, depth, camera_info, category or None) publishers, camera 0 first."""
         self.odom_pub = n.create_publisher(Odometry, o.odom_topic, qos_profile_sensor_data)
         self.goal_pub = n.create_publisher(String, o.goal_topic, latched)
         self.metrics_pub = n.create_publisher(String, o.metrics_topic, latched)
@@ -115,7 +125,7 @@ class RosSimNode:
         self._distance = 0.0
         self._angle = 0.0
         self._goal_taken = not o.publish_goal
-        self._render_cache: tuple[tuple[float, ...], Any] | None = None
+        self._render_cache: tuple[tuple[float, ...], list[Any]] | None = None
         self.metrics: dict[str, Any] | None = None
         """The episode's metrics, once the agent ended it (or the step limit did)."""
         self.paused: set[str] = set()
@@ -242,7 +252,6 @@ class RosSimNode:
         return rel.dy, -rel.dx, rel.theta
 
     def _publish_odometry(self) -> None:
-        o = self.options
         x, y, yaw = self.odometry_pose()
         msg = self._Odometry()
         msg.header.stamp.sec, msg.header.stamp.nanosec = stamp_parts(self.time)
@@ -253,27 +262,28 @@ class RosSimNode:
         msg.pose.pose.orientation.x, msg.pose.pose.orientation.y, msg.pose.pose.orientation.z, msg.pose.pose.orientation.w = q
         if self._moving:
             msg.twist.twist.linear.x, msg.twist.twist.angular.z = self._twist
-        del o
         self.odom_pub.publish(msg)
 
     def _publish_camera(self) -> None:
+        from imaginenav.core.geometry import camera_to_world
+
         position, yaw = self.shown_pose()
         key = (*np.round(position, 5).tolist(), round(yaw, 6))
         if self._render_cache is None or self._render_cache[0] != key:
             sensor = self.env.sim_config.sensor
-            from imaginenav.core.geometry import camera_to_world
-
-            pose = camera_to_world(position, yaw, self.env.agent_state.pitch, sensor.camera_height)
-            view = self.env.scene.renderer.render([pose], heading_offsets=[0.0])[0]
-            self._render_cache = (key, view)
-        view = self._render_cache[1]
-        o, stamp, frame = self.options, self.time, "camera_color_optical_frame"
+            headings = list(self.env.camera_spec.rig_headings)
+            poses = [camera_to_world(position, yaw + h, self.env.agent_state.pitch, sensor.camera_height) for h in headings]
+            self._render_cache = (key, self.env.scene.renderer.render(poses, heading_offsets=headings))
+        views = self._render_cache[1]
+        o, stamp = self.options, self.time
         self.frame_walls.append((stamp, time.time()))
-        self.rgb_pub.publish(rgb_message(view.rgb, stamp, frame))
-        self.depth_pub.publish(depth_message(view.depth, stamp, frame, o.depth_encoding))
-        self.info_pub.publish(camera_info_message(self.env.camera_spec.intrinsics, stamp, frame))
-        if self.category_pub is not None and view.category is not None:
-            self.category_pub.publish(labels_message(view.category, stamp, frame))
+        for k, (view, (rgb_pub, depth_pub, info_pub, category_pub)) in enumerate(zip(views, self.camera_pubs)):
+            frame = f"camera_{k}_color_optical_frame"
+            rgb_pub.publish(rgb_message(view.rgb, stamp, frame))
+            depth_pub.publish(depth_message(view.depth, stamp, frame, o.depth_encoding))
+            info_pub.publish(camera_info_message(self.env.camera_spec.intrinsics, stamp, frame))
+            if category_pub is not None and view.category is not None:
+                category_pub.publish(labels_message(view.category, stamp, frame))
 
     def destroy(self) -> None:
         self.node.destroy_node()
