@@ -100,6 +100,7 @@ def main() -> int:
     if args.sim_child:
         return sim_child(args)
 
+    load_before = os.getloadavg()[0]
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
     with tempfile.TemporaryDirectory() as tmp:
@@ -175,8 +176,13 @@ def main() -> int:
         "sensor_to_command": {k: _stats(v) for k, v in latency.items()},
         "decision": {k: _stats(v) for k, v in decision.items()},
         "frame_transport": _stats(frame_transport),
+        "load_average": [round(load_before, 2), round(os.getloadavg()[0], 2)],
+        "cores": os.cpu_count(),
     }
-    print(f"{args.resolution[0]}x{args.resolution[1]}, real-time factor {args.real_time_factor}:")
+    print(
+        f"{args.resolution[0]}x{args.resolution[1]}, real-time factor {args.real_time_factor}, "
+        f"load average {figures['load_average'][0]} -> {figures['load_average'][1]} on {figures['cores']} cores:"
+    )
     for e in episodes:
         print(f"  episode {e['episode']}: {e['steps']} steps, success {e['success']}, {e['agent_result']}, {e['wall_s']} s")
     for name in ("driving", "planning"):
