@@ -34,6 +34,18 @@ def options(dataset, *, max_steps: int = 200, **agent):
     return sim, run, RosAgentOptions(category_topic="camera/category", **{**fast, **agent})
 
 
+def assert_same_as_without_ros(run, dataset, metrics) -> None:
+    """The same components on the same episode without ROS take the same actions, so get the same metrics."""
+    from imaginenav.compose.episode import run_episode
+
+    config = run.run_config()
+    config.dataset_root, config.sim.sensor.width, config.sim.sensor.height = str(dataset), *RESOLUTION
+    plain = run_episode(config, episode_id=EPISODE, record_images=False)
+    plain.close()
+    assert (plain.metrics["num_steps"], plain.metrics["success"]) == (metrics["num_steps"], metrics["success"])
+    assert plain.metrics["spl"] == pytest.approx(metrics["spl"])
+
+
 def test_message_builders_round_trip(rclpy_module) -> None:
     from imaginenav.core.types import Intrinsics
     from imaginenav.ros.convert import (
@@ -108,8 +120,6 @@ def test_loop_turns_through_twist_halts_on_stale_data_and_aborts_on_a_jump(built
 
 @pytest.mark.slow
 def test_loop_finds_the_target_as_the_run_without_ros(builtin_dataset, ros_loop, tmp_path) -> None:
-    from imaginenav.compose.episode import run_episode
-
     sim_options, run, agent_options = options(builtin_dataset, max_steps=150, write_run_folder=True, out=str(tmp_path / "run"))
     loop = ros_loop(sim_options, run, agent_options)
     metrics = loop.wait(lambda: loop.sim.metrics, 240, "the episode's end")
@@ -118,13 +128,7 @@ def test_loop_finds_the_target_as_the_run_without_ros(builtin_dataset, ros_loop,
     assert result["status"] == "stopped" and result["steps"] == metrics["num_steps"]
     assert (tmp_path / "run" / "index.html").exists() and list((tmp_path / "run" / "cycles").glob("cycle_*.png"))
 
-    # The same components on the same episode without ROS: the same actions, so the same metrics.
-    config = run.run_config()
-    config.dataset_root, config.sim.sensor.width, config.sim.sensor.height = str(builtin_dataset), *RESOLUTION
-    plain = run_episode(config, episode_id=EPISODE, record_images=False)
-    plain.close()
-    assert (plain.metrics["num_steps"], plain.metrics["success"]) == (metrics["num_steps"], metrics["success"])
-    assert plain.metrics["spl"] == pytest.approx(metrics["spl"])
+    assert_same_as_without_ros(run, builtin_dataset, metrics)
 
 
 @pytest.fixture
@@ -224,8 +228,6 @@ def test_the_oracle_labels_need_the_sims_category_topic(rclpy_module) -> None:
 def test_a_rig_of_six_camera_topics_finds_the_target_as_the_run_without_ros(builtin_dataset, ros_loop) -> None:
     import dataclasses
 
-    from imaginenav.compose.episode import run_episode
-
     names = tuple(f"rig/camera_{k}" for k in range(6))
     sim_options, run, agent_options = options(builtin_dataset, max_steps=150)
     sim_options = dataclasses.replace(sim_options, rig_cameras=names)
@@ -238,9 +240,4 @@ def test_a_rig_of_six_camera_topics_finds_the_target_as_the_run_without_ros(buil
     spec = loop.agent._agent.camera_spec
     assert len(spec.rig_headings) == 6 and math.degrees(spec.rig_headings[1]) == pytest.approx(60.0)
 
-    config = run.run_config()
-    config.dataset_root, config.sim.sensor.width, config.sim.sensor.height = str(builtin_dataset), *RESOLUTION
-    plain = run_episode(config, episode_id=EPISODE, record_images=False)
-    plain.close()
-    assert (plain.metrics["num_steps"], plain.metrics["success"]) == (metrics["num_steps"], metrics["success"])
-    assert plain.metrics["spl"] == pytest.approx(metrics["spl"])
+    assert_same_as_without_ros(run, builtin_dataset, metrics)
