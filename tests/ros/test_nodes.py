@@ -241,3 +241,49 @@ def test_a_rig_of_six_camera_topics_finds_the_target_as_the_run_without_ros(buil
     assert len(spec.rig_headings) == 6 and math.degrees(spec.rig_headings[1]) == pytest.approx(60.0)
 
     assert_same_as_without_ros(run, builtin_dataset, metrics)
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_the_base(rclpy_module) -> None:
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from geometry_msgs.msg import Twist
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+
+    context = Context()
+    rclpy_module.init(context=context)
+    node = rclpy_module.create_node("listener", context=context)
+    twists, states = [], []
+    node.create_subscription(Twist, "cmd_vel", lambda m: twists.append((time.monotonic(), m.linear.x, m.angular.z)), 10)
+    latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    node.create_subscription(String, "imaginenav/state", lambda m: states.append(m.data), latched)  # heard late too
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    command = [sys.executable, "-m", "imaginenav.cli", "ros", "agent", "--proposer", "uniform", "--category-topic", "c"]
+    agent = subprocess.Popen(command, env=os.environ, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not states and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        assert states, "the agent node never published its state"
+        interrupted = time.monotonic()
+        agent.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + 10
+        while agent.poll() is None or (time.monotonic() < deadline and not twists):
+            executor.spin_once(timeout_sec=0.05)
+        assert agent.returncode == 0, agent.stderr.read()
+        assert [(lin, ang) for t, lin, ang in twists if t >= interrupted][:1] == [(0.0, 0.0)]
+        assert "ctrl-C: stopping the base" in agent.stderr.read()
+    finally:
+        if agent.poll() is None:
+            agent.kill()
+        executor.shutdown()
+        node.destroy_node()
+        context.try_shutdown()
