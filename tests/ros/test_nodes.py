@@ -244,7 +244,8 @@ def test_a_rig_of_six_camera_topics_finds_the_target_as_the_run_without_ros(buil
 
 
 @pytest.mark.slow
-def test_ctrl_c_stops_the_base(rclpy_module) -> None:
+@pytest.mark.parametrize("signum", ["SIGINT", "SIGTERM"])
+def test_ctrl_c_stops_the_base(rclpy_module, signum: str) -> None:
     import os
     import signal
     import subprocess
@@ -274,13 +275,13 @@ def test_ctrl_c_stops_the_base(rclpy_module) -> None:
             executor.spin_once(timeout_sec=0.05)
         assert states, "the agent node never published its state"
         interrupted = time.monotonic()
-        agent.send_signal(signal.SIGINT)
+        agent.send_signal(getattr(signal, signum))
         deadline = time.monotonic() + 10
         while agent.poll() is None or (time.monotonic() < deadline and not twists):
             executor.spin_once(timeout_sec=0.05)
         assert agent.returncode == 0, agent.stderr.read()
         assert [(lin, ang) for t, lin, ang in twists if t >= interrupted][:1] == [(0.0, 0.0)]
-        assert "ctrl-C: stopping the base" in agent.stderr.read()
+        assert "stopping the base" in agent.stderr.read()
     finally:
         if agent.poll() is None:
             agent.kill()

@@ -24,6 +24,7 @@ import json
 import logging
 import math
 import re
+import signal
 import time
 from collections import deque
 from pathlib import Path
@@ -617,6 +618,10 @@ class RosAgentNode:
             self.node.destroy_node()
 
 
+def _interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 def run_agent_node(run_options: RunOptions, options: RosAgentOptions, ros_args: list[str]) -> int:
     """``imaginenav ros agent``: spin the node until ctrl-C, then stop the base."""
     rclpy = require_rclpy()
@@ -626,12 +631,16 @@ def run_agent_node(run_options: RunOptions, options: RosAgentOptions, ros_args: 
     # Our own ctrl-C handling: rclpy's would shut the context down before the base is stopped.
     rclpy.init(args=["imaginenav", "--ros-args", *ros_args] if ros_args else None, signal_handler_options=SignalHandlerOptions.NO)
     node = RosAgentNode(run_options, options)
+    signal.signal(signal.SIGTERM, _interrupt)  # a launcher's or a container's stop: the base is stopped too
     executor = SingleThreadedExecutor()
     executor.add_node(node.node)
     try:
-        executor.spin()
+        while rclpy.ok(context=node.node.context):
+            # A bounded wait: under use_sim_time with no /clock (the sim gone) nothing else wakes the
+            # executor, and Python handles ctrl-C only between waits.
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
-        logger.info("ctrl-C: stopping the base")
+        logger.info("ctrl-C (or SIGTERM): stopping the base")
     finally:
         node.stop_base()
         executor.spin_once(timeout_sec=0.1)  # let the zero twist go out
