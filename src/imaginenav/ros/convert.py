@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from imaginenav.core.errors import InputError
 from imaginenav.core.geometry import gps_compass, wrap_angle
 from imaginenav.core.types import Intrinsics
 
@@ -57,7 +58,7 @@ DEPTH_ENCODINGS = ("32FC1", "16UC1")
 """Depth encodings read and written: metres as float32, millimetres as uint16."""
 
 
-class ImageFormatError(ValueError):
+class ImageFormatError(InputError, ValueError):
     """An image message this module cannot read (encoding, size); the message says which."""
 
 
