@@ -307,7 +307,12 @@ def first_episode_of_each_house(env) -> list[str]:
 
 
 @pytest.mark.gl
-@pytest.mark.parametrize("rig", [pytest.param(6, marks=pytest.mark.slow), 1], ids=["six_camera_rig", "one_camera"])
+# Both slow (CI time): FBE in a built-in house stays in the default suite through the detector test.
+@pytest.mark.parametrize(
+    "rig",
+    [pytest.param(6, marks=pytest.mark.slow), pytest.param(1, marks=pytest.mark.slow)],
+    ids=["six_camera_rig", "one_camera"],
+)
 def test_covers_a_builtin_house(builtin_dataset, rig: int) -> None:
     env = builtin_env(builtin_dataset, rig, semantic=False)
     agent = FrontierExplorationAgent(FBEAgentConfig(), env.camera_spec)

@@ -48,6 +48,7 @@ def test_random_walk_is_seeded():
     assert [a.next(x) for x in blocked] == [b.next(x) for x in blocked]
 
 
+@pytest.mark.slow  # CI time: the benchmark scripts' real jobs are exercised when their figures are taken
 def test_real_jobs_carry_the_method_the_dataset_and_the_step_cap(builtin_dataset):
     eval_scaling = _load("eval_scaling")
     jobs = eval_scaling.make_jobs(
@@ -65,6 +66,7 @@ def test_real_jobs_carry_the_method_the_dataset_and_the_step_cap(builtin_dataset
 
 
 @pytest.mark.gl
+@pytest.mark.slow
 def test_real_episode_stops_at_the_step_cap(builtin_dataset):
     from imaginenav.eval import episode
 

@@ -161,6 +161,7 @@ def test_export_best_holds_the_weights_of_the_lowest_held_out_loss(tiny_dataset,
     assert evaluate_loss(model, PairShards(tiny_dataset, "val")) == pytest.approx(best_loss, rel=0.02, abs=1e-3)
 
 
+@pytest.mark.slow  # CI time; the resume test beside it covers the checkpoint path
 def test_a_fresh_run_does_not_export_an_earlier_runs_best_weights(tiny_dataset, tmp_path):
     out = tmp_path / "run"
     out.mkdir()
