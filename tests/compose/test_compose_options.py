@@ -119,3 +119,15 @@ def test_agent_opt_sets_the_imaginenav_switches_of_ours():
     assert config.agent_options == {}, "the switches live in the typed loop config, recorded in run.json"
     with pytest.raises(ValueError, match=r"unknown option\(s\) \['imagine'\] for the imaginenav agent"):
         run_options_from_args(parser.parse_args(["--agent-opt", "imagine=false"])).run_config()
+
+
+def test_memory_is_one_flag_for_the_imaginenav_agent_and_refused_for_others():
+    from imaginenav.compose.options import UnusedFlagError
+
+    keyframes = _parse(["--memory", "keyframes"]).run_config().agent
+    assert keyframes.memory == "keyframes" and keyframes.confirm_stop is True
+    # An --agent-opt of the same key wins over --memory's.
+    assert _parse(["--memory", "keyframes", "--agent-opt", "confirm_stop=false"]).run_config().agent.confirm_stop is False
+    assert _parse([]).run_config().agent.memory == "revisit"  # the default, unchanged
+    with pytest.raises(UnusedFlagError, match="the fbe agent has no memory"):
+        _parse(["--agent", "fbe", "--memory", "none"])
