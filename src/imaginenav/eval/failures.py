@@ -48,6 +48,19 @@ STUCK_SHARE = 0.5
 """Stuck when more than this share of the window's positions are revisits."""
 
 
+def _revisited(positions: Sequence[Sequence[float]] | np.ndarray, lag: int, radius: float) -> np.ndarray:
+    """Per position (the start is position 0, then one per step): whether it lies within ``radius``
+    m (x, z) of some position at least ``lag`` steps earlier (none that early: not revisited)."""
+    p = np.asarray(positions, dtype=np.float64)
+    if p.size == 0:
+        return np.zeros(0, bool)
+    xz = p[:, [0, 2]] if p.shape[1] >= 3 else p[:, :2]
+    n = len(xz)
+    near = np.sum((xz[:, None, :] - xz[None, :, :]) ** 2, axis=-1) < radius * radius
+    t, s = np.arange(n)[:, None], np.arange(n)[None, :]
+    return np.any(near & (s <= t - lag), axis=1)
+
+
 def stuck_share(
     positions: Sequence[Sequence[float]] | np.ndarray,
     *,
@@ -58,20 +71,10 @@ def stuck_share(
     """Share of the last ``window`` positions (the start is position 0, then one per step) that lie
     within ``radius`` m (x, z) of some position at least ``lag`` steps earlier; positions with no
     position that early count as not revisited. An empty trajectory gives 0."""
-    p = np.asarray(positions, dtype=np.float64)
-    if p.size == 0:
+    revisited = _revisited(positions, lag, radius)
+    if revisited.size == 0:
         return 0.0
-    xz = p[:, [0, 2]] if p.shape[1] >= 3 else p[:, :2]
-    n = len(xz)
-    first = max(0, n - window)
-    revisits = 0
-    for t in range(first, n):
-        if t - lag < 0:
-            continue
-        earlier = xz[: t - lag + 1]
-        if np.min(np.sum((earlier - xz[t]) ** 2, axis=1)) < radius * radius:
-            revisits += 1
-    return revisits / (n - first)
+    return float(revisited[max(0, len(revisited) - window) :].mean())
 
 
 def revisit_share(
@@ -79,16 +82,8 @@ def revisit_share(
 ) -> float:
     """Share of the episode's steps (positions 1..N-1; position 0 is the start) whose position lies
     within ``radius`` m (x, z) of a position at least ``lag`` steps earlier. No step gives 0."""
-    p = np.asarray(positions, dtype=np.float64)
-    if len(p) < 2:
-        return 0.0
-    xz = p[:, [0, 2]] if p.shape[1] >= 3 else p[:, :2]
-    n = len(xz)
-    near = np.sum((xz[:, None, :] - xz[None, :, :]) ** 2, axis=-1) < radius * radius
-    # Position t is a revisit when some position s <= t - lag is near it: mask s > t - lag out.
-    t, s = np.arange(n)[:, None], np.arange(n)[None, :]
-    revisited = np.any(near & (s <= t - lag), axis=1)
-    return float(revisited[1:].mean())
+    revisited = _revisited(positions, lag, radius)
+    return float(revisited[1:].mean()) if len(revisited) >= 2 else 0.0
 
 
 def failure_kind(
