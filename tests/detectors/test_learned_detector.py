@@ -99,3 +99,23 @@ def test_with_a_real_tiny_model_the_registry_builds_it_from_a_checkpoint(tmp_pat
     )
     detections = detector.detect("chair", [view(), view()])
     assert all(d.view_index in (0, 1) and d.score >= 1 for d in detections)
+
+
+def test_thresholds_default_to_the_checkpoints_calibration() -> None:
+    chair = np.zeros((60, 80), np.int64)
+    chair[10:20, 30:50] = 1  # 200 px, half of them 4 m away below
+    depth = np.full((60, 80), 2.0, np.float32)
+    depth[10:20, 30:40] = 4.0
+    segmenter = FakeSegmenter([chair])
+    segmenter.config = {"detector": {"min_pixels": 150, "max_distance": 3.0}}
+    calibrated = LearnedDetector(segmenter=segmenter)
+    assert (calibrated.min_pixels, calibrated.max_distance) == (150, 3.0)
+    assert calibrated.detect("chair", [view(depth)]) == []  # 100 near pixels < 150
+    # Given values win over the calibration; max_distance=None is the sensor's range.
+    explicit = LearnedDetector(segmenter=segmenter, min_pixels=20, max_distance=None)
+    assert explicit.detect("chair", [view(depth)])[0].score == 200
+    # A checkpoint without a calibration: the oracle's rule (20 px) and the sensor's range.
+    plain = LearnedDetector(segmenter=FakeSegmenter([chair]))
+    assert (plain.min_pixels, plain.max_distance) == (20, None)
+    with pytest.raises(ValueError, match="calibrated"):
+        LearnedDetector(segmenter=FakeSegmenter([chair]), max_distance="far")

@@ -157,3 +157,45 @@ def test_csv_round_trip(tmp_path):
     assert {"SR_lo", "SR_hi", "N", "errors"} <= set(back[0])
     only = to_csv(rows, tmp_path / "paper.csv", columns=PAPER_COLUMNS)
     assert only.read_text().splitlines()[0] == ",".join(PAPER_COLUMNS)
+
+
+def test_detection_scores_read_the_audit_fields_and_false_stops() -> None:
+    from imaginenav.eval.aggregate import DETECTION_COLUMNS, detection_scores, to_markdown
+
+    rows = [
+        {
+            "method": "a",
+            "detection_fired": True,
+            "first_detection_true": True,
+            "target_truly_seen": True,
+            "failure_kind": "success",
+        },
+        {
+            "method": "a",
+            "detection_fired": True,
+            "first_detection_true": False,
+            "target_truly_seen": True,
+            "failure_kind": "stop_away",
+        },
+        {
+            "method": "a",
+            "detection_fired": False,
+            "first_detection_true": None,
+            "target_truly_seen": True,
+            "failure_kind": "exploring",
+        },
+        {
+            "method": "a",
+            "detection_fired": True,
+            "first_detection_true": True,
+            "target_truly_seen": True,
+            "failure_kind": "success",
+        },
+        {"method": "old", "failure_kind": "stop_away"},  # written before the audit
+    ]
+    a, old = detection_scores(rows, n_boot=200)
+    assert a["DetP"] == pytest.approx(200 / 3) and a["DetR"] == pytest.approx(50.0)
+    assert (a["Fired"], a["TrulySeen"], a["N"]) == (3, 4, 4) and a["FalseStops"] == pytest.approx(25.0)
+    assert a["DetP_lo"] <= a["DetP"] <= a["DetP_hi"]
+    assert old["DetP"] is None and old["Fired"] is None and old["FalseStops"] == pytest.approx(100.0)
+    assert "—" in to_markdown([old], columns=DETECTION_COLUMNS)

@@ -315,3 +315,33 @@ def test_memory_is_one_switch_a_method_suffix_or_the_memory_flag():
     ):
         with pytest.raises(UnusedFlagError, match=message):
             _job_configs(*argv)
+
+
+# The fingerprints of the standard protocol's rows in docs/eval/standard, written when plain names
+# meant the oracle's perception: --adopt-oracle-rows must find them again under -oracle-perception.
+STANDARD_ORACLE_ROWS = {
+    "fbe": "19380737658854c5",
+    "no-imagination": "0523dd7d1e72cef6",
+    "uniform-warp": "b220a3208cdcffc2",
+    "uniform-warp-no-pullback": "24f05e20ab402155",
+    "uniform-oracle": "a5ceadd6fec240cb",
+    "imaginenav-oracle": "9ad5a7992e5b70b1",
+    "imaginenav": "49e77d5b994aae6e",
+    "imaginenav-no-pullback": "be2fa4adf46ff685",
+}
+
+
+def test_oracle_perception_jobs_match_the_rows_written_before_perception_was_named() -> None:
+    from imaginenav.eval.jobs import config_fingerprint, derive_episode_seed
+    from imaginenav.eval.methods import JobConfig, legacy_oracle_job_config, resolve_methods
+
+    names = [f"{m}-oracle-perception" for m in STANDARD_ORACLE_ROWS]
+    for name, method in resolve_methods(names).items():
+        job = JobConfig(method=method, dataset_root="data/benchmark", resolution=(128, 128)).to_dict()
+        stem = name[: -len("-oracle-perception")]
+        assert config_fingerprint(legacy_oracle_job_config(job)) == STANDARD_ORACLE_ROWS[stem], name
+        if method.planner == "semantic":
+            assert config_fingerprint(job) != STANDARD_ORACLE_ROWS[stem]  # the new name's config says "labels"
+        # ... and the seeds: both perceptions of a method share the plain name's seed.
+        assert derive_episode_seed(0, name, "437") == derive_episode_seed(0, stem, "437")
+        assert derive_episode_seed(0, f"{stem}-learned-perception", "437") == derive_episode_seed(0, stem, "437")

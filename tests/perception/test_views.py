@@ -59,3 +59,7 @@ def test_view_sets_render_resume_and_refuse_another_config(builtin_dataset, tmp_
     assert np.array_equal(again["camera_to_world"], first["camera_to_world"]) and np.array_equal(again["rgb"], first["rgb"])
     with pytest.raises(ViewSetError, match="another config"):
         build_view_set(ViewSetConfig(**{**config.__dict__, "seed": 1}))
+    # Two worker processes render the same views into the same config's folder.
+    build_view_set(ViewSetConfig(**{**config.__dict__, "out": str(tmp_path / "w"), "workers": 2}))
+    parallel = load_view_set(tmp_path / "w")
+    assert np.array_equal(parallel["rgb"], first["rgb"]) and np.array_equal(parallel["category"], first["category"])

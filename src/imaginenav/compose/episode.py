@@ -67,13 +67,16 @@ def run_episode(
     episode_id: str | None = None,
     goal: str | None = None,
     record_images: bool | None = None,
+    prepare_agent: Callable[[Any, Any], None] | None = None,
 ) -> EpisodeRun:
     """Run one episode of ``config``'s agent.
 
     The random streams are seeded first, then the env is ``env``, or made by ``make_env`` (e.g. a
     per-worker cache), or built here (and closed by :meth:`EpisodeRun.close`). Without
     ``episode_id`` one is drawn with the run's seed (among those whose house has ``goal``).
-    ``record_images`` overrides ``config.agent.record_images``.
+    ``record_images`` overrides ``config.agent.record_images``; ``prepare_agent(agent, env)`` is
+    called once the agent is built, before its first step (the evaluation wraps its detector in a
+    ground-truth audit there).
     """
     seed_everything(config.seed)
     owns_env = env is None and make_env is None
@@ -87,6 +90,8 @@ def run_episode(
     if record_images is not None:
         config = dataclasses.replace(config, agent=dataclasses.replace(config.agent, record_images=record_images))
     agent = build_agent(config, env, target_name=env.current_episode.object_category)
+    if prepare_agent is not None:
+        prepare_agent(agent, env)
     metrics = drive_episode(env, agent, obs)
     return EpisodeRun(metrics=metrics, agent=agent, env=env, owns_env=owns_env)
 

@@ -8,7 +8,14 @@ explicitly with a ``-oracle-perception`` / ``-learned-perception`` suffix (``eva
 Imports nothing.
 """
 
-__all__ = ["PERCEPTIONS", "DEFAULT_PERCEPTION", "PERCEPTION_DETECTOR", "PERCEPTION_PLANNER_SEMANTICS"]
+__all__ = [
+    "PERCEPTIONS",
+    "DEFAULT_PERCEPTION",
+    "PERCEPTION_DETECTOR",
+    "PERCEPTION_PLANNER_SEMANTICS",
+    "PERCEPTION_SUFFIXES",
+    "split_perception_suffix",
+]
 
 PERCEPTIONS = ("learned", "oracle")
 """The perceptions a method can be run with."""
@@ -22,3 +29,14 @@ PERCEPTION_DETECTOR = {"learned": "learned", "oracle": "semantic"}
 
 PERCEPTION_PLANNER_SEMANTICS = {"learned": "learned", "oracle": "labels"}
 """Perception -> the semantic planner's ``semantics`` option."""
+
+PERCEPTION_SUFFIXES: dict[str, str] = {f"-{p}-perception": p for p in PERCEPTIONS}
+"""Method-name suffix -> the perception it pins (``imaginenav-learned-perception``)."""
+
+
+def split_perception_suffix(method: str) -> tuple[str, str | None]:
+    """``("imaginenav", "oracle")`` of ``"imaginenav-oracle-perception"``; ``(method, None)`` without a suffix."""
+    for suffix, perception in PERCEPTION_SUFFIXES.items():
+        if method.endswith(suffix):
+            return method[: -len(suffix)], perception
+    return method, None

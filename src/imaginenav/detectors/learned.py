@@ -5,7 +5,8 @@ All views of a call go through the model in one batched forward
 part of the oracle's ``category`` channel, and the target is found exactly as
 :class:`~imaginenav.detectors.semantic.SemanticDetector` finds it (largest 8-connected blob of
 in-range target pixels, at least ``min_pixels`` of them; its centroid pixel snapped into the blob),
-with pixels farther than ``max_distance`` dropped first. The views' own ``category`` channel is
+with pixels farther than ``max_distance`` dropped first; both thresholds default to those chosen on
+val episodes and recorded in the checkpoint (:mod:`imaginenav.perception.calibrate`). The views' own ``category`` channel is
 never read. The model is closed-set (the built-in world's categories): another target is an
 ``UnknownTargetError`` pointing at the ``vlm`` detector.
 """
@@ -22,7 +23,12 @@ from imaginenav.core.protocols import Detection, TargetDetector
 from imaginenav.core.types import View
 from imaginenav.detectors.semantic import SemanticDetector
 
-__all__ = ["LearnedDetector"]
+__all__ = ["LearnedDetector", "CALIBRATED", "DEFAULT_MIN_PIXELS"]
+
+CALIBRATED = "calibrated"
+"""A threshold taken from the checkpoint's ``detector`` record (written by ``perception calibrate``)."""
+DEFAULT_MIN_PIXELS = 20
+"""min_pixels of a checkpoint that records no calibration (the oracle's rule)."""
 
 
 class LearnedDetector(TargetDetector):
@@ -33,24 +39,33 @@ class LearnedDetector(TargetDetector):
     def __init__(
         self,
         checkpoint: str | None = None,
-        min_pixels: int = 20,
-        max_distance: float | None = None,
+        min_pixels: int | None = None,
+        max_distance: float | str | None = CALIBRATED,
         device: str = "cpu",
         segmenter: Any = None,
     ) -> None:
         """``checkpoint``: the segmentation model (None: the packaged one); ``min_pixels``: the
-        largest blob must have at least this many in-range target pixels; ``max_distance``: target
-        pixels farther than this (depth, metres) are dropped (None: only those at the sensor's max
-        range); ``segmenter``: a ready :class:`Segmenter` instead of ``checkpoint`` (tests).
-        Both thresholds are to be calibrated on val episodes."""
-        if max_distance is not None and not max_distance > 0:
-            raise ValueError(f"max_distance must be positive or None, got {max_distance}")
-        self.max_distance = None if max_distance is None else float(max_distance)
+        largest blob must have at least this many in-range target pixels (None: the value calibrated
+        on val episodes and recorded in the checkpoint, else 20); ``max_distance``: target pixels
+        farther than this (depth, metres) are dropped (None: only those at the sensor's max range;
+        "calibrated": the checkpoint's calibrated value, else None); ``segmenter``: a ready
+        :class:`Segmenter` instead of ``checkpoint`` (tests). ``imaginenav perception calibrate``
+        chooses and records both."""
         if segmenter is None:
             from imaginenav.perception.segmenter import shared_segmenter
 
             segmenter = shared_segmenter(checkpoint, device=device)
         self.segmenter = segmenter
+        calibrated = (getattr(segmenter, "config", None) or {}).get("detector") or {}
+        if max_distance == CALIBRATED:
+            max_distance = calibrated.get("max_distance")
+        elif isinstance(max_distance, str):
+            raise ValueError(f"max_distance must be a number, None or {CALIBRATED!r}, got {max_distance!r}")
+        if max_distance is not None and not float(max_distance) > 0:
+            raise ValueError(f"max_distance must be positive or None, got {max_distance}")
+        self.max_distance = None if max_distance is None else float(max_distance)
+        if min_pixels is None:
+            min_pixels = int(calibrated.get("min_pixels", DEFAULT_MIN_PIXELS))
         # The blob rule is the oracle's, read on the model's class ids.
         self._blobs = SemanticDetector(min_pixels=min_pixels, category_table=segmenter.class_table)
 

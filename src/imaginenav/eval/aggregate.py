@@ -101,6 +101,11 @@ COLUMN_LABELS = {
     "Stuck": "Out of steps, stuck",
     "Vetoed": "STOPs refused",
     "Avoided": "False stops avoided",
+    "DetP": "Detection precision (%)",
+    "DetR": "Detection recall (%)",
+    "FalseStops": "False stops / 100 episodes",
+    "Fired": "Episodes detected",
+    "TrulySeen": "Episodes target seen",
     **{m.column: m.label for m in METRICS},
 }
 
@@ -311,6 +316,41 @@ def failure_counts(results: Iterable[dict]) -> list[dict]:
         kind = r.get("failure_kind")
         key = kind if isinstance(kind, str) and kind in row and kind not in ("method", "N") else "unrecorded"
         row[key] += 1
+    return list(out.values())
+
+
+DETECTION_COLUMNS: tuple[str, ...] = ("method", "DetP", "DetR", "FalseStops", "Fired", "TrulySeen", "N")
+"""Perception along the trajectories: the first "target found" of an episode checked against the ground
+truth (``imaginenav.detectors.audit``), and STOPs called away from every view point."""
+
+
+def detection_scores(results: Iterable[dict], *, n_boot: int = 2000, alpha: float = 0.05, seed: int = 0) -> list[dict]:
+    """Per method, from the rows' audit fields: ``DetP`` (%), the share of episodes whose first
+    detection was true among those where the detector fired; ``DetR`` (%), the share with a true
+    first detection among those where the target was truly seen; ``FalseStops``, STOPs away from the
+    goal (``failure_kind`` ``stop_away``) per 100 episodes; each with its bootstrap interval over
+    episodes; ``Fired`` and ``TrulySeen`` count the episodes behind ``DetP`` and ``DetR``. Rows
+    without audit fields (older results, agents without a detector) leave those None."""
+    out: dict[str, dict[str, Any]] = {}
+    grouped: dict[str, list[dict]] = {}
+    for r in results:
+        if r.get("status", "ok") != "error":
+            grouped.setdefault(str(r.get("method")), []).append(r)
+    for method, rows in grouped.items():
+        fired = [bool(r["first_detection_true"]) for r in rows if r.get("detection_fired")]
+        seen = [bool(r.get("first_detection_true")) for r in rows if r.get("target_truly_seen")]
+        kinds = [r.get("failure_kind") for r in rows if r.get("failure_kind") is not None]
+        row: dict[str, Any] = {"method": method, "N": len(rows), "Fired": len(fired), "TrulySeen": len(seen)}
+        audited = any(r.get("detection_fired") is not None for r in rows)
+        for column, values in (("DetP", fired), ("DetR", seen), ("FalseStops", [k == "stop_away" for k in kinds])):
+            if values and (audited or column == "FalseStops"):
+                mean, lo, hi = bootstrap_ci([float(v) for v in values], n_boot=n_boot, alpha=alpha, seed=seed)
+                row.update({column: 100.0 * mean, f"{column}_lo": 100.0 * lo, f"{column}_hi": 100.0 * hi})
+            else:
+                row.update(dict.fromkeys((column, f"{column}_lo", f"{column}_hi")))
+        if not audited:
+            row["Fired"] = row["TrulySeen"] = None
+        out[method] = row
     return list(out.values())
 
 

@@ -131,6 +131,10 @@ class EvalOptions:
     """Cap on estimated VLM cost for the run."""
     dry_run: bool = False
     """Print the job count and VLM cost estimate, call nothing."""
+    adopt_oracle_rows: bool = False
+    """Before running: rows of a plain <m> in the results file that were written when the default
+    perception was the oracle's (the same config, matched by fingerprint) become rows of
+    <m>-oracle-perception, for each such method of this run."""
     vlm_probe: bool = True
     """Ask each VLM endpoint once before the run and stop if it is down (--no-vlm-probe: skip)."""
     progress: bool = True
@@ -338,6 +342,8 @@ def evaluate(run: RunOptions, options: EvalOptions, *, given: Collection[str] | 
         "episodes": {**sampling, "count": len(episode_ids), "ids": episode_ids},
     }
     seeds = {"run": run.seed} if sampling["seed"] is None else {"run": run.seed, "sample": sampling["seed"]}
+    if options.adopt_oracle_rows:
+        _adopt_oracle_rows(out / "results.jsonl", job_configs)
     rows = run_jobs(
         jobs,
         EPISODE_FN,
@@ -372,6 +378,23 @@ def evaluate(run: RunOptions, options: EvalOptions, *, given: Collection[str] | 
     }
 
 
+def _adopt_oracle_rows(results: Path, job_configs: Mapping[str, dict[str, Any]]) -> None:
+    """``--adopt-oracle-rows``: plain ``<m>`` rows of the oracle's config become ``<m>-oracle-perception`` rows
+    (their seeds already match: the seed leaves the perception suffix out)."""
+    from imaginenav.core.perception import split_perception_suffix
+    from imaginenav.eval.jobs import config_fingerprint
+    from imaginenav.eval.methods import legacy_oracle_job_config
+    from imaginenav.eval.results import rename_rows
+
+    moves = {}
+    for name, config in job_configs.items():
+        stem, perception = split_perception_suffix(name)
+        if perception == "oracle":
+            moves[(stem, config_fingerprint(legacy_oracle_job_config(config)))] = (name, config_fingerprint(config))
+    for name, count in rename_rows(results, moves).items():
+        logger.info("%s: %d rows written as the plain method under the oracle's perception adopted as %s", results, count, name)
+
+
 def check_job_options(jobs: Mapping[str, JobConfig], *, split: str, seed: int) -> None:
     """Refuse, naming the method, the unknown keys and the known ones, options that a method's
     components, agent or env do not take (:func:`imaginenav.compose.build.check_options`), before
@@ -388,7 +411,8 @@ def check_job_options(jobs: Mapping[str, JobConfig], *, split: str, seed: int) -
 def write_tables(out: Path, rows: list[dict], *, pairs: list[tuple[str, str]] | None = None) -> str:
     """The tables, each as ``<name>.md`` and ``<name>.csv`` in ``out``: ``table`` (by method),
     ``table_by_category``, ``table_by_geodesic``, ``table_paired`` (``pairs``; default: every method
-    against the first), ``table_failures`` and ``table_exploration`` (revisits, area seen, stuck);
+    against the first), ``table_failures``, ``table_exploration`` (revisits, area seen, stuck) and
+    ``table_detection`` (the first detection against the ground truth, false stops);
     returns the main table's markdown."""
     from imaginenav.eval import aggregate as agg
 
@@ -404,6 +428,7 @@ def write_tables(out: Path, rows: list[dict], *, pairs: list[tuple[str, str]] | 
         ),
         "table_failures": (agg.failure_counts(rows), agg.failure_columns()),
         "table_exploration": (by_method, agg.EXPLORATION_COLUMNS),
+        "table_detection": (agg.detection_scores(rows), agg.DETECTION_COLUMNS),
     }
     texts = {}
     for name, (table, columns) in tables.items():

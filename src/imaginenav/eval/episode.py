@@ -45,7 +45,7 @@ def _env_for(config: RunConfig) -> Any:
 def run_episode(job: EpisodeJob) -> dict[str, Any]:
     """Run ``job.method`` on ``job.episode_id``; returns its metrics and model usage."""
     config = run_config_for(job)
-    run = run_config_episode(config, make_env=_env_for, episode_id=job.episode_id)
+    run = run_config_episode(config, make_env=_env_for, episode_id=job.episode_id, prepare_agent=audit_detector)
     metrics, agent = run.metrics, run.agent
     history, events = agent_records(agent)
     row: dict[str, Any] = dict(metrics)
@@ -71,6 +71,16 @@ def run_episode(job: EpisodeJob) -> dict[str, Any]:
     return row
 
 
+def audit_detector(agent: Any, env: Any, **audit_options: Any) -> None:
+    """Wrap the agent's detector, if it has one, in a ground-truth :class:`DetectionAudit` (the
+    env's category table); its answers are unchanged."""
+    from imaginenav.detectors.audit import DetectionAudit
+
+    table = getattr(env, "category_table", None)
+    if getattr(agent, "detector", None) is not None and table:
+        agent.detector = DetectionAudit(agent.detector, table, **audit_options)
+
+
 def outcome_fields(
     env: Any, agent: Any, metrics: dict[str, Any], events: list[dict[str, Any]], *, max_steps: int | None
 ) -> dict[str, Any]:
@@ -82,7 +92,9 @@ def outcome_fields(
     (``core.protocols.ReportsSeenArea``; None otherwise); ``stops_vetoed`` (the agent's stop check
     refused a STOP: 'stop_vetoed' events) and, from an env that knows the goal distance at each step
     (``ReportsGoalDistance``), how many of those would have been false stops (``false_stops_avoided``:
-    farther than the success distance) and how many would have succeeded (``true_stops_vetoed``)."""
+    farther than the success distance) and how many would have succeeded (``true_stops_vetoed``);
+    from a detector wrapped by :func:`audit_detector`, ``detection_fired``, ``first_detection_true``
+    and ``target_truly_seen`` (:mod:`imaginenav.detectors.audit`; None otherwise)."""
     from imaginenav.core.protocols import RecordsHistory, ReportsGoalDistance, ReportsSeenArea
     from imaginenav.eval.failures import failure_kind, revisit_share, stuck_share
 
@@ -114,7 +126,12 @@ def outcome_fields(
         limit = float(record["success_distance"])
         avoided = sum(env.distance_to_goal_at_step(step) > limit for step in vetoes)
     per_100 = None if seen is None or not steps else 100.0 * seen / int(steps)
+    from imaginenav.detectors.audit import DetectionAudit
+
+    audit = getattr(agent, "detector", None)
+    audited = audit.summary() if isinstance(audit, DetectionAudit) else {}
     return {
+        **{key: audited.get(key) for key in ("detection_fired", "first_detection_true", "target_truly_seen")},
         "geodesic_distance": None if geodesic is None else float(geodesic),
         "called_stop": None if called_stop is None else bool(called_stop),
         "target_detected": detected,

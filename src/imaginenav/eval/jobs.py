@@ -14,6 +14,7 @@ from typing import Any
 
 from imaginenav.core.errors import InputError
 from imaginenav.core.files import to_jsonable
+from imaginenav.core.perception import split_perception_suffix
 
 __all__ = ["EvalRunError", "EpisodeJob", "derive_episode_seed", "build_jobs", "config_fingerprint"]
 
@@ -47,8 +48,13 @@ def derive_episode_seed(run_seed: int, method: str, episode_id: str) -> int:
     """A seed in ``[0, 2**32)`` for one episode, from sha256 of (run seed, method, episode id).
 
     It is the same in every process and on every machine (unlike ``hash()``), and does not depend on
-    the order or the worker the episode runs in. 32 bits fit numpy's legacy seeding and torch.
+    the order or the worker the episode runs in. 32 bits fit numpy's legacy seeding and torch. The
+    method's perception suffix (``-learned-perception``, ``-oracle-perception``) is left out: a
+    method's two perceptions run an episode on the same random streams (paired), and rows written
+    before the suffix existed, when the unsuffixed name meant the oracle's perception, keep their
+    seeds under ``<method>-oracle-perception``.
     """
+    method = split_perception_suffix(method)[0]
     text = f"imaginenav-episode-seed\x00{int(run_seed)}\x00{method}\x00{episode_id}"
     return int.from_bytes(hashlib.sha256(text.encode("utf-8")).digest()[:4], "big")
 

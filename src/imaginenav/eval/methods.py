@@ -45,7 +45,14 @@ from imaginenav.compose.config import AGENT_SWITCHES, ComponentSpec, RunConfig, 
 from imaginenav.compose.options import UnusedFlagError
 from imaginenav.compose.registry import COMPONENT_KINDS, component_kind
 from imaginenav.core.errors import OptionError, UnknownOptionError
-from imaginenav.core.perception import DEFAULT_PERCEPTION, PERCEPTION_DETECTOR, PERCEPTION_PLANNER_SEMANTICS, PERCEPTIONS
+from imaginenav.core.perception import (
+    DEFAULT_PERCEPTION,
+    PERCEPTION_DETECTOR,
+    PERCEPTION_PLANNER_SEMANTICS,
+    PERCEPTION_SUFFIXES,
+    PERCEPTIONS,
+    split_perception_suffix,
+)
 
 __all__ = [
     "MethodConfig",
@@ -57,6 +64,7 @@ __all__ = [
     "with_perception",
     "PERCEPTION_SUFFIXES",
     "override_options",
+    "legacy_oracle_job_config",
     "UnknownMethodError",
 ]
 
@@ -141,8 +149,6 @@ TABLE1_METHODS = ("random", "fbe", "imaginenav", "imaginenav-oracle")
 TABLE2_METHODS = ("no-imagination", "uniform-oracle", "imaginenav-oracle", "uniform-warp", "imaginenav")
 
 
-PERCEPTION_SUFFIXES: dict[str, str] = {f"-{p}-perception": p for p in PERCEPTIONS}
-"""Method-name suffix -> the perception it pins."""
 MEMORY_SUFFIXES: dict[str, str] = {f"-memory-{m}": m for m in MEMORY_KINDS}
 """Method-name suffix -> the ImagineNav agent's memory (``ImagineNavAgentConfig.memory``):
 ``imaginenav-memory-none``, ``imaginenav`` (the default, ``revisit``), ``imaginenav-memory-keyframes``
@@ -170,6 +176,24 @@ def with_perception(method: MethodConfig, perception: str) -> MethodConfig:
     return dataclasses.replace(method, **changes)
 
 
+def legacy_oracle_job_config(job_config: Mapping[str, Any]) -> dict[str, Any]:
+    """The JSON an ``<m>-oracle-perception`` job had when it was written as plain ``<m>``, before the
+    perception was named (the default was the oracle's, and the semantic planner's ``semantics``
+    key was left out): the same config without that key. ``imaginenav eval --adopt-oracle-rows``
+    renames such rows by it."""
+    legacy = copy.deepcopy(dict(job_config))
+    method = dict(legacy.get("method") or {})
+    options = dict(method.get("planner_options") or {})
+    if method.get("planner") == "semantic" and options.get("semantics") == PERCEPTION_PLANNER_SEMANTICS["oracle"]:
+        options.pop("semantics")
+        if options:
+            method["planner_options"] = options
+        else:
+            method.pop("planner_options", None)
+    legacy["method"] = method
+    return legacy
+
+
 def resolve_methods(
     names: Sequence[str], *, vlm: Mapping[str, Any] | None = None, overrides: Mapping[str, Any] | None = None
 ) -> dict[str, MethodConfig]:
@@ -177,10 +201,8 @@ def resolve_methods(
     ``overrides`` replaces fields of every method."""
     out: dict[str, MethodConfig] = {}
     for name in names:
-        stem, perception, memory = name, None, None
-        for suffix, pinned in PERCEPTION_SUFFIXES.items():
-            if stem.endswith(suffix):
-                stem, perception = stem[: -len(suffix)], pinned
+        memory = None
+        stem, perception = split_perception_suffix(name)
         for suffix, kind in MEMORY_SUFFIXES.items():
             if stem.endswith(suffix):
                 stem, memory = stem[: -len(suffix)], kind

@@ -189,3 +189,31 @@ def error_row(job: EpisodeJob, error: str, tb: str | None = None, wall_time_s: f
     if wall_time_s is not None:
         row["wall_time_s"] = wall_time_s
     return row
+
+
+def rename_rows(results_path: str | os.PathLike, moves: dict[tuple[str, str], tuple[str, str]]) -> dict[str, int]:
+    """Give the rows of ``(method, config_sha256)`` in ``moves`` their new ``(method, config_sha256)``,
+    rewriting the file atomically under its lock; returns how many rows each new method took. Only
+    rows whose old name *and* fingerprint match move, so a row of another config is never relabelled;
+    a row whose new key is already taken stays where it is."""
+    from imaginenav.core.files import atomic_write_text
+
+    path = Path(results_path)
+    counts: dict[str, int] = {new: 0 for new, _ in moves.values()}
+    if not path.is_file() or not moves:
+        return counts
+    with exclusive_lock(path):
+        rows = read_results(path, repair=True)
+        taken = {(str(r.get("method")), str(r.get("episode_id"))) for r in rows}
+        changed = False
+        for row in rows:
+            move = moves.get((str(row.get("method")), str(row.get("config_sha256"))))
+            if move is None or (move[0], str(row.get("episode_id"))) in taken:
+                continue
+            taken.add((move[0], str(row.get("episode_id"))))
+            row["method"], row["config_sha256"] = move
+            counts[move[0]] += 1
+            changed = True
+        if changed:
+            atomic_write_text(path, "".join(json.dumps(r) + "\n" for r in rows))
+    return counts

@@ -6,9 +6,10 @@ Examples::
     imaginenav perception make-views --dataset data/builtin --split val --views 2000 --out data/perception/val
     imaginenav perception train --train-views data/perception/train --val-views data/perception/val --out-dir outputs/perception
     imaginenav perception make-views --dataset data/builtin --split test --views 2000 --poses path=1 --out data/perception/test
+    imaginenav perception calibrate --dataset data/builtin --split val --episodes 60 --work outputs/perception/calibration
     imaginenav perception evaluate --test-views data/perception/test --checkpoint outputs/perception/perception_seg
 
-Each prints one JSON line last (train and evaluate: their summaries).
+Each prints one JSON line last (train, calibrate and evaluate: their summaries).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import sys
 from typing import Any
 
 from imaginenav.core.flags import add_config_argument, add_dataclass_arguments, dataclass_from_args
+from imaginenav.perception.calibrate import PerceptionCalibrateOptions
 from imaginenav.perception.evaluate import PerceptionEvalOptions
 from imaginenav.perception.trainer import PerceptionTrainConfig
 from imaginenav.perception.views import ViewSetConfig
@@ -57,6 +59,16 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_calibrate(args: argparse.Namespace) -> int:
+    from imaginenav.perception.calibrate import calibrate_detector
+
+    command = (
+        "imaginenav " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:] else "imaginenav perception calibrate"
+    )
+    _print_json(calibrate_detector(dataclass_from_args(PerceptionCalibrateOptions, args), command=command))
+    return 0
+
+
 def add_perception_parser(sub: argparse._SubParsersAction) -> None:
     """The ``perception`` command and its subcommands."""
     perception = sub.add_parser("perception", help="the learned segmentation model: view sets, training, evaluation")
@@ -64,6 +76,12 @@ def add_perception_parser(sub: argparse._SubParsersAction) -> None:
     for name, help_text, options, func in (
         ("make-views", "render views in a split's houses, in resumable shards", ViewSetConfig, _cmd_make_views),
         ("train", "train (resumably) and export the segmentation model", PerceptionTrainConfig, _cmd_train),
+        (
+            "calibrate",
+            "choose the learned detector's thresholds on val episodes and record them in the checkpoint",
+            PerceptionCalibrateOptions,
+            _cmd_calibrate,
+        ),
         ("evaluate", "measure the model and write docs/perception.md (last line: JSON)", PerceptionEvalOptions, _cmd_evaluate),
     ):
         p = psub.add_parser(name, help=help_text, description=help_text)

@@ -82,11 +82,13 @@ class ViewSetConfig:
     """Seed of the poses (each shard's generator is seeded by (seed, shard index))."""
     progress: bool | None = None
     """tqdm progress bar (None: only on a terminal)."""
+    workers: int = 1
+    """Processes rendering shards in parallel (each shard's views are the same whatever the count)."""
 
     def fingerprint(self) -> dict[str, Any]:
-        """The fields that decide the views (not where they go or the bar)."""
+        """The fields that decide the views (not where they go, the bar or the worker count)."""
         data = asdict(self)
-        for key in ("out", "progress", "dataset"):
+        for key in ("out", "progress", "dataset", "workers"):
             data.pop(key)
         return data
 
@@ -146,6 +148,8 @@ def _check_config(config: ViewSetConfig) -> tuple[Path, Path]:
         raise ViewSetError(f"resolution must be >= 16, got {config.resolution}")
     if config.houses is not None and config.houses < 1:
         raise ViewSetError(f"houses must be >= 1 or None, got {config.houses}")
+    if config.workers < 1:
+        raise ViewSetError(f"workers must be >= 1, got {config.workers}")
     parse_pose_mix(config.poses)
     return Path(config.dataset), Path(config.out)
 
@@ -262,6 +266,37 @@ def _shard_path(out: Path, index: int) -> Path:
     return out / f"shard_{index:05d}.npz"
 
 
+_WORKER_CACHE: dict[str, Any] = {}
+"""This process's open house and renderer (kept between the shards of one house)."""
+
+
+def _close_cache(cache: dict[str, Any]) -> None:
+    if cache.get("renderer") is not None:
+        cache["renderer"].close()
+    cache.clear()
+
+
+def _init_worker() -> None:
+    import atexit
+
+    atexit.register(_close_cache, _WORKER_CACHE)
+
+
+def _write_shard(config: ViewSetConfig, dataset: Path, out: Path, task: tuple[int, str, int], cache: dict[str, Any]) -> int:
+    """Render shard ``task`` = (index, scene id, views) and write it atomically; returns its view count."""
+    index, scene_id, count = task
+    arrays = _render_shard(config, dataset, scene_id, index, count, cache)
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, **arrays)  # type: ignore[arg-type]  # numpy's stub types allow_pickle among the kwargs
+    atomic_write_bytes(_shard_path(out, index), buffer.getvalue())
+    return count
+
+
+def _write_shard_job(job: tuple[ViewSetConfig, Path, Path, tuple[int, str, int]]) -> int:
+    config, dataset, out, task = job
+    return _write_shard(config, dataset, out, task, _WORKER_CACHE)
+
+
 def build_view_set(config: ViewSetConfig) -> dict[str, Any]:
     """Render the shards of ``config`` not yet in its folder; returns the folder's manifest."""
     from tqdm.auto import tqdm
@@ -291,27 +326,31 @@ def build_view_set(config: ViewSetConfig) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(manifest_path, json.dumps(manifest, indent=2) + "\n")
     done = sum(n for i, (_, n) in enumerate(plan) if _shard_path(out, i).is_file())
-    cache: dict[str, Any] = {}
-    try:
-        with tqdm(
-            total=config.views,
-            initial=done,
-            desc=f"views {config.split}",
-            unit="view",
-            disable=None if config.progress is None else not config.progress,
-        ) as bar:
-            for i, (house, count) in enumerate(plan):
-                path = _shard_path(out, i)
-                if path.is_file():
-                    continue
-                arrays = _render_shard(config, dataset, scene_ids[house], i, count, cache)
-                buffer = io.BytesIO()
-                np.savez_compressed(buffer, **arrays)  # type: ignore[arg-type]  # numpy's stub types allow_pickle among the kwargs
-                atomic_write_bytes(path, buffer.getvalue())
-                bar.update(count)
-    finally:
-        if cache.get("renderer") is not None:
-            cache["renderer"].close()
+    todo = [(i, scene_ids[house], count) for i, (house, count) in enumerate(plan) if not _shard_path(out, i).is_file()]
+    with tqdm(
+        total=config.views,
+        initial=done,
+        desc=f"views {config.split}",
+        unit="view",
+        disable=None if config.progress is None else not config.progress,
+    ) as bar:
+        if config.workers == 1 or len(todo) <= 1:
+            try:
+                for task in todo:
+                    bar.update(_write_shard(config, dataset, out, task, _WORKER_CACHE))
+            finally:
+                _close_cache(_WORKER_CACHE)
+        else:
+            import multiprocessing
+
+            # Shards come in house order; a chunk of them goes to one worker, so a house loads once
+            # per chunk. Spawned workers: each makes its own GL context.
+            per_house = max(1, len(todo) // max(1, len({t[1] for t in todo})))
+            ctx = multiprocessing.get_context("spawn")
+            with ctx.Pool(min(config.workers, len(todo)), initializer=_init_worker) as pool:
+                jobs = [(config, dataset, out, task) for task in todo]
+                for count in pool.imap_unordered(_write_shard_job, jobs, chunksize=per_house):
+                    bar.update(count)
     log.info("view set %s: %d views in %d shards", out, config.views, len(plan))
     return manifest
 

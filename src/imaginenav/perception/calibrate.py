@@ -1,0 +1,281 @@
+"""The learned detector's thresholds, chosen on val episodes: ``imaginenav perception calibrate``.
+
+The detector says "target found" in a view when the model's largest in-range target blob has at
+least ``min_pixels`` pixels, counting only pixels nearer than ``max_distance``. Both are chosen here,
+on episodes of a **val** split (never test), along real agent trajectories:
+
+1. ``episodes`` val episodes are run with ``method`` (default ``no-imagination-oracle-perception``:
+   the oracle's detector drives, so a trajectory is not cut short by the learned detector's own
+   mistakes) through the evaluation runner (resumable, ``<work>/results.jsonl``); the detector is
+   wrapped in a :class:`~imaginenav.detectors.audit.DetectionAudit` whose probe records, for every
+   view the agent's detector was given, the ground truth's verdict (at least 20 in-range target
+   pixels in one blob) and the model's largest target blob under each candidate depth limit.
+2. Every (``min_pixels``, ``max_distance``) pair of the grid is replayed over those records: per
+   episode the first view where the learned detector would fire is the event "target found", a true
+   positive when the ground truth has the target in that view. Precision is over the episodes where
+   it fires, recall over those where the target was truly seen.
+3. The pair with the highest F1 is chosen (ties: the higher precision, then the larger
+   ``min_pixels``); with ``write`` it is recorded in the checkpoint's JSON (``detector``), where the
+   ``learned`` detector reads its defaults.
+
+The replay holds the trajectory fixed: an agent driven by the learned detector would have turned
+toward its first (possibly false) detection, so the scores are those of the event, not of a run.
+``<out>`` (markdown) has the whole grid; the command's last line is JSON.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from imaginenav.core.errors import InputError
+from imaginenav.core.files import atomic_write_text
+
+__all__ = [
+    "PerceptionCalibrateOptions",
+    "calibrate_detector",
+    "replay_thresholds",
+    "choose_thresholds",
+    "record_episode",
+    "parse_limits",
+]
+
+log = logging.getLogger(__name__)
+
+
+class CalibrationError(InputError, ValueError):
+    """A calibration that cannot run (no val dataset, a test split, an empty grid)."""
+
+
+@dataclass
+class PerceptionCalibrateOptions:
+    """What ``imaginenav perception calibrate`` does."""
+
+    dataset: str | None = None
+    """Dataset folder with a val split (required)."""
+    split: str = "val"
+    """Split of the episodes (test is refused: thresholds are never tuned on test)."""
+    episodes: int = 60
+    """Episodes run (sampled over goal categories and houses)."""
+    method: str = "no-imagination-oracle-perception"
+    """Method whose trajectories are recorded (an oracle-perception one keeps them independent of
+    the learned detector)."""
+    checkpoint: str | None = None
+    """Segmentation checkpoint calibrated (None: the packaged one)."""
+    min_pixels: str = "10,20,40,80,120,200,320"
+    """Candidate min_pixels, comma-separated."""
+    max_distance: str = "none,2.0,3.0,4.0"
+    """Candidate max_distance in metres, comma-separated ('none': the sensor's range)."""
+    work: str | None = None
+    """Folder of the recorded episodes (results.jsonl; resumable) (required)."""
+    workers: int = 2
+    """Episodes run in parallel."""
+    seed: int = 0
+    """Run seed (episode seeds derive from it) and the episode sample's seed."""
+    write: bool = True
+    """Record the chosen thresholds in the checkpoint's JSON (the learned detector's defaults)."""
+    out: str = "docs/perception_calibration.md"
+    """Markdown file written (the grid and the choice)."""
+    progress: bool = True
+    """tqdm progress bar of the episodes."""
+
+
+def parse_limits(text: str) -> list[float | None]:
+    """``"none,2.5,4"`` -> ``[None, 2.5, 4.0]`` (positive distances; 'none' is the sensor's range)."""
+    out: list[float | None] = []
+    for part in (p.strip().lower() for p in str(text).split(",") if p.strip()):
+        if part == "none":
+            out.append(None)
+            continue
+        try:
+            value = float(part)
+        except ValueError:
+            raise CalibrationError(f"max_distance candidate {part!r} is neither a number nor 'none'") from None
+        if not value > 0 or not math.isfinite(value):
+            raise CalibrationError(f"max_distance candidate {part!r} must be a positive number")
+        out.append(value)
+    if not out:
+        raise CalibrationError("no max_distance candidate given")
+    return out
+
+
+def _parse_pixels(text: str) -> list[int]:
+    try:
+        values = [int(p) for p in str(text).split(",") if p.strip()]
+    except ValueError:
+        raise CalibrationError(f"min_pixels candidates must be integers, got {text!r}") from None
+    if not values or min(values) < 1:
+        raise CalibrationError(f"min_pixels candidates must be integers >= 1, got {text!r}")
+    return values
+
+
+def record_episode(job: Any) -> dict[str, Any]:
+    """Runner function: one episode with an audited, probed detector; the row holds its view records
+    (``views``: ``[call, view, truth_pixels, fired, blob per depth limit...]``)."""
+    from imaginenav.compose.episode import agent_records
+    from imaginenav.compose.episode import run_episode as run_config_episode
+    from imaginenav.detectors.audit import DetectionAudit, LearnedBlobProbe
+    from imaginenav.eval.episode import _env_for, audit_detector, outcome_fields
+    from imaginenav.eval.methods import JobConfig
+    from imaginenav.perception.segmenter import shared_segmenter
+
+    config = dict(job.config)
+    probe_config = config.pop("calibration")
+    limits = [None if d is None else float(d) for d in probe_config["max_distances"]]
+    probe = LearnedBlobProbe(shared_segmenter(probe_config["checkpoint"]), limits)
+    run_config = JobConfig.from_dict(config).run_config(split=job.split, seed=job.seed)
+    run = run_config_episode(
+        run_config, make_env=_env_for, episode_id=job.episode_id, prepare_agent=lambda a, e: audit_detector(a, e, probe=probe)
+    )
+    audit = getattr(run.agent, "detector", None)
+    if not isinstance(audit, DetectionAudit):
+        raise CalibrationError(f"method of job {job.method!r} has no detector to calibrate against")
+    _, events = agent_records(run.agent)
+    row = dict(run.metrics)
+    row.update(outcome_fields(run.env, run.agent, run.metrics, events, max_steps=run.env.max_steps))
+    row["views"] = [[r.call, r.view, r.truth_pixels, int(r.fired), *r.learned_blobs] for r in audit.records]
+    return row
+
+
+def replay_thresholds(rows: list[dict[str, Any]], min_pixels: list[int], limits: list[float | None]) -> list[dict[str, Any]]:
+    """Per (min_pixels, max_distance): the first-detection event's precision, recall and F1 over
+    ``rows`` (each with its ``views`` records), and how many episodes fired and were truly seen."""
+    from imaginenav.detectors.audit import GROUND_TRUTH_MIN_PIXELS
+
+    grid = []
+    for k, limit in enumerate(limits):
+        for pixels in min_pixels:
+            fired = true_first = seen = 0
+            for row in rows:
+                views = row["views"]
+                seen += any(v[2] >= GROUND_TRUTH_MIN_PIXELS for v in views)
+                first_call = next((v[0] for v in views if v[4 + k] >= pixels), None)
+                if first_call is None:
+                    continue
+                fired += 1
+                at_first = [v for v in views if v[0] == first_call and v[4 + k] >= pixels]
+                true_first += any(v[2] >= GROUND_TRUTH_MIN_PIXELS for v in at_first)
+            precision = true_first / fired if fired else None
+            recall = true_first / seen if seen else None
+            f1 = 2 * precision * recall / (precision + recall) if precision and recall else 0.0
+            grid.append(
+                {
+                    "min_pixels": pixels,
+                    "max_distance": limit,
+                    "precision": precision,
+                    "recall": recall,
+                    "f1": f1,
+                    "fired": fired,
+                    "truly_seen": seen,
+                    "true_first": true_first,
+                }
+            )
+    return grid
+
+
+def choose_thresholds(grid: list[dict[str, Any]]) -> dict[str, Any]:
+    """The grid entry with the highest F1 (ties: higher precision, then larger min_pixels)."""
+    if not grid:
+        raise CalibrationError("empty threshold grid")
+    return max(grid, key=lambda g: (g["f1"], g["precision"] or 0.0, g["min_pixels"]))
+
+
+def _markdown(result: dict[str, Any], grid: list[dict[str, Any]], command: str) -> str:
+    def pct(v: float | None) -> str:
+        return "—" if v is None else f"{100 * v:.1f}"
+
+    chosen = result["chosen"]
+    lines = [
+        "# The learned detector's thresholds, chosen on val episodes",
+        "",
+        f"Made by `{command}` (do not edit by hand): {result['episodes']} episodes of the `{result['split']}` split of",
+        f"`{result['dataset']}`, driven by `{result['method']}`; every view its detector was given was replayed",
+        "through the learned model under each pair of thresholds (the module docstring of",
+        "`imaginenav.perception.calibrate` says how). The event scored is the episode's first",
+        '"target found": true when the ground truth has at least 20 in-range target pixels in that view.',
+        "",
+        f"Chosen (highest F1): **min_pixels {chosen['min_pixels']}, max_distance "
+        f"{'the sensor range' if chosen['max_distance'] is None else str(chosen['max_distance']) + ' m'}** — precision "
+        f"{pct(chosen['precision'])} %, recall {pct(chosen['recall'])} % ({chosen['true_first']} true first detections, "
+        f"{chosen['fired']} episodes fired, {chosen['truly_seen']} with the target truly seen).",
+        "",
+        f"Checkpoint: `{result['checkpoint']}`{' (thresholds written to its JSON)' if result['written'] else ''}.",
+        "",
+        "| min_pixels | max_distance (m) | precision (%) | recall (%) | F1 | fired | truly seen |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for g in grid:
+        limit = "sensor range" if g["max_distance"] is None else f"{g['max_distance']:g}"
+        lines.append(
+            f"| {g['min_pixels']} | {limit} | {pct(g['precision'])} | {pct(g['recall'])} | {g['f1']:.3f} | {g['fired']} | {g['truly_seen']} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def calibrate_detector(options: PerceptionCalibrateOptions, command: str = "imaginenav perception calibrate") -> dict[str, Any]:
+    """Record the episodes (resuming), replay the grid, choose, write; returns the result."""
+    from imaginenav.eval.jobs import build_jobs
+    from imaginenav.eval.methods import JobConfig, resolve_methods
+    from imaginenav.eval.runner import run_jobs
+    from imaginenav.eval.sampling import episode_keys, sample_episodes
+    from imaginenav.perception.checkpoint import checkpoint_paths, default_checkpoint_path, read_checkpoint_config
+    from imaginenav.world.episode_io import read_dataset
+
+    if not options.dataset or not options.work:
+        raise CalibrationError("perception calibrate needs --dataset FOLDER (with a val split) and --work FOLDER")
+    if options.split == "test":
+        raise CalibrationError("thresholds are never tuned on test: calibrate on a val split")
+    pixels, limits = _parse_pixels(options.min_pixels), parse_limits(options.max_distance)
+    weights, config_path = checkpoint_paths(options.checkpoint or default_checkpoint_path())
+    read_checkpoint_config(weights)  # a clear error before any episode when it is missing
+    ids = sample_episodes(episode_keys(read_dataset(options.dataset, options.split).episodes), options.episodes, options.seed)
+    method = resolve_methods([options.method])[options.method]
+    job_config = JobConfig(method=method, dataset_root=str(options.dataset)).to_dict()
+    job_config["calibration"] = {"checkpoint": str(weights), "max_distances": limits}
+    jobs = build_jobs({options.method: job_config}, ids, split=options.split, run_seed=options.seed)
+    work = Path(options.work)
+    rows = run_jobs(
+        jobs, "imaginenav.perception.calibrate:record_episode", work / "results.jsonl", workers=options.workers,
+        progress=options.progress,
+    )  # fmt: skip
+    ok = [r for r in rows if r.get("status", "ok") == "ok" and "views" in r]
+    if len(ok) < len(rows):
+        log.warning("%d of %d calibration episodes failed; calibrating on the rest", len(rows) - len(ok), len(rows))
+    if not ok:
+        raise CalibrationError(f"no calibration episode finished (see {work / 'results.jsonl'})")
+    grid = replay_thresholds(ok, pixels, limits)
+    chosen = choose_thresholds(grid)
+    result: dict[str, Any] = {
+        "dataset": str(options.dataset),
+        "split": options.split,
+        "method": options.method,
+        "episodes": len(ok),
+        "checkpoint": str(weights),
+        "chosen": chosen,
+        "written": False,
+    }
+    if options.write:
+        data = json.loads(config_path.read_text()) if config_path.is_file() else read_checkpoint_config(weights)
+        data["detector"] = {
+            "min_pixels": int(chosen["min_pixels"]),
+            "max_distance": chosen["max_distance"],
+            "calibrated_on": {
+                "dataset": Path(options.dataset).name,
+                "split": options.split,
+                "episodes": len(ok),
+                "method": options.method,
+            },
+            "precision": chosen["precision"],
+            "recall": chosen["recall"],
+        }
+        atomic_write_text(config_path, json.dumps(data, indent=2, sort_keys=True) + "\n")
+        result["written"] = True
+    out = Path(options.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out, _markdown(result, grid, command))
+    result["report"] = str(out)
+    return result
