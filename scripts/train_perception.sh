@@ -1,25 +1,36 @@
 #!/usr/bin/env bash
 # Reproduces the shipped segmentation model (src/imaginenav/checkpoints/perception_seg.safetensors)
-# from a dataset folder made by `imaginenav world make` with train, val and test splits:
+# from a dataset folder with train and val splits (DATASET) and the benchmark's test houses
+# (TEST_DATASET, made by `imaginenav eval --benchmark standard` or `world make` with its settings):
 #
+#   0. houses (when DATASET has no train / val split yet): TRAIN_HOUSES and VAL_HOUSES, world seed
+#      SEED, so the train and val houses are disjoint from each other and from the test houses
 #   1. view sets: TRAIN_VIEWS views in the train houses (paths, random tilted poses, close-ups, far
 #      views), VAL_VIEWS in the val houses (the same mix: the epoch is selected on them), TEST_VIEWS
 #      in the test houses along shortest paths at camera height (the evaluation's fixed set)
 #   2. training (LR-ASPP on MobileNetV3 from scratch, selected on val mIoU over the goal categories)
 #   3. the fp16 export copied into the package (INSTALL=1)
-#   4. evaluation: docs/perception.md, last line JSON (test mIoU, imagined views, ms per view)
+#   4. the detector's thresholds chosen on CALIBRATION_EPISODES val episodes and written into the
+#      checkpoint's JSON: docs/perception_calibration.md
+#   5. evaluation on the test houses: docs/perception.md, last line JSON (test mIoU, imagined views,
+#      ms per view)
 #
 # Every step resumes: view sets render only the shards not yet written, training continues after
-# its last epoch checkpoint, so running the script again after an interruption continues.
-# A smoke run:
+# its last epoch checkpoint, calibration episodes already recorded are kept, so running the script
+# again after an interruption continues. A smoke run:
 #
-#   DATASET=data/builtin TRAIN_VIEWS=400 VAL_VIEWS=100 TEST_VIEWS=100 EPOCHS=2 INSTALL=0 \
-#     WORK=/tmp/perception_smoke scripts/train_perception.sh
+#   DATASET=/tmp/perception_smoke/world TRAIN_HOUSES=2 VAL_HOUSES=1 TEST_DATASET=/tmp/perception_smoke/world \
+#     TEST_SPLIT=val TRAIN_VIEWS=400 VAL_VIEWS=100 TEST_VIEWS=100 EPOCHS=2 CALIBRATION_EPISODES=2 INSTALL=0 \
+#     WORK=/tmp/perception_smoke REPORT=/tmp/perception_smoke/perception.md scripts/train_perception.sh
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/setup_env.sh"   # cd to the repository root, .venv ready
 
-DATASET="${DATASET:-data/builtin}"            # made by `imaginenav world make` (train, val, test splits)
-WORK="${WORK:-data/perception}"               # view sets and the training folder
+DATASET="${DATASET:-data/perception/world}"   # train and val splits (made here when missing)
+TRAIN_HOUSES="${TRAIN_HOUSES:-40}"
+VAL_HOUSES="${VAL_HOUSES:-10}"
+TEST_DATASET="${TEST_DATASET:-data/benchmark}" # the standard protocol's test houses
+TEST_SPLIT="${TEST_SPLIT:-test}"
+WORK="${WORK:-data/perception}"               # view sets, the training folder, calibration episodes
 TRAIN_VIEWS="${TRAIN_VIEWS:-20000}"
 VAL_VIEWS="${VAL_VIEWS:-2000}"
 TEST_VIEWS="${TEST_VIEWS:-2000}"
@@ -34,8 +45,11 @@ THREADS="${THREADS:-2}"
 DEVICE="${DEVICE:-cpu}"
 MAX_MINUTES="${MAX_MINUTES:-}"                # stop (resumably) after the epoch past this many minutes
 SEED="${SEED:-0}"
+VIEW_WORKERS="${VIEW_WORKERS:-2}"             # processes rendering view-set shards
+CALIBRATION_EPISODES="${CALIBRATION_EPISODES:-60}"
 INSTALL="${INSTALL:-1}"                       # 1: copy the model into the package
 REPORT="${REPORT:-docs/perception.md}"
+CALIBRATION_REPORT="${CALIBRATION_REPORT:-$(dirname "$REPORT")/perception_calibration.md}"
 
 IMAGINENAV=".venv/bin/imaginenav"
 RUN="$WORK/run"
@@ -44,13 +58,22 @@ export LP_NUM_THREADS="${LP_NUM_THREADS:-1}" OMP_NUM_THREADS="$THREADS"
 
 step() { echo "[perception $(date +%H:%M:%S)] $*" >&2; }
 
+for split in train val; do
+  houses=$TRAIN_HOUSES; [ "$split" = val ] && houses=$VAL_HOUSES
+  if [ ! -f "$DATASET/$split/manifest.json" ]; then
+    step "houses: $split ($houses) in $DATASET"
+    episodes=(--episodes-per-house 4); [ "$split" = val ] && episodes=(--episodes-per-category 2)
+    "$IMAGINENAV" world make --split "$split" --houses "$houses" "${episodes[@]}" --seed "$SEED" --out "$DATASET" --overwrite
+  fi
+done
+
 step "view sets in $WORK"
 "$IMAGINENAV" perception make-views --dataset "$DATASET" --split train --views "$TRAIN_VIEWS" \
-  --resolution "$RESOLUTION" --seed "$SEED" --out "$WORK/views_train"
+  --resolution "$RESOLUTION" --seed "$SEED" --workers "$VIEW_WORKERS" --out "$WORK/views_train"
 "$IMAGINENAV" perception make-views --dataset "$DATASET" --split val --views "$VAL_VIEWS" \
-  --resolution "$RESOLUTION" --seed "$SEED" --out "$WORK/views_val"
-"$IMAGINENAV" perception make-views --dataset "$DATASET" --split test --views "$TEST_VIEWS" --poses path=1 \
-  --resolution "$RESOLUTION" --seed "$SEED" --out "$WORK/views_test"
+  --resolution "$RESOLUTION" --seed "$SEED" --workers "$VIEW_WORKERS" --out "$WORK/views_val"
+"$IMAGINENAV" perception make-views --dataset "$TEST_DATASET" --split "$TEST_SPLIT" --views "$TEST_VIEWS" --poses path=1 \
+  --resolution "$RESOLUTION" --seed "$SEED" --workers "$VIEW_WORKERS" --out "$WORK/views_test"
 
 step "training $ARCH for $EPOCHS epochs in $RUN"
 depth_flag="--no-use-depth"; [ "$USE_DEPTH" = 1 ] && depth_flag="--use-depth"
@@ -72,6 +95,10 @@ if [ "$INSTALL" = 1 ]; then
   step "installed $SHIPPED.safetensors"
 fi
 
+step "detector thresholds on $CALIBRATION_EPISODES val episodes -> $CALIBRATION_REPORT"
+"$IMAGINENAV" perception calibrate --checkpoint "$MODEL" --dataset "$DATASET" --split val \
+  --episodes "$CALIBRATION_EPISODES" --work "$WORK/calibration" --seed "$SEED" --out "$CALIBRATION_REPORT"
+
 step "evaluation -> $REPORT"
-"$IMAGINENAV" perception evaluate --checkpoint "$MODEL" --test-views "$WORK/views_test" --dataset "$DATASET" \
-  --split test --imagined "$IMAGINED" --seed "$SEED" --out "$REPORT"
+"$IMAGINENAV" perception evaluate --checkpoint "$MODEL" --test-views "$WORK/views_test" --dataset "$TEST_DATASET" \
+  --split "$TEST_SPLIT" --imagined "$IMAGINED" --seed "$SEED" --out "$REPORT"

@@ -72,3 +72,31 @@ def test_evaluate_writes_the_report_and_prints_json_last(timed, tiny_net, tmp_pa
     assert 0.0 <= result["miou_test"] <= 1.0 and result["ms_per_view"]["batch1_threads1"] > 0
     text = (tmp_path / "perception.md").read_text()
     assert "miou_test" in text and "| chair | yes |" in text and "closed-set" in text
+
+
+def test_evaluate_reports_detection_along_trajectories(tiny_net, tmp_path, capsys, monkeypatch) -> None:
+    from imaginenav.perception import evaluate
+    from imaginenav.perception.checkpoint import save_segmentation_checkpoint
+
+    monkeypatch.setattr(evaluate, "time_segmenter", lambda segmenter, batch, threads, repeats=30: 1.0)
+    write_synthetic_view_set(tmp_path / "test", views=2)
+    save_segmentation_checkpoint(tiny_net, tmp_path / "seg")
+    head = {"episode_id": "1", "split": "test", "status": "ok"}
+    rows = [
+        {**head, "method": "a", "detection_fired": True, "first_detection_true": False, "target_truly_seen": True,
+         "failure_kind": "stop_away"},
+        {**head, "episode_id": "2", "method": "a", "detection_fired": True, "first_detection_true": True,
+         "target_truly_seen": True, "failure_kind": "success"},
+        {**head, "method": "old", "failure_kind": "success"},  # no audit: left out
+    ]  # fmt: skip
+    (tmp_path / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    argv = ["perception", "evaluate", "--test-views", str(tmp_path / "test"), "--checkpoint", str(tmp_path / "seg"),
+            "--imagined", "0", "--trajectories", str(tmp_path / "results.jsonl"), "--out", str(tmp_path / "p.md")]  # fmt: skip
+    assert main(argv) == 0
+    result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    (scores,) = result["trajectory_detection"]
+    assert scores["method"] == "a" and scores["DetP"] == 50.0 and scores["DetR"] == 50.0 and scores["FalseStops"] == 50.0
+    assert "| a | 50.0 [" in (tmp_path / "p.md").read_text()
+    (tmp_path / "old.jsonl").write_text(json.dumps(rows[2]) + "\n")
+    assert main([*argv[:-4], "--trajectories", str(tmp_path / "old.jsonl"), "--out", str(tmp_path / "q.md")]) == 2
+    assert "detection audit" in _one_line_error(capsys)

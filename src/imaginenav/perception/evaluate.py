@@ -11,8 +11,11 @@
 * ``ms_per_view``: the model on views of the agent's size (256², resized to its input), batch 1 on
   1 thread (an eval worker) and batch 6 (a panorama) on 2 threads.
 
-Along agent trajectories (the first "target found" of an episode against the ground truth, false
-stops) is not measured here yet: it needs episodes run with the ``learned`` detector (issue 13).
+Along agent trajectories (``trajectories``: the ``results.jsonl`` of an evaluation on test episodes,
+whose rows carry the detection audit of :mod:`imaginenav.detectors.audit`), per method: the
+precision and recall of the episode's first "target found" (true when the ground-truth target
+covers at least 20 in-range pixels of that view) and false stops per 100 episodes
+(:func:`imaginenav.eval.aggregate.detection_scores`).
 """
 
 from __future__ import annotations
@@ -61,6 +64,9 @@ class PerceptionEvalOptions:
     """Seed of the imagined views' poses."""
     timing_repeats: int = 30
     """Timed forwards per setting for ms_per_view (after 3 warm-up ones)."""
+    trajectories: str | None = None
+    """results.jsonl of an ``imaginenav eval`` on test episodes: its rows' detection audit gives the
+    per-episode figures (None: not reported)."""
     out: str = "docs/perception.md"
     """Markdown file written."""
     progress: bool | None = None
@@ -200,16 +206,49 @@ def _markdown(result: dict[str, Any], class_names: list[str], goal: list[str], c
         lines.append(
             f"| {name} | {'yes' if name in goal else ''} | {_fmt(s['iou'])} | {_fmt(s['precision'])} | {_fmt(s['recall'])} | {s['pixels']} |"
         )
+    lines += ["", "## Along agent trajectories (test episodes)", ""]
+    scores = result.get("trajectory_detection")
+    if not scores:
+        lines += ["Not measured: pass `--trajectories RESULTS.jsonl` of an evaluation on test episodes.", ""]
+        return "\n".join(lines)
     lines += [
+        f'From `{result["trajectories"]}`. Per episode, the first "target found" of the run\'s detector is a true',
+        "positive when the ground-truth target covers at least 20 in-range pixels of that view (one blob, the",
+        "oracle's rule); precision is over the episodes where the detector fired, recall over those where the",
+        "target was truly seen; a false stop is a STOP called away from every view point. Intervals: 95 %",
+        "bootstrap over episodes.",
         "",
-        "## Not measured yet",
-        "",
-        'Detection along agent trajectories (per episode: the first "target found" a true positive when',
-        "the ground-truth target covers at least 20 in-range pixels of that view; precision, recall;",
-        "false stops per 100 episodes) needs episodes run with the `learned` detector.",
-        "",
+        "| method | precision (%) | recall (%) | false stops / 100 episodes | fired | truly seen | episodes |",
+        "|---|---|---|---|---|---|---|",
     ]
+
+    def cell(row: dict[str, Any], key: str) -> str:
+        if row.get(key) is None:
+            return "—"
+        return f"{row[key]:.1f} [{row[key + '_lo']:.1f}, {row[key + '_hi']:.1f}]"
+
+    for row in scores:
+        lines.append(
+            f"| {row['method']} | {cell(row, 'DetP')} | {cell(row, 'DetR')} | {cell(row, 'FalseStops')} | "
+            f"{row['Fired']} | {row['TrulySeen']} | {row['N']} |"
+        )
+    lines.append("")
     return "\n".join(lines)
+
+
+def _trajectory_scores(path: str) -> dict[str, Any]:
+    """Detection along trajectories per method of a results file (rows with a detection audit only)."""
+    from imaginenav.eval.aggregate import detection_scores
+    from imaginenav.eval.results import load_results
+
+    if not Path(path).is_file():
+        raise PerceptionEvalError(f"--trajectories {path}: no such results file")
+    rows = [r for r in load_results(path) if r.get("detection_fired") is not None]
+    if not rows:
+        raise PerceptionEvalError(f"--trajectories {path}: no row carries a detection audit (rows of an older evaluation?)")
+    if any(r.get("split") in ("train", "val") for r in rows):
+        log.warning("--trajectories %s holds rows of a train or val split: these figures are not test figures", path)
+    return {"trajectories": str(path), "trajectory_detection": detection_scores(rows)}
 
 
 def evaluate_perception(options: PerceptionEvalOptions, command: str = "imaginenav perception evaluate") -> dict[str, Any]:
@@ -269,6 +308,8 @@ def evaluate_perception(options: PerceptionEvalOptions, command: str = "imaginen
         "batch1_threads1": time_segmenter(segmenter, 1, 1, options.timing_repeats),
         "batch6_threads2": time_segmenter(segmenter, 6, 2, options.timing_repeats),
     }
+    if options.trajectories:
+        result.update(_trajectory_scores(options.trajectories))
     result["loadavg"] = " ".join(Path("/proc/loadavg").read_text().split()[:3]) if Path("/proc/loadavg").is_file() else None
     weights, _ = checkpoint_paths(checkpoint)
     result["checkpoint"] = str(weights)
