@@ -208,7 +208,8 @@ def _run_agent(args: argparse.Namespace) -> tuple[Any, list[tuple[float, float]]
     from imaginenav.ros.convert import stamp_seconds
     from imaginenav.ros.options import RosAgentOptions
 
-    run = RunOptions(proposer="uniform", synthesizer="warp", panorama="turn", max_steps=args.max_steps)
+    # The oracle's perception, as when the figures in docs/robot.md were measured.
+    run = RunOptions(proposer="uniform", synthesizer="warp", panorama="turn", perception="oracle", max_steps=args.max_steps)
     agent = RosAgentNode(run, RosAgentOptions(category_topic="camera/category", write_run_folder=False), use_sim_time=True)
     transport: list[tuple[float, float]] = []
     lock = threading.Lock()

@@ -119,3 +119,10 @@ def test_thresholds_default_to_the_checkpoints_calibration() -> None:
     assert (plain.min_pixels, plain.max_distance) == (20, None)
     with pytest.raises(ValueError, match="calibrated"):
         LearnedDetector(segmenter=FakeSegmenter([chair]), max_distance="far")
+    # Calibrated at 30x40 (a quarter of these 60x80 views): 50 px there is 200 px here.
+    quarter = FakeSegmenter([chair, chair])
+    quarter.config = {"detector": {"min_pixels": 50, "max_distance": None, "resolution": [40, 30]}}
+    scaled = LearnedDetector(segmenter=quarter)
+    assert len(scaled.detect("chair", [view(depth)])) == 1  # 200 px >= 200
+    chair[10, 30] = 0
+    assert scaled.detect("chair", [view(depth)]) == []  # 199 px < 200

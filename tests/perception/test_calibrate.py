@@ -53,3 +53,38 @@ def test_test_split_is_refused(tmp_path) -> None:
 
     with pytest.raises(CalibrationError, match="never tuned on test"):
         calibrate_detector(PerceptionCalibrateOptions(dataset=str(tmp_path), split="test", work=str(tmp_path / "w")))
+
+
+@pytest.mark.gl
+def test_calibrate_records_episodes_chooses_and_writes_the_checkpoint(builtin_dataset, tmp_path) -> None:
+    """End to end on two val episodes at 32² with an untrained model: episodes recorded through the
+    runner (resumable), the grid replayed, the choice written into the checkpoint's JSON."""
+    import json
+
+    import torch
+
+    from imaginenav.detectors.learned import LearnedDetector
+    from imaginenav.perception.calibrate import PerceptionCalibrateOptions, calibrate_detector
+    from imaginenav.perception.checkpoint import save_segmentation_checkpoint
+    from imaginenav.perception.model import SegmentationNet
+    from imaginenav.perception.segmenter import Segmenter
+    from imaginenav.perception.trainer import class_names_of
+    from imaginenav.world.categories import CATEGORIES
+
+    torch.manual_seed(0)
+    save_segmentation_checkpoint(SegmentationNet(class_names_of(dict(CATEGORIES)), input_size=32), tmp_path / "seg")
+    options = PerceptionCalibrateOptions(
+        dataset=str(builtin_dataset), episodes=2, checkpoint=str(tmp_path / "seg"), resolution=32, min_pixels="1,20",
+        max_distance="none,2.0", work=str(tmp_path / "work"), workers=1, progress=False, out=str(tmp_path / "cal.md"),
+    )  # fmt: skip
+    result = calibrate_detector(options)
+    assert result["episodes"] == 2 and result["written"]
+    rows = [json.loads(line) for line in (tmp_path / "work" / "results.jsonl").read_text().splitlines()]
+    assert len(rows) == 2 and all(len(r["views"]) > 0 and len(r["views"][0]) == 6 for r in rows)
+    recorded = json.loads((tmp_path / "seg.json").read_text())["detector"]
+    assert recorded["min_pixels"] == result["chosen"]["min_pixels"] and recorded["resolution"] == [32, 32]
+    detector = LearnedDetector(segmenter=Segmenter.from_checkpoint(tmp_path / "seg"))
+    assert detector.min_pixels == recorded["min_pixels"] and detector.max_distance == recorded["max_distance"]
+    assert "| min_pixels |" in (tmp_path / "cal.md").read_text()
+    # Run again: nothing is run twice (the runner resumes), the same choice.
+    assert calibrate_detector(options)["chosen"] == result["chosen"]

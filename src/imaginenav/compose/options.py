@@ -18,6 +18,7 @@ from imaginenav.compose.config import ComponentSpec, RunConfig, imaginenav_confi
 from imaginenav.compose.registry import AGENT_COMPONENTS, AGENTS, COMPONENT_KINDS, ENVS, component_kind
 from imaginenav.core.errors import InputError, OptionError
 from imaginenav.core.flags import add_dataclass_arguments, dataclass_from_args
+from imaginenav.core.perception import PERCEPTION_DETECTOR, PERCEPTION_PLANNER_SEMANTICS
 
 __all__ = [
     "RunOptions",
@@ -56,6 +57,11 @@ class RunOptions:
     """Point-goal controller by name (listed below), or package.module:Class."""
     panorama: Literal["rig", "turn"] = "rig"
     """Six-camera rig, or one camera turning."""
+    perception: Literal["learned", "oracle"] | None = None
+    """Where the target is seen: learned (the segmentation model on the observed and the imagined
+    views; the default when not given) or oracle (the ground-truth labels: an oracle row, never the
+    default). It replaces the default detector (learned | semantic) and sets the semantic planner's
+    semantics (learned | labels) unless --planner-opt semantics=... is given."""
     memory: Literal["none", "revisit", "keyframes"] | None = None
     """The ImagineNav agent's memory: none (the paper's), revisit (recent cycle starts; the default
     when not given) or keyframes (the place memory with backtracking, and the check before stopping);
@@ -85,13 +91,19 @@ class RunOptions:
         return kind in AGENT_COMPONENTS.get(self.agent, tuple(k.name for k in COMPONENT_KINDS))
 
     def component_name(self, kind: str) -> str:
-        """The name chosen for component kind ``kind``."""
+        """The name chosen for component kind ``kind`` (``--perception`` replaces the default detector)."""
         name: str = getattr(self, component_kind(kind).name)
+        if kind == "detector" and self.perception is not None and name == component_kind("detector").default:
+            name = PERCEPTION_DETECTOR[self.perception]
         return name
 
     def options_of(self, kind: str) -> dict[str, Any]:
-        """The options given for component kind ``kind``."""
-        return dict(self.component_options.get(kind, {}))
+        """The options given for component kind ``kind`` (with ``--perception``, the semantic
+        planner's ``semantics`` where not given)."""
+        options = dict(self.component_options.get(kind, {}))
+        if kind == "planner" and self.perception is not None and self.component_name("planner") == "semantic":
+            options.setdefault("semantics", PERCEPTION_PLANNER_SEMANTICS[self.perception])
+        return options
 
     def vlm_client_options(self) -> dict[str, Any]:
         """The ``--vlm-*`` flags given, as VLM client options."""

@@ -270,6 +270,11 @@ def _methods(
                 f"{', '.join(refused)}: {which} names each method's agent and components; leave {', '.join(refused)} "
                 f"out, or leave {which} out to evaluate the one method the component flags make"
             )
+        if "perception" in fields:
+            raise UnusedFlagError(
+                f"--perception: {'--methods' if options.methods else '--table'} names each method's perception: "
+                "<method>-learned-perception or <method>-oracle-perception (a plain name is the default, learned)"
+            )
         names = _method_names(run, options)
         methods = resolve_methods(names, vlm=vlm)
         if run.memory is not None:

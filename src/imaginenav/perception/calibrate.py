@@ -66,6 +66,9 @@ class PerceptionCalibrateOptions:
     the learned detector)."""
     checkpoint: str | None = None
     """Segmentation checkpoint calibrated (None: the packaged one)."""
+    resolution: int = 128
+    """Image width and height of the episodes, pixels (the standard protocol's 128); the learned
+    detector scales the chosen min_pixels to other image sizes by their pixel count."""
     min_pixels: str = "10,20,40,80,120,200,320"
     """Candidate min_pixels, comma-separated."""
     max_distance: str = "none,2.0,3.0,4.0"
@@ -193,7 +196,7 @@ def _markdown(result: dict[str, Any], grid: list[dict[str, Any]], command: str) 
         "# The learned detector's thresholds, chosen on val episodes",
         "",
         f"Made by `{command}` (do not edit by hand): {result['episodes']} episodes of the `{result['split']}` split of",
-        f"`{result['dataset']}`, driven by `{result['method']}`; every view its detector was given was replayed",
+        f"`{result['dataset']}` at {result['resolution']}² pixels, driven by `{result['method']}`; every view its detector was given was replayed",
         "through the learned model under each pair of thresholds (the module docstring of",
         "`imaginenav.perception.calibrate` says how). The event scored is the episode's first",
         '"target found": true when the ground truth has at least 20 in-range target pixels in that view.',
@@ -234,7 +237,8 @@ def calibrate_detector(options: PerceptionCalibrateOptions, command: str = "imag
     read_checkpoint_config(weights)  # a clear error before any episode when it is missing
     ids = sample_episodes(episode_keys(read_dataset(options.dataset, options.split).episodes), options.episodes, options.seed)
     method = resolve_methods([options.method])[options.method]
-    job_config = JobConfig(method=method, dataset_root=str(options.dataset)).to_dict()
+    resolution = (int(options.resolution), int(options.resolution))
+    job_config = JobConfig(method=method, dataset_root=str(options.dataset), resolution=resolution).to_dict()
     job_config["calibration"] = {"checkpoint": str(weights), "max_distances": limits}
     jobs = build_jobs({options.method: job_config}, ids, split=options.split, run_seed=options.seed)
     work = Path(options.work)
@@ -255,6 +259,7 @@ def calibrate_detector(options: PerceptionCalibrateOptions, command: str = "imag
         "method": options.method,
         "episodes": len(ok),
         "checkpoint": str(weights),
+        "resolution": resolution[0],
         "chosen": chosen,
         "written": False,
     }
@@ -263,6 +268,7 @@ def calibrate_detector(options: PerceptionCalibrateOptions, command: str = "imag
         data["detector"] = {
             "min_pixels": int(chosen["min_pixels"]),
             "max_distance": chosen["max_distance"],
+            "resolution": list(resolution),
             "calibrated_on": {
                 "dataset": Path(options.dataset).name,
                 "split": options.split,
