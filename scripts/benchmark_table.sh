@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # The README's evaluation table: the standard protocol (200 test episodes over 50 test houses,
 # `imaginenav eval --benchmark standard`) for random, FBE and the five rows of the paper's table 2,
-# with the paired comparisons that decide between rows. Resumable: the same command again skips the
+# each with the learned perception (the plain names: the segmentation model reads the observed and
+# the imagined views) and with the oracle's (`-oracle-perception`: ground-truth labels), with the
+# paired comparisons that decide between rows. Resumable: the same command again skips the
 # episodes already in $OUT/results.jsonl (methods run one after another, so rows finish in order);
 # after each method the results and tables are copied to docs/eval/standard/, so a run cut short
 # keeps what it finished, and a fresh clone (no $OUT yet) resumes from the rows committed there.
@@ -14,9 +16,16 @@ source "$(dirname "${BASH_SOURCE[0]}")/setup_env.sh"   # cd to the repository ro
 OUT="${OUT:-outputs/benchmark_standard}"
 DOCS="${DOCS:-docs/eval/standard}"
 WORKERS="${WORKERS:-2}"
-METHODS="${METHODS:-random,fbe,no-imagination,uniform-oracle,imaginenav-oracle,uniform-warp,imaginenav,uniform-warp-no-pullback,imaginenav-no-pullback}"
-# imagination vs none, Where2Imagine vs uniform (warp and oracle), oracle vs warp, the baseline
-PAIRS="imaginenav:no-imagination,uniform-oracle:uniform-warp,uniform-oracle:no-imagination,uniform-warp:no-imagination,uniform-warp-no-pullback:no-imagination,imaginenav:uniform-warp,uniform-warp:uniform-warp-no-pullback,imaginenav:imaginenav-no-pullback,imaginenav-oracle:uniform-oracle,imaginenav-oracle:imaginenav,imaginenav:fbe,fbe:uniform-warp,fbe:no-imagination,no-imagination:random,fbe:random"
+O="-oracle-perception"
+ORACLE_ROWS="random,fbe$O,no-imagination$O,uniform-oracle$O,imaginenav-oracle$O,uniform-warp$O,imaginenav$O,uniform-warp-no-pullback$O,imaginenav-no-pullback$O"
+LEARNED_ROWS="imaginenav,no-imagination,uniform-warp,imaginenav-oracle,uniform-oracle,fbe"
+METHODS="${METHODS:-$ORACLE_ROWS,$LEARNED_ROWS}"
+# Oracle perception: imagination vs none, Where2Imagine vs uniform (warp and oracle), oracle vs warp,
+# the baseline, the pull-back ablations.
+ORACLE_PAIRS="imaginenav$O:no-imagination$O,uniform-oracle$O:uniform-warp$O,uniform-oracle$O:no-imagination$O,uniform-warp$O:no-imagination$O,uniform-warp-no-pullback$O:no-imagination$O,imaginenav$O:uniform-warp$O,uniform-warp$O:uniform-warp-no-pullback$O,imaginenav$O:imaginenav-no-pullback$O,imaginenav-oracle$O:uniform-oracle$O,imaginenav-oracle$O:imaginenav$O,imaginenav$O:fbe$O,fbe$O:uniform-warp$O,fbe$O:no-imagination$O,no-imagination$O:random,fbe$O:random"
+# Learned perception: each row against its oracle-perception row, then the same comparisons.
+LEARNED_PAIRS="imaginenav:imaginenav$O,no-imagination:no-imagination$O,uniform-warp:uniform-warp$O,imaginenav-oracle:imaginenav-oracle$O,uniform-oracle:uniform-oracle$O,fbe:fbe$O,imaginenav:no-imagination,imaginenav:uniform-warp,uniform-warp:no-imagination,imaginenav-oracle:imaginenav,uniform-oracle:uniform-warp,imaginenav-oracle:uniform-oracle,imaginenav:fbe"
+PAIRS="${PAIRS:-$ORACLE_PAIRS,$LEARNED_PAIRS}"
 # One llvmpipe thread per renderer: the workers already use the cores.
 export LP_NUM_THREADS="${LP_NUM_THREADS:-1}"
 
@@ -39,8 +48,9 @@ for method in "${wanted[@]}"; do
     if [[ ",$done_methods," == *",$a,"* && ",$done_methods," == *",$b,"* ]]; then pairs="${pairs:+$pairs,}$pair"; fi
   done
   echo "[benchmark $(date +%H:%M:%S)] $method (rows so far: $done_methods)" >&2
+  # --adopt-oracle-rows: rows committed when plain names meant the oracle's perception are its rows.
   .venv/bin/imaginenav eval --benchmark standard --methods "$done_methods" --resolution 128 128 \
-    --workers "$WORKERS" ${pairs:+--pairs "$pairs"} --out "$OUT"
+    --workers "$WORKERS" ${pairs:+--pairs "$pairs"} --adopt-oracle-rows --out "$OUT"
   mkdir -p "$DOCS"
   cp "$OUT"/results.jsonl "$OUT"/table*.md "$OUT"/table*.csv "$OUT"/run.json "$DOCS"/
   cp "$OUT"/*.png "$DOCS"/ 2>/dev/null || true

@@ -45,6 +45,9 @@ def imaginenav_config(root: str, sensing: str) -> RunConfig:
         agent=ImagineNavAgentConfig(sensing=sensing, record_images=False),
         proposer=ComponentSpec("uniform"),
         synthesizer=ComponentSpec("warp"),
+        # The oracle's detector: this episode's course then does not hang on a model's mistakes.
+        detector=ComponentSpec("semantic"),
+        planner=ComponentSpec("semantic", {"semantics": "labels"}),
         controller=ComponentSpec("geometric", {"sensing": sensing}),
     )
 

@@ -153,9 +153,14 @@ def test_semantic_planner_refuses_a_synthesizer_without_semantics():
     from imaginenav.core.types import Intrinsics
 
     env = SimpleNamespace(camera_spec=CameraSpec(Intrinsics.from_hfov(32, 32, 79.0)), category_table={"bed": 2})
-    config = RunConfig(proposer=ComponentSpec("uniform"), synthesizer=ComponentSpec(f"{__name__}:SynthesizerWithoutSemantics"))
+    synthesizer = ComponentSpec(f"{__name__}:SynthesizerWithoutSemantics")
+    # Reading labels (oracle perception) needs them; the default (learned) reads the imagined RGB.
+    labels = RunConfig(
+        proposer=ComponentSpec("uniform"), synthesizer=synthesizer, planner=ComponentSpec("semantic", {"semantics": "labels"})
+    )
     with pytest.raises(ValueError, match="semantic channel"):
-        build_agent(config, env)
+        build_agent(labels, env)
+    assert build_agent(RunConfig(proposer=ComponentSpec("uniform"), synthesizer=synthesizer), env).planner.segmenter is not None
 
 
 class PlannerWithoutDeclarations:

@@ -62,7 +62,7 @@ def test_flags_keep_their_spellings():
     assert config.dataset_root == "d" and config.split == "test" and config.seed == 3
     # --vlm-* go to every vlm component; options given per component win.
     assert config.planner == ComponentSpec("vlm", {"base_url": "http://h/v1", "model": "other", "timeout_s": 60})
-    assert config.detector == ComponentSpec("semantic")
+    assert config.detector == ComponentSpec("learned")  # the default perception: the learned model
     assert config.controller == ComponentSpec("pkg.mod:Ctrl")
     assert (config.sim.sensor.width, config.sim.sensor.height) == (64, 48)
     assert config.sim.sensor.rig_headings_deg == (0.0,) and config.agent.panorama == "turn"
@@ -98,7 +98,7 @@ def test_agent_flag_chooses_the_agent_and_only_the_components_it_uses():
     add_run_arguments(parser)
     fbe = run_options_from_args(parser.parse_args(["--agent", "fbe", "--agent-opt", "map_size=200"])).run_config()
     assert fbe.agent_name == "fbe" and fbe.agent_options == {"map_size": 200}
-    assert fbe.detector is not None and fbe.detector.name == "semantic"
+    assert fbe.detector is not None and fbe.detector.name == "learned"
     assert fbe.proposer is None and fbe.synthesizer is None and fbe.planner is None and fbe.controller is None
     assert fbe.run_name("3") == "val_ep3_fbe_s0"
     default = run_options_from_args(parser.parse_args([])).run_config()
@@ -131,3 +131,28 @@ def test_memory_is_one_flag_for_the_imaginenav_agent_and_refused_for_others():
     assert _parse([]).run_config().agent.memory == "revisit"  # the default, unchanged
     with pytest.raises(UnusedFlagError, match="the fbe agent has no memory"):
         _parse(["--agent", "fbe", "--memory", "none"])
+
+
+def test_perception_flag_picks_the_detector_and_the_planners_semantics():
+    parser = argparse.ArgumentParser()
+    add_run_arguments(parser)
+    default = run_options_from_args(parser.parse_args([])).run_config()
+    assert default.detector == ComponentSpec("learned") and "semantics" not in default.planner.options
+    oracle = run_options_from_args(parser.parse_args(["--perception", "oracle"])).run_config()
+    assert oracle.detector == ComponentSpec("semantic") and oracle.planner == ComponentSpec("semantic", {"semantics": "labels"})
+    # An explicit choice wins: a VLM detector stays; --planner-opt semantics=... stays.
+    mixed = run_options_from_args(
+        parser.parse_args(["--perception", "oracle", "--detector", "vlm", "--planner-opt", "semantics=learned"])
+    ).run_config()
+    assert mixed.detector.name == "vlm" and mixed.planner.options == {"semantics": "learned"}
+
+
+def test_eval_methods_name_their_perception_and_refuse_the_flag():
+    from imaginenav.compose.options import UnusedFlagError
+    from imaginenav.eval.cli import EvalOptions, evaluate
+
+    parser = argparse.ArgumentParser()
+    add_run_arguments(parser)
+    run = run_options_from_args(parser.parse_args(["--perception", "oracle"]))
+    with pytest.raises(UnusedFlagError, match="<method>-oracle-perception"):
+        evaluate(run, EvalOptions(methods="imaginenav", out="/nonexistent/out"), given={"perception"})

@@ -13,7 +13,15 @@ from imaginenav.core.errors import InputError
 from imaginenav.core.flags import given_flags
 from imaginenav.eval.cli import _methods, _vlm_options, add_eval_arguments, eval_options_from_args
 from imaginenav.eval.jobs import EpisodeJob, config_fingerprint
-from imaginenav.eval.methods import BASE_METHODS, JobConfig, MethodConfig, UnknownMethodError, override_options, resolve_methods
+from imaginenav.eval.methods import (
+    BASE_METHODS,
+    JobConfig,
+    MethodConfig,
+    UnknownMethodError,
+    legacy_oracle_job_config,
+    override_options,
+    resolve_methods,
+)
 
 _IMAGINENAV = {"agent": "imaginenav", "planner": "semantic", "detector": "semantic", "controller": "geometric"}
 OLD_METHODS = {
@@ -25,7 +33,9 @@ OLD_METHODS = {
     "uniform-warp": {**_IMAGINENAV, "proposer": "uniform", "synthesizer": "warp"},
     "imaginenav": {**_IMAGINENAV, "proposer": "where2imagine", "synthesizer": "warp"},
 }
-"""The methods as plain dicts, as eval/methods.py wrote them before they were typed."""
+"""The methods as plain dicts, as eval/methods.py wrote them before they were typed (and before the
+perception was named: these are the ``-oracle-perception`` rows of today, see
+:func:`legacy_oracle_job_config`)."""
 
 README_FINGERPRINTS = {
     "random": "878d934def4df9ec",
@@ -81,17 +91,24 @@ NEW_METHODS = {
 """Methods added since (FBE under the common sensing contract; the two pull-back ablations)."""
 
 
+def _legacy_method(method: MethodConfig) -> dict:
+    return legacy_oracle_job_config({"method": method.to_dict()})["method"]
+
+
 def test_named_methods_have_their_old_json_form():
-    assert {name: m.to_dict() for name, m in BASE_METHODS.items()} == {**OLD_METHODS, **NEW_METHODS}
-    assert all(MethodConfig.from_dict(d) == BASE_METHODS[name] for name, d in OLD_METHODS.items())
+    oracle = resolve_methods([f"{name}-oracle-perception" for name in BASE_METHODS])
+    assert {name: _legacy_method(oracle[f"{name}-oracle-perception"]) for name in BASE_METHODS} == {**OLD_METHODS, **NEW_METHODS}
+    assert all(MethodConfig.from_dict(d).to_dict() == d for d in OLD_METHODS.values())
+    # The plain names are the learned perception's now.
+    assert all(m.detector in (None, "learned") for m in resolve_methods(list(BASE_METHODS)).values())
 
 
 def test_readme_eval_jobs_keep_their_fingerprints():
-    configs = _job_configs(
+    suffixed = _job_configs(
         "--dataset",
         "data/builtin",
-        "--table",
-        "all",
+        "--methods",
+        ",".join(f"{name}-oracle-perception" for name in README_FINGERPRINTS),
         "--episodes",
         "20",
         "--resolution",
@@ -112,6 +129,8 @@ def test_readme_eval_jobs_keep_their_fingerprints():
         "max_steps": None,
         "run_folders": "outputs/eval_builtin/episodes",
     }
+    # Rows written before the perception was named are these methods' -oracle-perception rows.
+    configs = {name.removesuffix("-oracle-perception"): legacy_oracle_job_config(c) for name, c in suffixed.items()}
     assert configs == {name: {**common, "method": OLD_METHODS[name]} for name in README_FINGERPRINTS}
     assert {name: config_fingerprint(c) for name, c in configs.items()} == README_FINGERPRINTS
     assert all(JobConfig.from_dict(c).to_dict() == c for c in configs.values())
@@ -130,7 +149,7 @@ def test_custom_method_from_component_flags_names_every_component_and_its_option
         "synthesizer_options": {},
         "planner": "semantic",
         "planner_options": {"min_target_pixels": 5},
-        "detector": "semantic",
+        "detector": "learned",
         "detector_options": {},
         "controller": "geometric",
         "controller_options": {},
@@ -162,7 +181,7 @@ def test_job_config_gives_the_run_config_of_its_agent():
     )
     config = JobConfig.from_dict(job.config).run_config(split=job.split, seed=job.seed)
     assert config.agent_name == "fbe" and config.seed == 11 and config.split == "val" and config.dataset_root == "d"
-    assert config.detector == ComponentSpec("semantic") and config.proposer is None and config.controller is None
+    assert config.detector == ComponentSpec("learned") and config.proposer is None and config.controller is None
     assert (config.sim.sensor.width, config.sim.sensor.height, config.sim.max_steps) == (64, 64, 30)
     assert config.agent.record_images is False
     imaginenav = JobConfig(method=BASE_METHODS["uniform-oracle"], dataset_root="d", run_folders="x").run_config(
@@ -186,7 +205,7 @@ def test_component_options_override_every_method_that_has_the_kind_and_change_it
     for name, config in tuned.items():
         method = config["method"]
         if OLD_METHODS[name]["agent"] == "imaginenav":
-            assert method["planner_options"] == {"min_target_pixels": 5}, name
+            assert method["planner_options"] == {"semantics": "learned", "min_target_pixels": 5}, name
             assert "agent_options" not in method, name
         else:  # random and fbe have no planner; their agent takes --agent-opt
             assert "planner_options" not in method and method["agent_options"] == {"map_size": 200}, name
@@ -249,11 +268,22 @@ def test_the_run_record_hashes_the_checkpoint_given_and_refuses_a_damaged_one(tm
     shipped = default_checkpoint_path()
     copy = tmp_path / "mine.safetensors"
     shutil.copyfile(shipped, copy)  # no .json beside it: the config embedded in the weights is read
-    assert _checkpoints(resolve_methods(["imaginenav", "random"])) == {"where2imagine": str(shipped)}
-    mine = override_options(resolve_methods(["imaginenav", "imaginenav-oracle"]), {"proposer": {"checkpoint": str(copy)}})
+    oracle = "imaginenav-oracle-perception"
+    assert _checkpoints(resolve_methods([oracle, "random"])) == {"where2imagine": str(shipped)}
+    mine = override_options(
+        resolve_methods([oracle, "imaginenav-oracle-oracle-perception"]), {"proposer": {"checkpoint": str(copy)}}
+    )
     assert _checkpoints(mine) == {"where2imagine": str(copy)}
-    mixed = {**resolve_methods(["imaginenav"]), "mine": mine["imaginenav"]}
-    assert _checkpoints(mixed) == {"where2imagine:imaginenav": str(shipped), "where2imagine:mine": str(copy)}
+    mixed = {**resolve_methods([oracle]), "mine": mine[oracle]}
+    assert _checkpoints(mixed) == {f"where2imagine:{oracle}": str(shipped), "where2imagine:mine": str(copy)}
+    # Learned perception: the segmentation model and its JSON (the calibrated thresholds) too.
+    from imaginenav.perception.checkpoint import default_checkpoint_path as segmentation_path
+
+    assert _checkpoints(resolve_methods(["imaginenav", "fbe"])) == {
+        "where2imagine": str(shipped),
+        "perception": str(segmentation_path()),
+        "perception_config": str(segmentation_path().with_suffix(".json")),
+    }
     copy.write_bytes(copy.read_bytes()[:100])  # a torn header
     with pytest.raises(CheckpointError, match="cannot read Where2Imagine checkpoint"):
         _checkpoints(mine)
@@ -262,7 +292,7 @@ def test_the_run_record_hashes_the_checkpoint_given_and_refuses_a_damaged_one(tm
 def test_perception_suffixes_pin_learned_or_oracle_perception():
     from imaginenav.core.perception import DEFAULT_PERCEPTION
 
-    assert DEFAULT_PERCEPTION == "oracle"  # switched by the lead once the shipped model is trained
+    assert DEFAULT_PERCEPTION == "learned"  # the oracle is a named row, never the default
     methods = resolve_methods(
         [
             "imaginenav",
@@ -272,7 +302,8 @@ def test_perception_suffixes_pin_learned_or_oracle_perception():
             "uniform-oracle-learned-perception",
         ]
     )
-    assert methods["imaginenav"].to_dict() == BASE_METHODS["imaginenav"].to_dict()
+    assert methods["imaginenav"].to_dict() == methods["imaginenav-learned-perception"].to_dict()
+    assert methods["imaginenav"].detector == BASE_METHODS["imaginenav"].detector == "learned"
     learned = methods["imaginenav-learned-perception"]
     assert learned.detector == "learned" and learned.planner_options == {"semantics": "learned"}
     assert learned.synthesizer_options == {"carry_labels": False}

@@ -11,9 +11,11 @@ from imaginenav.core.geometry import RelativePose
 from imaginenav.core.protocols import Option, Planner
 from imaginenav.core.types import Intrinsics, View
 from imaginenav.planners.random_planner import RandomPlanner
-from imaginenav.planners.semantic import SemanticPlanner
+from imaginenav.planners.semantic import SemanticPlanner, SemanticPlannerConfig
 
 TABLE = {"chair": 1, "bed": 2, "tv_monitor": 5}
+LABELS = SemanticPlannerConfig(semantics="labels")
+"""Oracle perception: the options' category channel (the default reads the imagined RGB through the model)."""
 INTR = Intrinsics.from_hfov(64, 64, 79.0)
 
 
@@ -32,7 +34,7 @@ def option(wall_depth: float, chair_pixels: int = 0, category: bool = True) -> O
 
 
 def test_target_pixels_come_first() -> None:
-    planner = SemanticPlanner(category_table=TABLE)
+    planner = SemanticPlanner(LABELS, category_table=TABLE)
     assert isinstance(planner, Planner)
     options = [option(5.0), option(1.0, chair_pixels=200), option(2.0, chair_pixels=120), option(4.0, chair_pixels=10)]
     decision = planner.choose("chair", options)
@@ -42,7 +44,7 @@ def test_target_pixels_come_first() -> None:
 
 
 def test_free_space_when_no_target_above_threshold() -> None:
-    planner = SemanticPlanner(category_table=TABLE)
+    planner = SemanticPlanner(LABELS, category_table=TABLE)
     options = [option(1.5), option(4.0, chair_pixels=10), option(2.5), option(4.0)]
     decision = planner.choose("chair", options)
     # Options 1 and 3 are equally open; the tie goes to the lower index. 10 pixels is under the threshold.
@@ -52,7 +54,7 @@ def test_free_space_when_no_target_above_threshold() -> None:
 
 
 def test_free_space_reads_the_horizon_band_and_counts_max_range_as_far() -> None:
-    planner = SemanticPlanner(category_table=TABLE)
+    planner = SemanticPlanner(LABELS, category_table=TABLE)
     open_door = option(1.0)
     open_door.view.depth[:, 20:44] = 5.0  # a 24-column opening at max range: "too far", counted as far
     low_clutter = option(4.0)
@@ -63,7 +65,7 @@ def test_free_space_reads_the_horizon_band_and_counts_max_range_as_far() -> None
 
 
 def test_missing_category_channel_table_or_target_are_clear_errors() -> None:
-    planner = SemanticPlanner()
+    planner = SemanticPlanner(LABELS)
     with pytest.raises(UnknownTargetError, match="set_category_table"):
         planner.choose("chair", [option(2.0)])
     planner.set_category_table(TABLE)
@@ -91,7 +93,7 @@ def test_random_planner_is_uniform_and_seeded() -> None:
 
 def test_planners_declare_whether_they_read_semantics() -> None:
     """The semantic stand-in reads the category channel; the random planner inherits the Protocol's False."""
-    assert SemanticPlanner(category_table=TABLE).needs_semantics is True
+    assert SemanticPlanner(LABELS, category_table=TABLE).needs_semantics is True
     assert RandomPlanner().needs_semantics is False and isinstance(RandomPlanner(), Planner)
     # Both planners raise the one PlannerInputError, which is a ValueError.
     assert issubclass(SemanticsRequiredError, PlannerInputError) and issubclass(PlannerInputError, ValueError)

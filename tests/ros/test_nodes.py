@@ -213,7 +213,7 @@ def test_the_oracle_labels_need_the_sims_category_topic(rclpy_module) -> None:
     rclpy_module.init(context=context)
     try:
         with pytest.raises(OptionError, match="--category-topic"):
-            RosAgentNode(RunOptions(panorama="turn"), RosAgentOptions(), context=context)
+            RosAgentNode(RunOptions(panorama="turn", detector="semantic"), RosAgentOptions(), context=context)
         with pytest.raises(OptionError, match="--panorama rig needs --rig-cameras"):
             RosAgentNode(RunOptions(panorama="rig"), RosAgentOptions(category_topic="c"), context=context)
         with pytest.raises(OptionError, match="--rig-cameras goes with --panorama rig"):

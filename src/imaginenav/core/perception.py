@@ -20,9 +20,10 @@ __all__ = [
 PERCEPTIONS = ("learned", "oracle")
 """The perceptions a method can be run with."""
 
-DEFAULT_PERCEPTION = "oracle"
-"""The default perception. Switching the project to learned perception is this one line
-(``"learned"``), once the packaged model is trained on the final houses."""
+DEFAULT_PERCEPTION = "learned"
+"""The default perception: the packaged segmentation model (``imaginenav/checkpoints/perception_seg``,
+trained on the built-in world's train houses, its detector thresholds chosen on val episodes). The
+oracle's labels are a named row (``-oracle-perception``, ``--detector semantic``), never the default."""
 
 PERCEPTION_DETECTOR = {"learned": "learned", "oracle": "semantic"}
 """Perception -> the detector (registry name) that reads it."""

@@ -43,6 +43,7 @@ from imaginenav.compose.options import (
 from imaginenav.compose.registry import COMPONENT_KINDS
 from imaginenav.core.errors import OptionError, UnknownOptionError
 from imaginenav.core.flags import add_dataclass_arguments, dataclass_from_args
+from imaginenav.core.perception import DEFAULT_PERCEPTION, PERCEPTION_PLANNER_SEMANTICS
 from imaginenav.eval.methods import (
     TABLE1_METHODS,
     TABLE2_METHODS,
@@ -598,8 +599,33 @@ def _checkpoints(methods: dict[str, MethodConfig]) -> dict[str, str]:
 
             paths[name] = str(check_proposer_checkpoint((m.proposer_options or {}).get("checkpoint")))
     if len(set(paths.values())) <= 1:
-        return {"where2imagine": path for path in set(paths.values())}  # noqa: B035 - one path at most
-    return {f"where2imagine:{name}": path for name, path in paths.items()}
+        out = {"where2imagine": path for path in set(paths.values())}  # noqa: B035 - one path at most
+    else:
+        out = {f"where2imagine:{name}": path for name, path in paths.items()}
+    return {**out, **_perception_checkpoints(methods)}
+
+
+def _perception_checkpoints(methods: dict[str, MethodConfig]) -> dict[str, str]:
+    """The segmentation checkpoints the methods' learned detector or planner read: weights and the
+    JSON beside them (it holds the detector's calibrated thresholds), checked to exist now."""
+    from imaginenav.perception.checkpoint import checkpoint_paths, default_checkpoint_path, read_checkpoint_config
+
+    used: set[str] = set()
+    for m in methods.values():
+        if m.detector == "learned":
+            used.add(str((m.detector_options or {}).get("checkpoint") or default_checkpoint_path()))
+        planner = m.planner_options or {}
+        if m.planner == "semantic" and planner.get("semantics", PERCEPTION_PLANNER_SEMANTICS[DEFAULT_PERCEPTION]) == "learned":
+            used.add(str(planner.get("perception_checkpoint") or default_checkpoint_path()))
+    out: dict[str, str] = {}
+    for k, path in enumerate(sorted(used)):
+        weights, config = checkpoint_paths(path)
+        read_checkpoint_config(weights)  # one clear error now for a missing or damaged model
+        suffix = "" if len(used) == 1 else f":{k}"
+        out[f"perception{suffix}"] = str(weights)
+        if config.is_file():
+            out[f"perception_config{suffix}"] = str(config)
+    return out
 
 
 def run_eval_command(run: RunOptions, options: EvalOptions, *, given: Collection[str] | None = None) -> int:

@@ -24,8 +24,9 @@ Perception (``core.perception``): ``<method>-oracle-perception`` pins the ground
 ``semantic`` detector, the semantic planner reading warped labels), ``<method>-learned-perception``
 the segmentation model (the ``learned`` detector, the planner reading imagined RGB through the
 model, the warp synthesizer carrying no labels); an unsuffixed method has
-``core.perception.DEFAULT_PERCEPTION`` (today the oracle's, in the JSON as before). The suffix goes
-last: ``imaginenav-vlm-learned-perception``.
+``core.perception.DEFAULT_PERCEPTION`` (the learned model's, written out in the JSON). The suffix goes
+last: ``imaginenav-vlm-learned-perception``. Rows written when the default was the oracle's carry
+plain names; ``imaginenav eval --adopt-oracle-rows`` relabels them (:func:`legacy_oracle_job_config`).
 
 Sensing (``core.observations``): every method reads the forward camera on each step and the whole
 rig at a panorama, except ``fbe``, the frontier baseline as it always ran (every camera on every
