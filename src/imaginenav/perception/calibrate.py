@@ -69,9 +69,9 @@ class PerceptionCalibrateOptions:
     resolution: int = 128
     """Image width and height of the episodes, pixels (the standard protocol's 128); the learned
     detector scales the chosen min_pixels to other image sizes by their pixel count."""
-    min_pixels: str = "10,20,40,80,120,200,320"
+    min_pixels: str = "80,160,240,320,480,640,960,1280"
     """Candidate min_pixels, comma-separated."""
-    max_distance: str = "none,2.0,3.0,4.0"
+    max_distance: str = "1.5,2.0,2.5,none"
     """Candidate max_distance in metres, comma-separated ('none': the sensor's range)."""
     work: str | None = None
     """Folder of the recorded episodes (results.jsonl; resumable) (required)."""
