@@ -297,7 +297,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_where2imagine_parser(sub)
 
-    from imaginenav.perception.cli import add_perception_parser
+    from imaginenav.eval.perception_cli import add_perception_parser
 
     add_perception_parser(sub)
 

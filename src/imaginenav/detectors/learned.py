@@ -6,7 +6,7 @@ part of the oracle's ``category`` channel, and the target is found exactly as
 :class:`~imaginenav.detectors.semantic.SemanticDetector` finds it (largest 8-connected blob of
 in-range target pixels, at least ``min_pixels`` of them; its centroid pixel snapped into the blob),
 with pixels farther than ``max_distance`` dropped first; both thresholds default to those chosen on
-val episodes and recorded in the checkpoint (:mod:`imaginenav.perception.calibrate`). The views' own ``category`` channel is
+val episodes and recorded in the checkpoint (:mod:`imaginenav.eval.perception`). The views' own ``category`` channel is
 never read. The model is closed-set (the built-in world's categories): another target is an
 ``UnknownTargetError`` pointing at the ``vlm`` detector.
 """

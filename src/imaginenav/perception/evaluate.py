@@ -14,8 +14,8 @@
 Along agent trajectories (``trajectories``: the ``results.jsonl`` of an evaluation on test episodes,
 whose rows carry the detection audit of :mod:`imaginenav.detectors.audit`), per method: the
 precision and recall of the episode's first "target found" (true when the ground-truth target
-covers at least 20 in-range pixels of that view) and false stops per 100 episodes
-(:func:`imaginenav.eval.aggregate.detection_scores`).
+covers at least 20 in-range pixels of that view) and false stops per 100 episodes, scored by
+:func:`imaginenav.eval.perception.trajectory_detection` and passed in by the command line.
 """
 
 from __future__ import annotations
@@ -236,23 +236,14 @@ def _markdown(result: dict[str, Any], class_names: list[str], goal: list[str], c
     return "\n".join(lines)
 
 
-def _trajectory_scores(path: str) -> dict[str, Any]:
-    """Detection along trajectories per method of a results file (rows with a detection audit only)."""
-    from imaginenav.eval.aggregate import detection_scores
-    from imaginenav.eval.results import load_results
-
-    if not Path(path).is_file():
-        raise PerceptionEvalError(f"--trajectories {path}: no such results file")
-    rows = [r for r in load_results(path) if r.get("detection_fired") is not None]
-    if not rows:
-        raise PerceptionEvalError(f"--trajectories {path}: no row carries a detection audit (rows of an older evaluation?)")
-    if any(r.get("split") in ("train", "val") for r in rows):
-        log.warning("--trajectories %s holds rows of a train or val split: these figures are not test figures", path)
-    return {"trajectories": str(path), "trajectory_detection": detection_scores(rows)}
-
-
-def evaluate_perception(options: PerceptionEvalOptions, command: str = "imaginenav perception evaluate") -> dict[str, Any]:
-    """Measure, write ``options.out``; returns the result (the CLI prints it as its last line)."""
+def evaluate_perception(
+    options: PerceptionEvalOptions,
+    command: str = "imaginenav perception evaluate",
+    trajectory_scores: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Measure, write ``options.out``; returns the result (the CLI prints it as its last line).
+    ``trajectory_scores``: :func:`imaginenav.eval.perception.trajectory_detection` of
+    ``options.trajectories`` (the evaluation's results are read a layer above this one)."""
     from imaginenav.perception.checkpoint import checkpoint_paths, default_checkpoint_path
     from imaginenav.perception.segmenter import Segmenter
     from imaginenav.perception.trainer import category_lut
@@ -309,7 +300,11 @@ def evaluate_perception(options: PerceptionEvalOptions, command: str = "imaginen
         "batch6_threads2": time_segmenter(segmenter, 6, 2, options.timing_repeats),
     }
     if options.trajectories:
-        result.update(_trajectory_scores(options.trajectories))
+        if trajectory_scores is None:
+            raise PerceptionEvalError(
+                "trajectories given without their scores: pass imaginenav.eval.perception.trajectory_detection(path)"
+            )
+        result.update(trajectory_scores)
     result["loadavg"] = " ".join(Path("/proc/loadavg").read_text().split()[:3]) if Path("/proc/loadavg").is_file() else None
     weights, _ = checkpoint_paths(checkpoint)
     result["checkpoint"] = str(weights)

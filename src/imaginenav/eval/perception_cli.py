@@ -1,4 +1,7 @@
-"""``imaginenav perception``: make view sets, train the segmentation model, evaluate it.
+"""``imaginenav perception``: make view sets, train the segmentation model, calibrate its detector, evaluate it.
+
+It sits in ``eval``, above ``perception``: calibration runs episodes and the evaluation reads an
+evaluation's results, which the ``perception`` package below may not import.
 
 Examples::
 
@@ -21,7 +24,7 @@ import sys
 from typing import Any
 
 from imaginenav.core.flags import add_config_argument, add_dataclass_arguments, dataclass_from_args
-from imaginenav.perception.calibrate import PerceptionCalibrateOptions
+from imaginenav.eval.perception import PerceptionCalibrateOptions
 from imaginenav.perception.evaluate import PerceptionEvalOptions
 from imaginenav.perception.trainer import PerceptionTrainConfig
 from imaginenav.perception.views import ViewSetConfig
@@ -55,12 +58,18 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     from imaginenav.perception.evaluate import evaluate_perception
 
     command = "imaginenav " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:] else "imaginenav perception evaluate"
-    _print_json(evaluate_perception(dataclass_from_args(PerceptionEvalOptions, args), command=command))
+    options = dataclass_from_args(PerceptionEvalOptions, args)
+    scores = None
+    if options.trajectories:
+        from imaginenav.eval.perception import trajectory_detection
+
+        scores = trajectory_detection(options.trajectories)
+    _print_json(evaluate_perception(options, command=command, trajectory_scores=scores))
     return 0
 
 
 def _cmd_calibrate(args: argparse.Namespace) -> int:
-    from imaginenav.perception.calibrate import calibrate_detector
+    from imaginenav.eval.perception import calibrate_detector
 
     command = (
         "imaginenav " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:] else "imaginenav perception calibrate"

@@ -21,6 +21,10 @@ on episodes of a **val** split (never test), along real agent trajectories:
 The replay holds the trajectory fixed: an agent driven by the learned detector would have turned
 toward its first (possibly false) detection, so the scores are those of the event, not of a run.
 ``<out>`` (markdown) has the whole grid; the command's last line is JSON.
+
+:func:`trajectory_detection` scores a finished evaluation's rows the same way (the first "target
+found" per episode against the ground truth, and false stops), for ``imaginenav perception evaluate
+--trajectories``. Both live here, above ``perception``, because they run or read episodes.
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -42,13 +47,15 @@ __all__ = [
     "choose_thresholds",
     "record_episode",
     "parse_limits",
+    "trajectory_detection",
 ]
 
 log = logging.getLogger(__name__)
 
 
 class CalibrationError(InputError, ValueError):
-    """A calibration that cannot run (no val dataset, a test split, an empty grid)."""
+    """A calibration that cannot run (no val dataset, a test split, an empty grid), or a results
+    file without detection audits."""
 
 
 @dataclass
@@ -198,7 +205,7 @@ def _markdown(result: dict[str, Any], grid: list[dict[str, Any]], command: str) 
         f"Made by `{command}` (do not edit by hand): {result['episodes']} episodes of the `{result['split']}` split of",
         f"`{result['dataset']}` at {result['resolution']}² pixels, driven by `{result['method']}`; every view its detector was given was replayed",
         "through the learned model under each pair of thresholds (the module docstring of",
-        "`imaginenav.perception.calibrate` says how). The event scored is the episode's first",
+        "`imaginenav.eval.perception` says how). The event scored is the episode's first",
         '"target found": true when the ground truth has at least 20 in-range target pixels in that view.',
         "",
         f"Chosen (highest F1): **min_pixels {chosen['min_pixels']}, max_distance "
@@ -243,7 +250,7 @@ def calibrate_detector(options: PerceptionCalibrateOptions, command: str = "imag
     jobs = build_jobs({options.method: job_config}, ids, split=options.split, run_seed=options.seed)
     work = Path(options.work)
     rows = run_jobs(
-        jobs, "imaginenav.perception.calibrate:record_episode", work / "results.jsonl", workers=options.workers,
+        jobs, "imaginenav.eval.perception:record_episode", work / "results.jsonl", workers=options.workers,
         progress=options.progress,
     )  # fmt: skip
     ok = [r for r in rows if r.get("status", "ok") == "ok" and "views" in r]
@@ -285,3 +292,19 @@ def calibrate_detector(options: PerceptionCalibrateOptions, command: str = "imag
     atomic_write_text(out, _markdown(result, grid, command))
     result["report"] = str(out)
     return result
+
+
+def trajectory_detection(path: str | os.PathLike) -> dict[str, Any]:
+    """Detection along trajectories per method of a results file (rows with a detection audit only),
+    as ``imaginenav perception evaluate --trajectories`` reports it."""
+    from imaginenav.eval.aggregate import detection_scores
+    from imaginenav.eval.results import load_results
+
+    if not Path(path).is_file():
+        raise CalibrationError(f"--trajectories {path}: no such results file")
+    rows = [r for r in load_results(path) if r.get("detection_fired") is not None]
+    if not rows:
+        raise CalibrationError(f"--trajectories {path}: no row carries a detection audit (rows of an older evaluation?)")
+    if any(r.get("split") in ("train", "val") for r in rows):
+        log.warning("--trajectories %s holds rows of a train or val split: these figures are not test figures", path)
+    return {"trajectories": str(path), "trajectory_detection": detection_scores(rows)}

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from imaginenav.perception.calibrate import CalibrationError, choose_thresholds, parse_limits, replay_thresholds
+from imaginenav.eval.perception import CalibrationError, choose_thresholds, parse_limits, replay_thresholds
 
 
 def episode(*views):
@@ -49,7 +49,7 @@ def test_limits_parse_and_bad_ones_are_refused() -> None:
 
 
 def test_test_split_is_refused(tmp_path) -> None:
-    from imaginenav.perception.calibrate import PerceptionCalibrateOptions, calibrate_detector
+    from imaginenav.eval.perception import PerceptionCalibrateOptions, calibrate_detector
 
     with pytest.raises(CalibrationError, match="never tuned on test"):
         calibrate_detector(PerceptionCalibrateOptions(dataset=str(tmp_path), split="test", work=str(tmp_path / "w")))
@@ -64,7 +64,7 @@ def test_calibrate_records_episodes_chooses_and_writes_the_checkpoint(builtin_da
     import torch
 
     from imaginenav.detectors.learned import LearnedDetector
-    from imaginenav.perception.calibrate import PerceptionCalibrateOptions, calibrate_detector
+    from imaginenav.eval.perception import PerceptionCalibrateOptions, calibrate_detector
     from imaginenav.perception.checkpoint import save_segmentation_checkpoint
     from imaginenav.perception.model import SegmentationNet
     from imaginenav.perception.segmenter import Segmenter
