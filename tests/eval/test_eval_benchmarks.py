@@ -116,8 +116,10 @@ def test_run_json_names_the_split_its_seed_range_and_the_sampled_episodes(builti
     rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
     assert sorted(r["episode_id"] for r in rows) == sorted(expected)
     for r in rows:
-        # random may STOP anywhere; within three steps it cannot be stuck (nothing is 30 steps back)
-        assert r["failure_kind"] == ("stop_away" if r["called_stop"] else "exploring")
+        # random may STOP anywhere; within three steps it cannot be stuck (nothing is 30 steps back);
+        # a STOP as the budget's last action is the steps running out (eval.episode.outcome_fields)
+        stopped_early = r["called_stop"] and r["num_steps"] < 3
+        assert r["failure_kind"] == ("stop_away" if stopped_early else "exploring")
         assert r["geodesic_distance"] > 0 and r["target_detected"] is None  # random has no detector
     for name in ("table", "table_by_category", "table_by_geodesic", "table_paired", "table_failures"):
         assert (out / f"{name}.md").is_file() and (out / f"{name}.csv").is_file()
