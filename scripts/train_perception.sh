@@ -47,6 +47,7 @@ MAX_MINUTES="${MAX_MINUTES:-}"                # stop (resumably) after the epoch
 SEED="${SEED:-0}"
 VIEW_WORKERS="${VIEW_WORKERS:-2}"             # processes rendering view-set shards
 CALIBRATION_EPISODES="${CALIBRATION_EPISODES:-60}"
+TRAJECTORIES="${TRAJECTORIES:-docs/eval/standard/results.jsonl}"   # test rows with the detection audit, if there
 INSTALL="${INSTALL:-1}"                       # 1: copy the model into the package
 REPORT="${REPORT:-docs/perception.md}"
 CALIBRATION_REPORT="${CALIBRATION_REPORT:-$(dirname "$REPORT")/perception_calibration.md}"
@@ -66,6 +67,11 @@ for split in train val; do
     "$IMAGINENAV" world make --split "$split" --houses "$houses" "${episodes[@]}" --seed "$SEED" --out "$DATASET" --overwrite
   fi
 done
+
+if [ ! -f "$TEST_DATASET/$TEST_SPLIT/manifest.json" ] && [ "$TEST_DATASET" = data/benchmark ]; then
+  step "the standard protocol's test houses in $TEST_DATASET (its settings: eval/benchmarks.py)"
+  "$IMAGINENAV" world make --split test --houses 50 --episodes-per-category 4 --seed 0 --out "$TEST_DATASET"
+fi
 
 step "view sets in $WORK"
 "$IMAGINENAV" perception make-views --dataset "$DATASET" --split train --views "$TRAIN_VIEWS" \
@@ -100,5 +106,6 @@ step "detector thresholds on $CALIBRATION_EPISODES val episodes -> $CALIBRATION_
   --episodes "$CALIBRATION_EPISODES" --work "$WORK/calibration" --seed "$SEED" --out "$CALIBRATION_REPORT"
 
 step "evaluation -> $REPORT"
+trajectories=(); [ -f "$TRAJECTORIES" ] && trajectories=(--trajectories "$TRAJECTORIES")
 "$IMAGINENAV" perception evaluate --checkpoint "$MODEL" --test-views "$WORK/views_test" --dataset "$TEST_DATASET" \
-  --split "$TEST_SPLIT" --imagined "$IMAGINED" --seed "$SEED" --out "$REPORT"
+  --split "$TEST_SPLIT" --imagined "$IMAGINED" --seed "$SEED" ${trajectories[@]+"${trajectories[@]}"} --out "$REPORT"
