@@ -29,28 +29,20 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy import ndimage
 
 from imaginenav.core.protocols import Detection, TargetDetector
 from imaginenav.core.types import View
-from imaginenav.detectors.semantic import SemanticDetector
+from imaginenav.detectors.semantic import SemanticDetector, blob_sizes, in_range_mask
 
 __all__ = ["DetectionAudit", "LearnedBlobProbe", "ViewRecord", "largest_blob", "GROUND_TRUTH_MIN_PIXELS"]
 
 GROUND_TRUTH_MIN_PIXELS = 20
 """The oracle's rule for "the target is in this view": this many in-range target pixels in one blob."""
 
-_EIGHT_CONNECTED = np.ones((3, 3), dtype=bool)
-
 
 def largest_blob(mask: np.ndarray) -> int:
     """Pixels of the largest 8-connected blob of a boolean mask (0 for an empty one)."""
-    if not mask.any():
-        return 0
-    labels, count = ndimage.label(mask, structure=_EIGHT_CONNECTED)
-    sizes = np.bincount(labels.ravel(), minlength=count + 1)
-    sizes[0] = 0
-    return int(sizes.max())
+    return int(blob_sizes(mask)[1].max()) if mask.any() else 0
 
 
 @dataclass
@@ -83,8 +75,7 @@ class LearnedBlobProbe:
         out = []
         for view, classes in zip(views, self.segmenter.segment(views)):
             depth = np.asarray(view.depth, dtype=np.float32)
-            in_range = np.isfinite(depth) & (depth < view.depth_range[1] - 1e-5)
-            target_mask = (np.asarray(classes) == target_class) & in_range
+            target_mask = (np.asarray(classes) == target_class) & in_range_mask(view)
             out.append(
                 [largest_blob(target_mask if limit is None else target_mask & (depth <= limit)) for limit in self.max_distances]
             )

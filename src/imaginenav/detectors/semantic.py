@@ -24,9 +24,26 @@ from imaginenav.core.categories import SemanticsRequiredError, resolve_category_
 from imaginenav.core.protocols import Detection, TargetDetector
 from imaginenav.core.types import View
 
-__all__ = ["SemanticDetector"]
+__all__ = ["SemanticDetector", "in_range_mask", "blob_sizes"]
 
 _EIGHT_CONNECTED = np.ones((3, 3), dtype=bool)
+FAR_TOLERANCE = 1e-5
+"""Depth within this of the sensor's max range (metres) counts as beyond range."""
+
+
+def in_range_mask(view: View, far_tolerance: float = FAR_TOLERANCE) -> np.ndarray:
+    """Pixels whose depth is finite and short of the sensor's max range (the detectors' rule)."""
+    depth = np.asarray(view.depth)
+    return np.isfinite(depth) & (depth < view.depth_range[1] - far_tolerance)
+
+
+def blob_sizes(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """8-connected blobs of a boolean mask: the label image and each label's pixel count (label 0,
+    the background, counted 0)."""
+    labels, count = ndimage.label(mask, structure=_EIGHT_CONNECTED)
+    sizes = np.bincount(labels.ravel(), minlength=count + 1)
+    sizes[0] = 0
+    return labels, sizes
 
 
 class SemanticDetector(TargetDetector):
@@ -35,7 +52,7 @@ class SemanticDetector(TargetDetector):
     name = "semantic"
 
     def __init__(
-        self, min_pixels: int = 20, category_table: Mapping[str, int] | None = None, far_tolerance: float = 1e-5
+        self, min_pixels: int = 20, category_table: Mapping[str, int] | None = None, far_tolerance: float = FAR_TOLERANCE
     ) -> None:
         """``min_pixels``: the largest blob must have at least this many in-range pixels to count;
         ``far_tolerance``: depth within this of the max range (metres) counts as beyond range."""
@@ -69,13 +86,10 @@ class SemanticDetector(TargetDetector):
         depth = np.asarray(view.depth)
         if depth.shape != category.shape:
             raise ValueError(f"view {index}: depth shape {depth.shape} does not match category {category.shape}")
-        in_range = np.isfinite(depth) & (depth < view.depth_range[1] - self.far_tolerance)
-        mask = (category == target_id) & in_range
+        mask = (category == target_id) & in_range_mask(view, self.far_tolerance)
         if np.count_nonzero(mask) < self.min_pixels:
             return None
-        labels, count = ndimage.label(mask, structure=_EIGHT_CONNECTED)
-        sizes = np.bincount(labels.ravel(), minlength=count + 1)
-        sizes[0] = 0
+        labels, sizes = blob_sizes(mask)
         largest = int(np.argmax(sizes))
         if sizes[largest] < self.min_pixels:
             return None
