@@ -62,3 +62,31 @@ def test_another_architecture_in_the_same_folder_is_refused(view_sets) -> None:
 def test_missing_folders_are_refused(tmp_path) -> None:
     with pytest.raises(PerceptionTrainError, match="needs"):
         train_segmentation(PerceptionTrainConfig(train_views=str(tmp_path)))
+
+
+def test_an_rgbd_stage_starts_from_an_rgb_model_predicting_as_it_did(view_sets) -> None:
+    import torch
+
+    rgb = train_segmentation(_config(view_sets, epochs=1))
+    rgb_model, _ = load_segmentation_checkpoint(rgb["export"])
+    # epochs=0 is refused, so a stage of one epoch at lr 0 keeps the initial weights.
+    rgbd = train_segmentation(
+        _config(view_sets, epochs=1, out_dir=str(view_sets / "rgbd"), use_depth=True, init_from=rgb["export"], lr=0.0)
+    )
+    rgbd_model, config = load_segmentation_checkpoint(rgbd["export"])
+    assert config["use_depth"] and rgbd_model.net.backbone["0"][0].weight.shape[1] == 4
+    assert torch.count_nonzero(rgbd_model.net.backbone["0"][0].weight[:, 3]) == 0
+    x = torch.rand(2, 3, 32, 32)
+    with torch.inference_mode():
+        before = rgb_model(x).argmax(dim=1)
+        after = rgbd_model(torch.cat([x, torch.rand(2, 1, 32, 32)], dim=1)).argmax(dim=1)
+    # BatchNorm running statistics move in the lr-0 epoch, so compare most pixels, not all.
+    assert (before == after).float().mean() > 0.5
+
+
+def test_init_from_another_architecture_is_refused(view_sets) -> None:
+    rgb = train_segmentation(_config(view_sets, epochs=1))
+    with pytest.raises(PerceptionTrainError, match="another architecture"):
+        train_segmentation(
+            _config(view_sets, out_dir=str(view_sets / "large"), architecture="lraspp_mobilenet_v3_large", init_from=rgb["export"])
+        )

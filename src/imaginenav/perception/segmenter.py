@@ -81,7 +81,8 @@ class Segmenter:
             if self.model.use_depth:
                 assert depth is not None
                 d = torch.from_numpy(np.ascontiguousarray(depth[k], dtype=np.float32))[None, None]
-                d = torch.nan_to_num(d, nan=self.model.max_depth).clamp_(0.0, self.model.max_depth) / self.model.max_depth
+                # Non-finite depth is "no reading", as the trainer's depth dropout blanks it: zero.
+                d = torch.nan_to_num(d, nan=0.0, posinf=0.0, neginf=0.0).clamp_(0.0, self.model.max_depth) / self.model.max_depth
                 if d.shape[-2:] != (size, size):
                     d = F.interpolate(d, size=(size, size), mode="nearest")
                 x = torch.cat([x, d], dim=1)

@@ -1,12 +1,14 @@
 """Train the segmentation model on view sets and export it: :func:`train_segmentation`.
 
-Cross-entropy over all pixels (class weights ``1/sqrt(frequency)`` of the training pixels, clipped
-to [0.2, 10], so the goal objects, a few percent of the pixels, are not drowned by walls and
-floors), AdamW with a cosine schedule, label-preserving augmentation (a horizontal flip; brightness,
+Cross-entropy over all pixels (class weights ``frequency ** -class_weight_power`` of the training
+pixels, over their median, clipped to [0.2, 10], so the goal objects, a few percent of the pixels,
+are not drowned by walls and floors), AdamW with a cosine schedule, label-preserving augmentation (a horizontal flip; brightness,
 contrast and saturation jitter). After each epoch the val view set's confusion matrix gives the
 mean IoU over the goal categories, the selection score, and a checkpoint
 (``<out_dir>/checkpoints/epoch_0003.pt``: model, optimizer, schedule, RNG, history) is written;
-running the same command again resumes after the last one. The best epoch's weights are kept as
+running the same command again resumes after the last one. ``init_from`` starts a second stage
+from an exported model (an RGB model's weights into an RGB-D network: the depth input starts at
+zero weight, so the first step predicts as the RGB model did). The best epoch's weights are kept as
 ``<out_dir>/best_val.safetensors``; at the end they are exported, fp16, to ``export`` (default
 ``<out_dir>/perception_seg.safetensors`` + ``.json``).
 """
@@ -56,6 +58,14 @@ class PerceptionTrainConfig:
     """Network input width and height (views are resized to it)."""
     use_depth: bool = False
     """Feed depth as a fourth input channel (RGB-D)."""
+    depth_dropout: float = 0.0
+    """Share of training views whose depth is blanked to zeros (a sensor with no reading), so an
+    RGB-D model still reads a view that has no depth (RGB-D only)."""
+    init_from: str | None = None
+    """Start from this exported checkpoint's weights instead of from scratch (same architecture and
+    classes; an RGB model may start an RGB-D one). Ignored when resuming."""
+    class_weight_power: float = 0.5
+    """Class weights are ``pixel frequency ** -class_weight_power`` (0: unweighted)."""
     epochs: int = 30
     """Passes over the train views."""
     batch_size: int = 32
@@ -164,6 +174,31 @@ def _augment(x: Any, y: Any, generator: Any) -> tuple[Any, Any]:
     return torch.cat([rgb.clamp(0.0, 1.0), x[:, 3:]], dim=1), y
 
 
+def _init_from(model: Any, path: str, class_names: list[str]) -> None:
+    """Copy an exported model's weights into ``model``; a 3-channel stem into a 4-channel one gets
+    zero depth weights."""
+    from imaginenav.perception.checkpoint import load_segmentation_checkpoint
+
+    source, config = load_segmentation_checkpoint(path)
+    if config["architecture"] != model.architecture or list(config["class_names"]) != class_names:
+        raise PerceptionTrainError(f"--init-from {path}: another architecture or class list than this run's")
+    state = source.state_dict()
+    own = model.state_dict()
+    for name, tensor in state.items():
+        if name in own and own[name].shape != tensor.shape:
+            if name.startswith("input_"):  # normalisation buffers: RGB part copied, depth keeps its own
+                own[name][:, : tensor.shape[1]] = tensor
+            elif tensor.ndim == 4 and own[name].shape[1] == tensor.shape[1] + 1:
+                own[name].zero_()
+                own[name][:, : tensor.shape[1]] = tensor
+            else:
+                raise PerceptionTrainError(f"--init-from {path}: tensor {name} {tuple(tensor.shape)} does not fit")
+        elif name in own:
+            own[name] = tensor
+    model.load_state_dict(own)
+    log.info("initialised from %s", path)
+
+
 def _latest(out_dir: Path) -> Path | None:
     found = sorted((out_dir / "checkpoints").glob("epoch_*.pt"))
     return found[-1] if found else None
@@ -205,7 +240,7 @@ def train_segmentation(config: PerceptionTrainConfig) -> dict[str, Any]:
     model = SegmentationNet(class_names, config.architecture, config.input_size, config.use_depth).to(device)
     frequency = np.bincount(train_labels.ravel(), minlength=len(class_names)).astype(np.float64)
     frequency = np.maximum(frequency / frequency.sum(), 1e-6)
-    weights = np.clip(1.0 / np.sqrt(frequency), None, None)
+    weights = frequency ** -float(config.class_weight_power)
     weights = np.clip(weights / np.median(weights), 0.2, 10.0)
     criterion = torch.nn.CrossEntropyLoss(weight=torch.tensor(weights, dtype=torch.float32, device=device))
     optimizer = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
@@ -230,6 +265,8 @@ def train_segmentation(config: PerceptionTrainConfig) -> dict[str, Any]:
         torch.set_rng_state(state["torch_rng"])
         epoch, best_miou, best_epoch, history = state["epoch"], state["best_miou"], state["best_epoch"], state["history"]
         log.info("resumed from %s (epoch %d done, best val mIoU %.3f)", latest, epoch, best_miou)
+    elif config.init_from:
+        _init_from(model, config.init_from, class_names)
 
     generator = torch.Generator().manual_seed(config.seed)
     log_path = out_dir / "train_log.jsonl"
@@ -251,6 +288,9 @@ def train_segmentation(config: PerceptionTrainConfig) -> dict[str, Any]:
                 x = _inputs(model, train["rgb"][index], train["depth"][index] if model.use_depth else None, device)
                 y = _targets(train_labels[index], model.input_size, device)
                 x, y = _augment(x.cpu(), y.cpu(), generator)
+                if model.use_depth and config.depth_dropout > 0:
+                    blank = torch.rand(x.shape[0], generator=generator) < config.depth_dropout
+                    x[blank, 3:] = 0.0
                 loss = criterion(model(x.to(device)), y.to(device))
                 optimizer.zero_grad(set_to_none=True)
                 loss.backward()
