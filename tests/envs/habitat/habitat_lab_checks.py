@@ -11,6 +11,14 @@ this repository's ``src``; prints one JSON object that ``test_habitat_lab_real.p
 * ``benchmark``: habitat-lab's ``Benchmark.local_evaluate`` loop driving ``HabitatAgentWrapper``
   (its ``habitat.Agent`` base class the real one) on a minimal env.
 
+Run as ``<that env's python> habitat_lab_checks.py cli ARGS...`` it runs ``imaginenav ARGS...``
+(our CLI) there instead, on habitat-lab's real ``habitat.Env``, task, sensors, measures and
+``HabitatSim`` wrapper, with ``standin_sim/habitat_sim`` (the built-in world behind habitat-sim's
+API) standing in for habitat-sim alone; ``magnum``, ``corrade`` and habitat-sim's submodules stay
+stubbed. Our own dependencies the habitat-lab venv does not hold (torch, moderngl, ...) come from
+the project venv's site-packages, *appended* to ``sys.path`` (``IMAGINENAV_PROJECT_SITE``), so
+habitat-lab's pins (numpy 1.26.4, gym 0.23, opencv < 4.10) win wherever both have a package.
+
 Not a test module itself (its name does not start with ``test_``): pytest never imports it.
 """
 
@@ -19,12 +27,17 @@ from __future__ import annotations
 import importlib.abc
 import importlib.machinery
 import json
+import os
 import sys
 import types
 import warnings
+from pathlib import Path
 
 STUBBED = ("habitat_sim", "magnum", "corrade")
 """Compiled packages habitat-lab imports at module level; none has a wheel for this Python."""
+
+STAND_IN = Path(__file__).resolve().parent / "standin_sim"
+"""The folder holding the stand-in ``habitat_sim`` package (``cli`` mode)."""
 
 
 class _AnyAttribute(type):
@@ -50,9 +63,22 @@ class _StubModule(types.ModuleType):
 
 
 class _StubFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
-    """Makes every ``habitat_sim.*`` / ``magnum.*`` / ``corrade.*`` import a stub package."""
+    """Makes every ``habitat_sim.*`` / ``magnum.*`` / ``corrade.*`` import a stub package; with
+    ``stand_in`` (``cli`` mode) the modules that folder holds (``habitat_sim``, ``habitat_sim.nav``)
+    are left to it, the rest of habitat-sim's submodules stubbed."""
+
+    def __init__(self, stand_in: Path | None = None):
+        self.stand_in = stand_in
+
+    def _in_stand_in(self, fullname: str) -> bool:
+        if self.stand_in is None:
+            return False
+        base = self.stand_in.joinpath(*fullname.split("."))
+        return (base / "__init__.py").is_file() or base.with_suffix(".py").is_file()
 
     def find_spec(self, fullname, path, target=None):
+        if self._in_stand_in(fullname):
+            return None
         if fullname.split(".")[0] in STUBBED:
             return importlib.machinery.ModuleSpec(fullname, self, is_package=True)
         return None
@@ -207,8 +233,25 @@ def _benchmark_loop() -> dict:
     }
 
 
+def _cli(args: list[str]) -> int:
+    """Our CLI on habitat-lab's real code and the stand-in habitat-sim."""
+    sys.path.insert(0, str(STAND_IN))
+    site = os.environ.get("IMAGINENAV_PROJECT_SITE")
+    if site:
+        sys.path.append(site)  # after the habitat-lab venv's own packages: its pins win
+    sys.meta_path.insert(0, _StubFinder(stand_in=STAND_IN))
+    import habitat_sim
+
+    assert Path(habitat_sim.__file__).is_relative_to(STAND_IN), habitat_sim.__file__
+    from imaginenav.cli import main as imaginenav_main
+
+    return int(imaginenav_main(args) or 0)
+
+
 def main(argv: list[str]) -> int:
     warnings.filterwarnings("ignore")
+    if argv[1:2] == ["cli"]:
+        return _cli(argv[2:])
     sys.meta_path.insert(0, _StubFinder())
     world_root, split = argv[1], argv[2]
     import habitat

@@ -26,21 +26,10 @@ HERE = Path(__file__).resolve().parent
 SRC = HERE.parents[2] / "src"
 
 
-def _habitat_lab_python() -> str:
-    python = os.environ.get("IMAGINENAV_HABITAT_LAB_PYTHON")
-    if not python:
-        cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-        candidate = cache / "imaginenav" / "habitat-lab-venv" / "bin" / "python"
-        python = str(candidate) if candidate.exists() else ""
-    if not python or not Path(python).exists():
-        pytest.skip("needs the habitat-lab test venv: run `source scripts/setup_habitat_lab_env.sh` (scripts/test.sh does)")
-    return python
-
-
 @pytest.fixture(scope="module")
-def habitat_lab(builtin_dataset):
+def habitat_lab(builtin_dataset, habitat_lab_python):
     """What habitat-lab's own code made of our dataset, configs and agent (one subprocess)."""
-    python = _habitat_lab_python()
+    python = habitat_lab_python
     env = dict(os.environ, PYTHONPATH=str(SRC))
     done = subprocess.run(
         [python, str(HERE / "habitat_lab_checks.py"), str(builtin_dataset), "val"],
