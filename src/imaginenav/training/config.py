@@ -55,8 +55,10 @@ class BuildConfig:
     (required with --env builtin)."""
     env: Literal["builtin", "habitat"] = "builtin"
     """Renderer of the frames: the built-in world's houses, or habitat-sim through the habitat env
-    (Habitat-Web demonstrations on MP3D: --env-opt benchmark=objectnav_mp3d, data_path=<the demos'
-    {split}/{split}.json.gz>; the env's camera, 640x480 at 79 degrees and 0.88 m by default)."""
+    (Habitat-Web demonstrations on MP3D: --env-options benchmark=objectnav_mp3d; its episodes, not
+    the demonstrations' files, are the env's dataset: habitat-lab 0.3's ObjectNav reader refuses
+    Habitat-Web's ``reference_replay`` episodes, and the env needs only an episode per scene to
+    switch scenes; the env's camera, 640x480 at 79 degrees and 0.88 m by default)."""
     env_options: tuple[str, ...] = ()
     """habitat env options as KEY=VALUE (``envs.habitat.HabitatEnvConfig`` fields; values read as JSON where they are)."""
     train_split: str = "train"
