@@ -291,3 +291,58 @@ def test_observations_without_odometry_are_a_clear_error(checkpoint):
         controller.reset(RelativePose(0.0, 2.0), {"depth": np.ones((4, 4, 1), np.float32)})
     with pytest.raises(RuntimeError, match="before reset"):
         VERPointNavController(checkpoint).act(_obs())
+
+
+def test_the_ver_controllers_status_reaches_the_agents_record_and_log(checkpoint, caplog):
+    """The agent reads the controller's ``status``, which the VER controller sets (``budget`` here:
+    the sub-goal is 2 m away and the budget two steps): the cycle records it and the log says it."""
+    from imaginenav.agents.imaginenav import ImagineNavAgent, ImagineNavAgentConfig
+    from imaginenav.core.observations import CameraSpec, camera_key
+    from imaginenav.core.protocols import Proposal, ViewSynthesizer, WaypointProposer
+    from imaginenav.core.types import Decision, Intrinsics
+
+    headings = tuple(math.radians(h) for h in (0, 60, 120, 180, 240, 300))
+    spec = CameraSpec(Intrinsics.from_hfov(16, 16, 79.0), rig_headings=headings)
+
+    class TwoMetresAhead(WaypointProposer):
+        def propose(self, views):
+            return [Proposal(RelativePose(0.0, 2.0, 0.0)) for _ in views]
+
+    class Same(ViewSynthesizer):
+        has_semantics = False
+
+        def imagine(self, view, pose):
+            return view
+
+    class First:
+        def choose(self, target, options):
+            return Decision(choice=0, reason="first")
+
+    class NoDetection:
+        def detect(self, target, views):
+            return []
+
+    controller = VERPointNavController(checkpoint, config=VERControllerConfig(max_steps=2, stop_on_policy_stop=False))
+    agent = ImagineNavAgent(
+        ImagineNavAgentConfig(),
+        spec,
+        proposer=TwoMetresAhead(),
+        synthesizer=Same(),
+        planner=First(),
+        detector=NoDetection(),
+        controller=controller,
+        target_name="bed",
+    )
+    obs = {"gps": np.zeros(2, np.float32), "compass": np.zeros(1, np.float32), "objectgoal": np.array([1])}
+    for k in range(6):
+        obs[camera_key("rgb", k)] = np.zeros((16, 16, 3), np.uint8)
+        obs[camera_key("depth", k)] = np.full((16, 16, 1), 3.0, np.float32)
+    agent.reset()
+    with caplog.at_level("INFO"):
+        for _ in range(4):
+            agent.act(obs)  # the agent does not move: odometry keeps the sub-goal 2 m ahead
+            if agent.history and agent.history[0].controller:
+                break
+    assert agent.history[0].controller == {"status": "budget", "steps": 2}
+    assert "the controller ended the sub-goal budget after 2 steps" in caplog.text
+    assert "VER controller gave up after 2 steps" in caplog.text
