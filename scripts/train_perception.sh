@@ -8,7 +8,10 @@
 #   1. view sets: TRAIN_VIEWS views in the train houses (paths, random tilted poses, close-ups, far
 #      views), VAL_VIEWS in the val houses (the same mix: the epoch is selected on them), TEST_VIEWS
 #      in the test houses along shortest paths at camera height (the evaluation's fixed set)
-#   2. training (LR-ASPP on MobileNetV3 from scratch, selected on val mIoU over the goal categories)
+#   2. training (LR-ASPP on MobileNetV3 from scratch, selected on val mIoU over the goal categories),
+#      in two stages: RGB from scratch ($WORK/run), then RGB-D started from the RGB model's best
+#      epoch ($WORK/run_rgbd; its depth input starts at zero weight, some views' depth is blanked so
+#      that it still reads a view without depth); STAGE2=0 ships the RGB model
 #   3. the fp16 export copied into the package (INSTALL=1)
 #   4. the detector's thresholds chosen on CALIBRATION_EPISODES val episodes and written into the
 #      checkpoint's JSON: docs/perception_calibration.md
@@ -37,10 +40,15 @@ TEST_VIEWS="${TEST_VIEWS:-2000}"
 IMAGINED="${IMAGINED:-500}"                   # warped views for miou_imagined_*
 RESOLUTION="${RESOLUTION:-128}"               # rendered views and network input, pixels
 ARCH="${ARCH:-lraspp_mobilenet_v3_small}"     # or lraspp_mobilenet_v3_large
-EPOCHS="${EPOCHS:-30}"
+EPOCHS="${EPOCHS:-12}"
 BATCH_SIZE="${BATCH_SIZE:-32}"
 LR="${LR:-0.002}"
-USE_DEPTH="${USE_DEPTH:-0}"                   # 1: RGB-D input
+USE_DEPTH="${USE_DEPTH:-0}"                   # 1: RGB-D input in stage 1 already
+STAGE2="${STAGE2:-1}"                         # 1: the RGB-D second stage (what is shipped)
+EPOCHS2="${EPOCHS2:-6}"
+LR2="${LR2:-0.001}"
+DEPTH_DROPOUT="${DEPTH_DROPOUT:-0.15}"        # share of stage-2 training views with their depth blanked
+CLASS_WEIGHT_POWER2="${CLASS_WEIGHT_POWER2:-0.25}"  # stage 2's class weights: frequency ** -power (stage 1: 0.5)
 THREADS="${THREADS:-2}"
 DEVICE="${DEVICE:-cpu}"
 MAX_MINUTES="${MAX_MINUTES:-}"                # stop (resumably) after the epoch past this many minutes
@@ -94,6 +102,18 @@ if ! grep -q '"finished": true' "$RUN/summary.json"; then
 fi
 
 MODEL="$RUN/perception_seg"
+if [ "$STAGE2" = 1 ]; then
+  step "stage 2: RGB-D from $RUN/best_val for $EPOCHS2 epochs in $WORK/run_rgbd"
+  "$IMAGINENAV" perception train --train-views "$WORK/views_train" --val-views "$WORK/views_val" --out-dir "$WORK/run_rgbd" \
+    --architecture "$ARCH" --input-size "$RESOLUTION" --use-depth --depth-dropout "$DEPTH_DROPOUT" --init-from "$RUN/best_val" \
+    --class-weight-power "$CLASS_WEIGHT_POWER2" --epochs "$EPOCHS2" --batch-size "$BATCH_SIZE" --lr "$LR2" \
+    --threads "$THREADS" --device "$DEVICE" --seed "$SEED" ${minutes_flag[@]+"${minutes_flag[@]}"}
+  if ! grep -q '"finished": true' "$WORK/run_rgbd/summary.json"; then
+    step "stage 2 stopped before its last epoch: run the script again to resume"
+    exit 3
+  fi
+  MODEL="$WORK/run_rgbd/perception_seg"
+fi
 if [ "$INSTALL" = 1 ]; then
   cp "$MODEL.safetensors" "$SHIPPED.safetensors"
   cp "$MODEL.json" "$SHIPPED.json"
