@@ -18,13 +18,15 @@ DOCS="${DOCS:-docs/eval/standard}"
 WORKERS="${WORKERS:-2}"
 O="-oracle-perception"
 ORACLE_ROWS="random,fbe$O,no-imagination$O,uniform-oracle$O,imaginenav-oracle$O,uniform-warp$O,imaginenav$O,uniform-warp-no-pullback$O,imaginenav-no-pullback$O"
-LEARNED_ROWS="imaginenav,no-imagination,uniform-warp,imaginenav-oracle,uniform-oracle,fbe"
+LEARNED_ROWS="imaginenav,no-imagination,uniform-warp,fbe,imaginenav-oracle,uniform-oracle,imaginenav-memory-keyframes,uniform-warp-no-pullback,imaginenav-no-pullback"
 METHODS="${METHODS:-$ORACLE_ROWS,$LEARNED_ROWS}"
 # Oracle perception: imagination vs none, Where2Imagine vs uniform (warp and oracle), oracle vs warp,
 # the baseline, the pull-back ablations.
 ORACLE_PAIRS="imaginenav$O:no-imagination$O,uniform-oracle$O:uniform-warp$O,uniform-oracle$O:no-imagination$O,uniform-warp$O:no-imagination$O,uniform-warp-no-pullback$O:no-imagination$O,imaginenav$O:uniform-warp$O,uniform-warp$O:uniform-warp-no-pullback$O,imaginenav$O:imaginenav-no-pullback$O,imaginenav-oracle$O:uniform-oracle$O,imaginenav-oracle$O:imaginenav$O,imaginenav$O:fbe$O,fbe$O:uniform-warp$O,fbe$O:no-imagination$O,no-imagination$O:random,fbe$O:random"
-# Learned perception: each row against its oracle-perception row, then the same comparisons.
-LEARNED_PAIRS="imaginenav:imaginenav$O,no-imagination:no-imagination$O,uniform-warp:uniform-warp$O,imaginenav-oracle:imaginenav-oracle$O,uniform-oracle:uniform-oracle$O,fbe:fbe$O,imaginenav:no-imagination,imaginenav:uniform-warp,uniform-warp:no-imagination,imaginenav-oracle:imaginenav,uniform-oracle:uniform-warp,imaginenav-oracle:uniform-oracle,imaginenav:fbe"
+# Learned perception: each row against its oracle-perception row, then the same comparisons, the
+# place memory (keyframes, with the check before STOP) against the default (revisit) and FBE, and
+# the pull-back ablations.
+LEARNED_PAIRS="imaginenav:imaginenav$O,no-imagination:no-imagination$O,uniform-warp:uniform-warp$O,imaginenav-oracle:imaginenav-oracle$O,uniform-oracle:uniform-oracle$O,fbe:fbe$O,imaginenav:no-imagination,imaginenav:uniform-warp,uniform-warp:no-imagination,imaginenav-oracle:imaginenav,uniform-oracle:uniform-warp,imaginenav-oracle:uniform-oracle,imaginenav:fbe,imaginenav-memory-keyframes:imaginenav,imaginenav-memory-keyframes:fbe,uniform-warp:uniform-warp-no-pullback,imaginenav:imaginenav-no-pullback,uniform-warp-no-pullback:no-imagination"
 PAIRS="${PAIRS:-$ORACLE_PAIRS,$LEARNED_PAIRS}"
 # One llvmpipe thread per renderer: the workers already use the cores.
 export LP_NUM_THREADS="${LP_NUM_THREADS:-1}"

@@ -8,10 +8,10 @@
 #   1. view sets: TRAIN_VIEWS views in the train houses (paths, random tilted poses, close-ups, far
 #      views), VAL_VIEWS in the val houses (the same mix: the epoch is selected on them), TEST_VIEWS
 #      in the test houses along shortest paths at camera height (the evaluation's fixed set)
-#   2. training (LR-ASPP on MobileNetV3 from scratch, selected on val mIoU over the goal categories),
-#      in two stages: RGB from scratch ($WORK/run), then RGB-D started from the RGB model's best
-#      epoch ($WORK/run_rgbd; its depth input starts at zero weight, some views' depth is blanked so
-#      that it still reads a view without depth); STAGE2=0 ships the RGB model
+#   2. training (LR-ASPP on MobileNetV3 from scratch, selected on val mIoU over the goal categories)
+#      in $WORK/run; with STAGE2=1 a second, RGB-D stage started from the RGB model's best epoch
+#      ($WORK/run_rgbd; its depth input starts at zero weight, some views' depth is blanked so that
+#      it still reads a view without depth): tried, not shipped (README, Perception)
 #   3. the fp16 export copied into the package (INSTALL=1)
 #   4. the detector's thresholds chosen on CALIBRATION_EPISODES val episodes and written into the
 #      checkpoint's JSON: docs/perception_calibration.md
@@ -44,7 +44,7 @@ EPOCHS="${EPOCHS:-12}"
 BATCH_SIZE="${BATCH_SIZE:-32}"
 LR="${LR:-0.002}"
 USE_DEPTH="${USE_DEPTH:-0}"                   # 1: RGB-D input in stage 1 already
-STAGE2="${STAGE2:-1}"                         # 1: the RGB-D second stage (what is shipped)
+STAGE2="${STAGE2:-0}"                         # 1: the RGB-D second stage (tried, not shipped: README, Perception)
 EPOCHS2="${EPOCHS2:-6}"
 LR2="${LR2:-0.001}"
 DEPTH_DROPOUT="${DEPTH_DROPOUT:-0.15}"        # share of stage-2 training views with their depth blanked
