@@ -88,5 +88,7 @@ def test_init_from_another_architecture_is_refused(view_sets) -> None:
     rgb = train_segmentation(_config(view_sets, epochs=1))
     with pytest.raises(PerceptionTrainError, match="another architecture"):
         train_segmentation(
-            _config(view_sets, out_dir=str(view_sets / "large"), architecture="lraspp_mobilenet_v3_large", init_from=rgb["export"])
+            _config(
+                view_sets, out_dir=str(view_sets / "large"), architecture="lraspp_mobilenet_v3_large", init_from=rgb["export"]
+            )
         )
