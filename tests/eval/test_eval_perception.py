@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from imaginenav.eval.perception import CalibrationError, choose_thresholds, parse_limits, replay_thresholds
+from imaginenav.eval.perception import CalibrationError, choose_thresholds, f_beta, parse_limits, replay_thresholds
 
 
 def episode(*views):
@@ -30,6 +30,21 @@ def test_replay_scores_the_first_detection_of_each_episode() -> None:
     best = grid[(100, 3.0)]
     assert (best["fired"], best["true_first"]) == (2, 2) and best["precision"] == 1.0 and best["recall"] == 1.0
     assert choose_thresholds(list(grid.values())) is best
+
+
+def test_f_beta_weighs_precision_and_the_choice_follows_it() -> None:
+    assert f_beta(0.5, 0.5, 0.5) == pytest.approx(0.5) and f_beta(None, 1.0, 0.5) == 0.0
+    assert f_beta(0.8, 0.6, 1.0) == pytest.approx(2 * 0.48 / 1.4)
+    assert f_beta(0.8, 0.6, 0.5) == pytest.approx(1.25 * 0.48 / (0.25 * 0.8 + 0.6))
+    # Precise-but-missing against balanced: F1 takes the balanced pair, F0.5 the precise one.
+    precise = {"min_pixels": 640, "precision": 0.82, "recall": 0.675}
+    balanced = {"min_pixels": 240, "precision": 0.756, "recall": 0.775}
+    for beta, expected in ((1.0, balanced), (0.5, precise)):
+        grid = [
+            dict(g, f1=f_beta(g["precision"], g["recall"], 1.0), f_beta=f_beta(g["precision"], g["recall"], beta))
+            for g in (precise, balanced)
+        ]
+        assert choose_thresholds(grid)["min_pixels"] == expected["min_pixels"]
 
 
 def test_ties_go_to_precision_then_the_larger_min_pixels() -> None:

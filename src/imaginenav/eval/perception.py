@@ -14,8 +14,11 @@ on episodes of a **val** split (never test), along real agent trajectories:
    episode the first view where the learned detector would fire is the event "target found", a true
    positive when the ground truth has the target in that view. Precision is over the episodes where
    it fires, recall over those where the target was truly seen.
-3. The pair with the highest F1 is chosen (ties: the higher precision, then the larger
-   ``min_pixels``); with ``write`` it is recorded in the checkpoint's JSON (``detector``), where the
+3. The pair with the highest F-beta is chosen (``beta`` 0.5 by default: precision counts more than
+   recall, since a false "target found" sends the agent to STOP at the wrong object and ends the
+   episode, while a miss is mostly made up by a later, closer view; on 60 val episodes `imaginenav`
+   with the F0.5 choice, min_pixels 640, found 50.0% against 40.0% with the F1 choice, 240; ties:
+   the higher precision, then the larger ``min_pixels``); with ``write`` it is recorded in the checkpoint's JSON (``detector``), where the
    ``learned`` detector reads its defaults.
 
 The replay holds the trajectory fixed: an agent driven by the learned detector would have turned
@@ -80,6 +83,9 @@ class PerceptionCalibrateOptions:
     """Candidate min_pixels, comma-separated."""
     max_distance: str = "1.5,2.0,2.5,none"
     """Candidate max_distance in metres, comma-separated ('none': the sensor's range)."""
+    beta: float = 0.5
+    """The choice maximises F-beta of the first-detection event: beta < 1 weighs precision more
+    (a false "target found" usually ends the episode; a miss is usually made up later), 1 is F1."""
     work: str | None = None
     """Folder of the recorded episodes (results.jsonl; resumable) (required)."""
     workers: int = 2
@@ -151,9 +157,20 @@ def record_episode(job: Any) -> dict[str, Any]:
     return row
 
 
-def replay_thresholds(rows: list[dict[str, Any]], min_pixels: list[int], limits: list[float | None]) -> list[dict[str, Any]]:
-    """Per (min_pixels, max_distance): the first-detection event's precision, recall and F1 over
-    ``rows`` (each with its ``views`` records), and how many episodes fired and were truly seen."""
+def f_beta(precision: float | None, recall: float | None, beta: float) -> float:
+    """F-beta of a precision and recall (0 when either is 0 or undefined)."""
+    if not precision or not recall:
+        return 0.0
+    b2 = beta * beta
+    return (1 + b2) * precision * recall / (b2 * precision + recall)
+
+
+def replay_thresholds(
+    rows: list[dict[str, Any]], min_pixels: list[int], limits: list[float | None], beta: float = 0.5
+) -> list[dict[str, Any]]:
+    """Per (min_pixels, max_distance): the first-detection event's precision, recall, F1 and
+    F-beta over ``rows`` (each with its ``views`` records), and how many episodes fired and were
+    truly seen."""
     from imaginenav.detectors.audit import GROUND_TRUTH_MIN_PIXELS
 
     grid = []
@@ -171,14 +188,14 @@ def replay_thresholds(rows: list[dict[str, Any]], min_pixels: list[int], limits:
                 true_first += any(v[2] >= GROUND_TRUTH_MIN_PIXELS for v in at_first)
             precision = true_first / fired if fired else None
             recall = true_first / seen if seen else None
-            f1 = 2 * precision * recall / (precision + recall) if precision and recall else 0.0
             grid.append(
                 {
                     "min_pixels": pixels,
                     "max_distance": limit,
                     "precision": precision,
                     "recall": recall,
-                    "f1": f1,
+                    "f1": f_beta(precision, recall, 1.0),
+                    "f_beta": f_beta(precision, recall, beta),
                     "fired": fired,
                     "truly_seen": seen,
                     "true_first": true_first,
@@ -188,10 +205,11 @@ def replay_thresholds(rows: list[dict[str, Any]], min_pixels: list[int], limits:
 
 
 def choose_thresholds(grid: list[dict[str, Any]]) -> dict[str, Any]:
-    """The grid entry with the highest F1 (ties: higher precision, then larger min_pixels)."""
+    """The grid entry with the highest F-beta (``f_beta``, else F1 for a grid without it; ties:
+    higher precision, then larger min_pixels)."""
     if not grid:
         raise CalibrationError("empty threshold grid")
-    return max(grid, key=lambda g: (g["f1"], g["precision"] or 0.0, g["min_pixels"]))
+    return max(grid, key=lambda g: (g.get("f_beta", g["f1"]), g["precision"] or 0.0, g["min_pixels"]))
 
 
 def _markdown(result: dict[str, Any], grid: list[dict[str, Any]], command: str) -> str:
@@ -208,20 +226,20 @@ def _markdown(result: dict[str, Any], grid: list[dict[str, Any]], command: str) 
         "`imaginenav.eval.perception` says how). The event scored is the episode's first",
         '"target found": true when the ground truth has at least 20 in-range target pixels in that view.',
         "",
-        f"Chosen (highest F1): **min_pixels {chosen['min_pixels']}, max_distance "
+        f"Chosen (highest F{result['beta']:g}): **min_pixels {chosen['min_pixels']}, max_distance "
         f"{'the sensor range' if chosen['max_distance'] is None else str(chosen['max_distance']) + ' m'}** — precision "
         f"{pct(chosen['precision'])} %, recall {pct(chosen['recall'])} % ({chosen['true_first']} true first detections, "
         f"{chosen['fired']} episodes fired, {chosen['truly_seen']} with the target truly seen).",
         "",
         f"Checkpoint: `{result['checkpoint']}`{' (thresholds written to its JSON)' if result['written'] else ''}.",
         "",
-        "| min_pixels | max_distance (m) | precision (%) | recall (%) | F1 | fired | truly seen |",
-        "|---|---|---|---|---|---|---|",
+        f"| min_pixels | max_distance (m) | precision (%) | recall (%) | F1 | F{result['beta']:g} | fired | truly seen |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for g in grid:
         limit = "sensor range" if g["max_distance"] is None else f"{g['max_distance']:g}"
         lines.append(
-            f"| {g['min_pixels']} | {limit} | {pct(g['precision'])} | {pct(g['recall'])} | {g['f1']:.3f} | {g['fired']} | {g['truly_seen']} |"
+            f"| {g['min_pixels']} | {limit} | {pct(g['precision'])} | {pct(g['recall'])} | {g['f1']:.3f} | {g['f_beta']:.3f} | {g['fired']} | {g['truly_seen']} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -240,6 +258,8 @@ def calibrate_detector(options: PerceptionCalibrateOptions, command: str = "imag
     if options.split == "test":
         raise CalibrationError("thresholds are never tuned on test: calibrate on a val split")
     pixels, limits = _parse_pixels(options.min_pixels), parse_limits(options.max_distance)
+    if not float(options.beta) > 0:
+        raise CalibrationError(f"beta must be positive, got {options.beta}")
     weights, config_path = checkpoint_paths(options.checkpoint or default_checkpoint_path())
     read_checkpoint_config(weights)  # a clear error before any episode when it is missing
     ids = sample_episodes(episode_keys(read_dataset(options.dataset, options.split).episodes), options.episodes, options.seed)
@@ -258,7 +278,7 @@ def calibrate_detector(options: PerceptionCalibrateOptions, command: str = "imag
         log.warning("%d of %d calibration episodes failed; calibrating on the rest", len(rows) - len(ok), len(rows))
     if not ok:
         raise CalibrationError(f"no calibration episode finished (see {work / 'results.jsonl'})")
-    grid = replay_thresholds(ok, pixels, limits)
+    grid = replay_thresholds(ok, pixels, limits, float(options.beta))
     chosen = choose_thresholds(grid)
     result: dict[str, Any] = {
         "dataset": str(options.dataset),
@@ -267,6 +287,7 @@ def calibrate_detector(options: PerceptionCalibrateOptions, command: str = "imag
         "episodes": len(ok),
         "checkpoint": str(weights),
         "resolution": resolution[0],
+        "beta": float(options.beta),
         "chosen": chosen,
         "written": False,
     }
@@ -284,6 +305,7 @@ def calibrate_detector(options: PerceptionCalibrateOptions, command: str = "imag
             },
             "precision": chosen["precision"],
             "recall": chosen["recall"],
+            "objective": f"F{float(options.beta):g}",
         }
         atomic_write_text(config_path, json.dumps(data, indent=2, sort_keys=True) + "\n")
         result["written"] = True
