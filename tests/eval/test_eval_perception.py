@@ -103,3 +103,43 @@ def test_calibrate_records_episodes_chooses_and_writes_the_checkpoint(builtin_da
     assert "| min_pixels |" in (tmp_path / "cal.md").read_text()
     # Run again: nothing is run twice (the runner resumes), the same choice.
     assert calibrate_detector(options)["chosen"] == result["chosen"]
+
+
+@pytest.mark.gl
+@pytest.mark.slow
+def test_calibrate_with_navigate_chooses_min_pixels_by_success_and_writes_it(builtin_dataset, tmp_path) -> None:
+    """The navigation stage: the method runs once per candidate on the same episodes (through the
+    runner, one results file each) and the written min_pixels is the one with the best success
+    rate (ties: SPL, then the larger min_pixels); the report has the navigation table."""
+    import json
+
+    import torch
+
+    from imaginenav.eval.perception import PerceptionCalibrateOptions, calibrate_detector
+    from imaginenav.perception.checkpoint import save_segmentation_checkpoint
+    from imaginenav.perception.model import SegmentationNet
+    from imaginenav.perception.trainer import class_names_of
+    from imaginenav.world.categories import CATEGORIES
+
+    torch.manual_seed(0)
+    save_segmentation_checkpoint(SegmentationNet(class_names_of(dict(CATEGORIES)), input_size=32), tmp_path / "seg")
+    options = PerceptionCalibrateOptions(
+        dataset=str(builtin_dataset), episodes=2, checkpoint=str(tmp_path / "seg"), resolution=32, min_pixels="1,20",
+        max_distance="none", work=str(tmp_path / "work"), workers=1, progress=False, out=str(tmp_path / "cal.md"),
+        navigate="no-imagination", navigate_min_pixels="1,100000",
+    )  # fmt: skip
+    result = calibrate_detector(options)
+    navigation = {n["min_pixels"]: n for n in result["navigation"]}
+    assert set(navigation) == {1, 100000} and all(n["episodes"] == 2 for n in navigation.values())
+    # 100000 pixels never fit a 32² view: never detected, so never a success.
+    assert navigation[100000]["never_detected"] == 2 and navigation[100000]["success_rate"] == 0.0
+    best = max(navigation.values(), key=lambda n: (n["success_rate"], n["spl"], n["min_pixels"]))
+    recorded = json.loads((tmp_path / "seg.json").read_text())["detector"]
+    assert recorded["min_pixels"] == best["min_pixels"] == result["chosen"]["min_pixels"]
+    assert recorded["objective"] == "success rate of no-imagination"
+    for pixels in (1, 100000):
+        rows = (tmp_path / "work" / f"navigate_{pixels}" / "results.jsonl").read_text().splitlines()
+        assert len(rows) == 2 and all(json.loads(r)["method"] == "no-imagination" for r in rows)
+    assert "## Navigation" in (tmp_path / "cal.md").read_text()
+    with pytest.raises(CalibrationError, match="drop --no-write"):
+        calibrate_detector(PerceptionCalibrateOptions(**{**options.__dict__, "write": False}))

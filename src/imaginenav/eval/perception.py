@@ -21,6 +21,13 @@ on episodes of a **val** split (never test), along real agent trajectories:
    the higher precision, then the larger ``min_pixels``); with ``write`` it is recorded in the checkpoint's JSON (``detector``), where the
    ``learned`` detector reads its defaults.
 
+4. With ``navigate`` (a method, e.g. ``imaginenav``), the replay only fixes ``max_distance``:
+   that method then runs end to end on the same val episodes once per ``navigate_min_pixels``
+   candidate, with the learned detector at that min_pixels, and the candidate with the highest
+   success rate (ties: SPL, then the larger min_pixels) is written. The replayed event misses what
+   navigation pays for: on 60 val episodes min_pixels 640 and 960 replay to the same precision
+   (81.8%, 82.1%), yet `imaginenav` found 50.0% and 55.0% with them.
+
 The replay holds the trajectory fixed: an agent driven by the learned detector would have turned
 toward its first (possibly false) detection, so the scores are those of the event, not of a run.
 ``<out>`` (markdown) has the whole grid; the command's last line is JSON.
@@ -92,6 +99,11 @@ class PerceptionCalibrateOptions:
     """Episodes run in parallel."""
     seed: int = 0
     """Run seed (episode seeds derive from it) and the episode sample's seed."""
+    navigate: str | None = None
+    """A method run end to end on the episodes for each ``navigate_min_pixels`` candidate (at the
+    replay's max_distance); the highest success rate chooses min_pixels (None: the replay's choice)."""
+    navigate_min_pixels: str = "240,640,960,1280"
+    """Candidate min_pixels of the navigation stage, comma-separated."""
     write: bool = True
     """Record the chosen thresholds in the checkpoint's JSON (the learned detector's defaults)."""
     out: str = "docs/perception_calibration.md"
@@ -212,7 +224,9 @@ def choose_thresholds(grid: list[dict[str, Any]]) -> dict[str, Any]:
     return max(grid, key=lambda g: (g.get("f_beta", g["f1"]), g["precision"] or 0.0, g["min_pixels"]))
 
 
-def _markdown(result: dict[str, Any], grid: list[dict[str, Any]], command: str) -> str:
+def _markdown(
+    result: dict[str, Any], grid: list[dict[str, Any]], command: str, navigation: list[dict[str, Any]] | None = None
+) -> str:
     def pct(v: float | None) -> str:
         return "—" if v is None else f"{100 * v:.1f}"
 
@@ -226,7 +240,7 @@ def _markdown(result: dict[str, Any], grid: list[dict[str, Any]], command: str) 
         "`imaginenav.eval.perception` says how). The event scored is the episode's first",
         '"target found": true when the ground truth has at least 20 in-range target pixels in that view.',
         "",
-        f"Chosen (highest F{result['beta']:g}): **min_pixels {chosen['min_pixels']}, max_distance "
+        f"Chosen ({'max_distance by the replay, then min_pixels by the success rate of ' + result['navigate'] + ' (below)' if navigation else 'highest F' + format(result['beta'], 'g')}): **min_pixels {chosen['min_pixels']}, max_distance "
         f"{'the sensor range' if chosen['max_distance'] is None else str(chosen['max_distance']) + ' m'}** — precision "
         f"{pct(chosen['precision'])} %, recall {pct(chosen['recall'])} % ({chosen['true_first']} true first detections, "
         f"{chosen['fired']} episodes fired, {chosen['truly_seen']} with the target truly seen).",
@@ -241,7 +255,99 @@ def _markdown(result: dict[str, Any], grid: list[dict[str, Any]], command: str) 
         lines.append(
             f"| {g['min_pixels']} | {limit} | {pct(g['precision'])} | {pct(g['recall'])} | {g['f1']:.3f} | {g['f_beta']:.3f} | {g['fired']} | {g['truly_seen']} |"
         )
+    if navigation:
+        lines += [
+            "",
+            f"## Navigation: `{result['navigate']}` on the same episodes, per min_pixels (max_distance as chosen above)",
+            "",
+            "| min_pixels | SR (%) | SPL (%) | STOP away | never detected | episodes |",
+            "|---|---|---|---|---|---|",
+        ]
+        lines += [
+            f"| {n['min_pixels']} | {pct(n['success_rate'])} | {pct(n['spl'])} | {n['stop_away']} | {n['never_detected']} | {n['episodes']} |"
+            for n in navigation
+        ]
     return "\n".join(lines) + "\n"
+
+
+def _write_detector(
+    config_path: Path,
+    weights: Path,
+    chosen: dict[str, Any],
+    resolution: tuple[int, int],
+    options: Any,
+    episodes: int,
+    *,
+    objective: str,
+) -> None:
+    """The ``detector`` record of the checkpoint's JSON (the learned detector's defaults)."""
+    from imaginenav.perception.checkpoint import read_checkpoint_config
+
+    data = json.loads(config_path.read_text()) if config_path.is_file() else read_checkpoint_config(weights)
+    data["detector"] = {
+        "min_pixels": int(chosen["min_pixels"]),
+        "max_distance": chosen["max_distance"],
+        "resolution": list(resolution),
+        "calibrated_on": {
+            "dataset": Path(options.dataset).name,
+            "split": options.split,
+            "episodes": episodes,
+            "method": options.method,
+        },
+        "precision": chosen["precision"],
+        "recall": chosen["recall"],
+        "objective": objective,
+    }
+    atomic_write_text(config_path, json.dumps(data, indent=2, sort_keys=True) + "\n")
+
+
+def _navigation_scores(
+    options: PerceptionCalibrateOptions, ids: list[str], resolution: tuple[int, int], work: Path
+) -> list[dict[str, Any]]:
+    """Success rate and SPL of ``options.navigate`` on the episodes ``ids`` per min_pixels candidate
+    (one results file each under ``<work>/navigate_<min_pixels>/``, resumable). Jobs are built as
+    ``imaginenav eval --methods M --detector-opt min_pixels=N`` builds them, so such a run's rows
+    are the same rows."""
+    import dataclasses
+
+    from imaginenav.eval.jobs import build_jobs
+    from imaginenav.eval.methods import JobConfig, resolve_methods
+    from imaginenav.eval.runner import run_jobs
+
+    name = str(options.navigate)
+    base = resolve_methods([name])[name]
+    if base.detector != "learned":
+        raise CalibrationError(f"--navigate {name}: its detector is {base.detector!r}, not the learned one being calibrated")
+    out = []
+    for pixels in _parse_pixels(options.navigate_min_pixels):
+        detector_options: dict[str, Any] = {"min_pixels": pixels}
+        planner_options = base.planner_options
+        if options.checkpoint:
+            detector_options["checkpoint"] = str(options.checkpoint)
+            if base.planner == "semantic":
+                planner_options = {**(planner_options or {}), "perception_checkpoint": str(options.checkpoint)}
+        method = dataclasses.replace(base, detector_options=detector_options, planner_options=planner_options)
+        config = JobConfig(method=method, dataset_root=str(options.dataset), resolution=resolution).to_dict()
+        jobs = build_jobs({name: config}, ids, split=options.split, run_seed=options.seed)
+        rows = run_jobs(
+            jobs, "imaginenav.eval.episode:run_episode", work / f"navigate_{pixels}" / "results.jsonl",
+            workers=options.workers, progress=options.progress,
+        )  # fmt: skip
+        done = [r for r in rows if r.get("status", "ok") == "ok"]
+        if not done:
+            raise CalibrationError(f"no navigation episode finished at min_pixels {pixels} (see {work})")
+        out.append(
+            {
+                "min_pixels": pixels,
+                "success_rate": sum(bool(r.get("success")) for r in done) / len(done),
+                "spl": sum(float(r.get("spl") or 0.0) for r in done) / len(done),
+                "stop_away": sum(r.get("failure_kind") == "stop_away" for r in done),
+                "never_detected": sum(r.get("failure_kind") == "never_detected" for r in done),
+                "episodes": len(done),
+            }
+        )
+        log.info("navigation at min_pixels %d: SR %.3f over %d episodes", pixels, out[-1]["success_rate"], len(done))
+    return out
 
 
 def calibrate_detector(options: PerceptionCalibrateOptions, command: str = "imaginenav perception calibrate") -> dict[str, Any]:
@@ -260,6 +366,8 @@ def calibrate_detector(options: PerceptionCalibrateOptions, command: str = "imag
     pixels, limits = _parse_pixels(options.min_pixels), parse_limits(options.max_distance)
     if not float(options.beta) > 0:
         raise CalibrationError(f"beta must be positive, got {options.beta}")
+    if options.navigate and not options.write:
+        raise CalibrationError("--navigate writes the checkpoint's thresholds (its runs read them): drop --no-write")
     weights, config_path = checkpoint_paths(options.checkpoint or default_checkpoint_path())
     read_checkpoint_config(weights)  # a clear error before any episode when it is missing
     ids = sample_episodes(episode_keys(read_dataset(options.dataset, options.split).episodes), options.episodes, options.seed)
@@ -288,30 +396,31 @@ def calibrate_detector(options: PerceptionCalibrateOptions, command: str = "imag
         "checkpoint": str(weights),
         "resolution": resolution[0],
         "beta": float(options.beta),
+        "navigate": options.navigate,
         "chosen": chosen,
         "written": False,
     }
+    navigation: list[dict[str, Any]] = []
+    if options.navigate:
+        # The navigation runs read max_distance from the checkpoint, as every run does.
+        _write_detector(config_path, weights, chosen, resolution, options, len(ok), objective=f"F{float(options.beta):g}")
+        navigation = _navigation_scores(options, ids, resolution, work)
+        best = max(navigation, key=lambda n: (n["success_rate"], n["spl"], n["min_pixels"]))
+        chosen = dict(
+            next(
+                (g for g in grid if g["min_pixels"] == best["min_pixels"] and g["max_distance"] == chosen["max_distance"]), chosen
+            ),
+            min_pixels=best["min_pixels"],
+        )
+        result["chosen"] = chosen
+        result["navigation"] = navigation
     if options.write:
-        data = json.loads(config_path.read_text()) if config_path.is_file() else read_checkpoint_config(weights)
-        data["detector"] = {
-            "min_pixels": int(chosen["min_pixels"]),
-            "max_distance": chosen["max_distance"],
-            "resolution": list(resolution),
-            "calibrated_on": {
-                "dataset": Path(options.dataset).name,
-                "split": options.split,
-                "episodes": len(ok),
-                "method": options.method,
-            },
-            "precision": chosen["precision"],
-            "recall": chosen["recall"],
-            "objective": f"F{float(options.beta):g}",
-        }
-        atomic_write_text(config_path, json.dumps(data, indent=2, sort_keys=True) + "\n")
+        objective = f"success rate of {options.navigate}" if options.navigate else f"F{float(options.beta):g}"
+        _write_detector(config_path, weights, chosen, resolution, options, len(ok), objective=objective)
         result["written"] = True
     out = Path(options.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out, _markdown(result, grid, command))
+    atomic_write_text(out, _markdown(result, grid, command, navigation))
     result["report"] = str(out)
     return result
 
