@@ -313,16 +313,23 @@ def _navigation_scores(
     from imaginenav.eval.jobs import build_jobs
     from imaginenav.eval.methods import JobConfig, resolve_methods
     from imaginenav.eval.runner import run_jobs
+    from imaginenav.perception.checkpoint import checkpoint_paths, default_checkpoint_path
 
     name = str(options.navigate)
     base = resolve_methods([name])[name]
+    # The packaged model is every run's default: named only when another one is calibrated, so
+    # the jobs stay those of a plain `imaginenav eval --detector-opt min_pixels=N`.
+    custom = bool(options.checkpoint) and (
+        Path(checkpoint_paths(str(options.checkpoint))[0]).resolve()
+        != Path(checkpoint_paths(default_checkpoint_path())[0]).resolve()
+    )
     if base.detector != "learned":
         raise CalibrationError(f"--navigate {name}: its detector is {base.detector!r}, not the learned one being calibrated")
     out = []
     for pixels in _parse_pixels(options.navigate_min_pixels):
         detector_options: dict[str, Any] = {"min_pixels": pixels}
         planner_options = base.planner_options
-        if options.checkpoint:
+        if custom:
             detector_options["checkpoint"] = str(options.checkpoint)
             if base.planner == "semantic":
                 planner_options = {**(planner_options or {}), "perception_checkpoint": str(options.checkpoint)}
