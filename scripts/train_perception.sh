@@ -13,7 +13,8 @@
 #      ($WORK/run_rgbd; its depth input starts at zero weight, some views' depth is blanked so that
 #      it still reads a view without depth): tried, not shipped (README, Perception)
 #   3. the fp16 export copied into the package (INSTALL=1)
-#   4. the detector's thresholds chosen on CALIBRATION_EPISODES val episodes and written into the
+#   4. the detector's thresholds chosen on CALIBRATION_EPISODES val episodes (max_distance by
+#      replaying views, min_pixels by NAVIGATE's success rate over the same episodes) and written into the
 #      checkpoint's JSON: docs/perception_calibration.md
 #   5. evaluation on the test houses: docs/perception.md, last line JSON (test mIoU, imagined views,
 #      ms per view)
@@ -55,6 +56,8 @@ MAX_MINUTES="${MAX_MINUTES:-}"                # stop (resumably) after the epoch
 SEED="${SEED:-0}"
 VIEW_WORKERS="${VIEW_WORKERS:-2}"             # processes rendering view-set shards
 CALIBRATION_EPISODES="${CALIBRATION_EPISODES:-60}"
+NAVIGATE="${NAVIGATE:-imaginenav}"            # min_pixels chosen by this method's val success rate ('' : by F0.5 of the replay)
+NAVIGATE_MIN_PIXELS="${NAVIGATE_MIN_PIXELS:-640,960,1280}"
 TRAJECTORIES="${TRAJECTORIES:-docs/eval/standard/results.jsonl}"   # test rows with the detection audit, if there
 INSTALL="${INSTALL:-1}"                       # 1: copy the model into the package
 REPORT="${REPORT:-docs/perception.md}"
@@ -123,7 +126,8 @@ fi
 
 step "detector thresholds on $CALIBRATION_EPISODES val episodes -> $CALIBRATION_REPORT"
 "$IMAGINENAV" perception calibrate --checkpoint "$MODEL" --dataset "$DATASET" --split val \
-  --episodes "$CALIBRATION_EPISODES" --work "$WORK/calibration" --seed "$SEED" --out "$CALIBRATION_REPORT"
+  --episodes "$CALIBRATION_EPISODES" --work "$WORK/calibration" --seed "$SEED" --out "$CALIBRATION_REPORT" \
+  ${NAVIGATE:+--navigate "$NAVIGATE" --navigate-min-pixels "$NAVIGATE_MIN_PIXELS"}
 
 step "evaluation -> $REPORT"
 trajectories=(); [ -f "$TRAJECTORIES" ] && trajectories=(--trajectories "$TRAJECTORIES")
