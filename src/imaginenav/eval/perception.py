@@ -18,9 +18,8 @@ on episodes of a **val** split (never test), along real agent trajectories:
    recall, since a false "target found" sends the agent to STOP at the wrong object and ends the
    episode, while a miss is mostly made up by a later, closer view; on 60 val episodes `imaginenav`
    with the F0.5 choice, min_pixels 640, found 50.0% against 40.0% with the F1 choice, 240; ties:
-   the higher precision, then the larger ``min_pixels``); with ``write`` it is recorded in the checkpoint's JSON (``detector``), where the
-   ``learned`` detector reads its defaults.
-
+   the higher precision, then the larger ``min_pixels``); with ``write`` it is recorded in the
+   checkpoint's JSON (``detector``), where the ``learned`` detector reads its defaults.
 4. With ``navigate`` (a method, e.g. ``imaginenav``), the replay only fixes ``max_distance``:
    that method then runs end to end on the same val episodes once per ``navigate_min_pixels``
    candidate, with the learned detector at that min_pixels, and the candidate with the highest
@@ -264,7 +263,7 @@ def _markdown(
             "|---|---|---|---|---|---|",
         ]
         lines += [
-            f"| {n['min_pixels']} | {pct(n['success_rate'])} | {pct(n['spl'])} | {n['stop_away']} | {n['never_detected']} | {n['episodes']} |"
+            f"| {n['min_pixels']} | {pct(n['success_rate'])} [{pct(n['success_rate_ci'][0])}, {pct(n['success_rate_ci'][1])}] | {pct(n['spl'])} | {n['stop_away']} | {n['never_detected']} | {n['episodes']} |"
             for n in navigation
         ]
     return "\n".join(lines) + "\n"
@@ -310,6 +309,7 @@ def _navigation_scores(
     are the same rows."""
     import dataclasses
 
+    from imaginenav.eval.aggregate import aggregate, failure_counts
     from imaginenav.eval.jobs import build_jobs
     from imaginenav.eval.methods import JobConfig, resolve_methods
     from imaginenav.eval.runner import run_jobs
@@ -343,13 +343,15 @@ def _navigation_scores(
         done = [r for r in rows if r.get("status", "ok") == "ok"]
         if not done:
             raise CalibrationError(f"no navigation episode finished at min_pixels {pixels} (see {work})")
+        scores, failures = aggregate(done)[0], failure_counts(done)[0]
         out.append(
             {
                 "min_pixels": pixels,
-                "success_rate": sum(bool(r.get("success")) for r in done) / len(done),
-                "spl": sum(float(r.get("spl") or 0.0) for r in done) / len(done),
-                "stop_away": sum(r.get("failure_kind") == "stop_away" for r in done),
-                "never_detected": sum(r.get("failure_kind") == "never_detected" for r in done),
+                "success_rate": scores["SR"] / 100.0,
+                "success_rate_ci": [scores["SR_lo"] / 100.0, scores["SR_hi"] / 100.0],
+                "spl": scores["SPL"] / 100.0,
+                "stop_away": failures["stop_away"],
+                "never_detected": failures["never_detected"],
                 "episodes": len(done),
             }
         )
