@@ -19,6 +19,12 @@ Methods (baseline name -> this tree's name): ``imaginenav`` -> ``imaginenav``, `
 ``uniform-warp``, ``fbe`` (every camera every step) -> ``fbe-forward`` (the sensing contract every
 method now has: the forward camera each step, the rig when choosing a goal).
 
+Perception (``--perception``): the baseline's detector and planner read the env's ground-truth labels,
+so by default this tree's side runs its ``-oracle-perception`` methods too (the same perception on
+both sides: the figure is what sensing, control and the planning cycle cost). ``--perception learned``
+runs this tree's default instead (the segmentation model on every observed and imagined view), which
+adds the network's cost to the new side.
+
 Per step, the CPU time of ``env.step`` plus the agent's ``act`` (this tree renders cameras lazily,
 inside ``act``, when the agent reads them) is recorded, and a step is a *planning-cycle step* when
 the agent's history grew during its ``act`` (the panorama, proposals, imagination and the choice);
@@ -163,6 +169,11 @@ def _child_env(tree: Path) -> dict[str, str]:
     return env
 
 
+def _with_perception(method: str, perception: str) -> str:
+    """This tree's method name under the chosen perception (the plain name is the learned default)."""
+    return f"{method}-oracle-perception" if perception == "oracle" else method
+
+
 def _make_dataset(tree: Path, out: Path, houses: int, per_house: int, seed: int) -> list[str]:
     code = "import sys; from imaginenav.cli import main; sys.exit(main(sys.argv[1:]))"
     argv = ["world", "make", "--split", "val", "--houses", str(houses), "--episodes-per-house", str(per_house)]
@@ -231,13 +242,19 @@ def parent_main(args: argparse.Namespace) -> None:
         sides: dict[str, dict[str, list[dict]]] = {"baseline": {}, "new": {}}
         methods = [m for m in METHODS if not args.methods or m[0] in args.methods.split(",")]
         for i, (base_name, new_name) in enumerate(methods):
-            order = [("baseline", base_tree, base_name), ("new", REPO, new_name)]
+            order = [("baseline", base_tree, base_name), ("new", REPO, _with_perception(new_name, args.perception))]
             for side, tree, name in order if i % 2 == 0 else order[::-1]:
                 t0 = time.perf_counter()
                 sides[side][base_name] = _run_side(tree, name, base_name, ids, dataset, args.resolution)
                 logger.info("%s %s: %.0f s", side, name, time.perf_counter() - t0)
     load_after = os.getloadavg()
-    out: dict[str, Any] = {"episodes": len(ids), "houses": args.houses, "resolution": args.resolution, "methods": {}}
+    out: dict[str, Any] = {
+        "episodes": len(ids),
+        "houses": args.houses,
+        "resolution": args.resolution,
+        "perception": args.perception,
+        "methods": {},
+    }
     for base_name, new_name in methods:
         b, n = _pooled(sides["baseline"][base_name]), _pooled(sides["new"][base_name])
         print(_line(f"{base_name} -> {new_name}", "baseline", b))
@@ -290,6 +307,12 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0, help="the dataset's seed")
     parser.add_argument("--resolution", type=int, default=128)
     parser.add_argument("--methods", default="", help="only these baseline method names, comma-separated (default: all three)")
+    parser.add_argument(
+        "--perception",
+        choices=("oracle", "learned"),
+        default="oracle",
+        help="this tree's perception: oracle (ground-truth labels, as the baseline reads) or learned (its default)",
+    )
     parser.add_argument("--baseline-tree", default=str(REPO.parent / "wt-baseline"), help=f"a checkout of {BASELINE_COMMIT}")
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--method", help=argparse.SUPPRESS)
