@@ -72,6 +72,19 @@ def test_paired_differences_use_only_the_episodes_both_ran():
     assert "100.0 [100.0, 100.0]" in text and "ΔSR (pp)" in text
 
 
+def test_paired_rows_give_the_median_spl_over_the_references_hard_episodes():
+    # Reference: 0 fails, 1 succeeds at SPL 0.2 (hard), 2 succeeds at 0.9 (not hard), 3 fails.
+    ref = [_row("b", 0, 0.0, 0.0), _row("b", 1, 1.0, 0.2), _row("b", 2, 1.0, 0.9), _row("b", 3, 0.0, 0.0)]
+    mine = [_row("a", 0, 1.0, 0.6), _row("a", 1, 1.0, 0.4), _row("a", 2, 1.0, 0.1), _row("a", 3, 0.0, 0.0)]
+    (pair,) = paired_differences(ref + mine, [("a", "b")])
+    assert pair["HardN"] == 3
+    assert pair["HardSPLRef"] == pytest.approx(0.0) and pair["HardSPL"] == pytest.approx(40.0)
+    text = to_markdown([pair], columns=PAIRED_COLUMNS)
+    assert "Median SPL there (%)" in text and "| 3 | 0.0 | 40.0 |" in text
+    (easy,) = paired_differences([_row("b", 0, 1.0, 0.9), _row("a", 0, 1.0, 0.5)], [("a", "b")])
+    assert easy["HardN"] == 0 and easy["HardSPL"] is None
+
+
 def test_geodesic_bins_and_their_table():
     assert [geodesic_bin(d) for d in (0.5, 3.0, 5.99, 6.0, 10.0, 25.0, None, float("inf"))] == [
         "< 3 m",

@@ -77,8 +77,12 @@ seen per 100 steps (habitat's fog-of-war rule) and the episodes whose steps ran 
 the stop check: STOPs it refused, and how many of those would have been false stops."""
 GEODESIC_COLUMNS: tuple[str, ...] = ("method", "geodesic_bin", "SR", "SPL", "N")
 """The per-geodesic-bin table."""
-PAIRED_COLUMNS: tuple[str, ...] = ("method", "reference", "dSR", "dSPL", "N")
-"""The paired-difference table: method minus reference, on the episodes both ran."""
+PAIRED_COLUMNS: tuple[str, ...] = ("method", "reference", "dSR", "dSPL", "N", "HardN", "HardSPLRef", "HardSPL")
+"""The paired-difference table: method minus reference, on the episodes both ran; then the
+reference's hard episodes (failed, or SPL under :data:`HARD_SPL`) and the median SPL of each row there."""
+HARD_SPL = 0.3
+"""A reference episode is *hard* when it failed or finished with an SPL under this (the memory
+issue's trapped-episode rule): the paired table gives the median SPL of both rows over those."""
 GEODESIC_BINS: tuple[tuple[str, float, float], ...] = (
     ("< 3 m", 0.0, 3.0),
     ("3–6 m", 3.0, 6.0),
@@ -98,6 +102,9 @@ COLUMN_LABELS = {
     "reference": "vs",
     "dSR": "ΔSR (pp)",
     "dSPL": "ΔSPL (pp)",
+    "HardN": "Ref. hard episodes",
+    "HardSPLRef": "Median SPL there, ref. (%)",
+    "HardSPL": "Median SPL there (%)",
     "Stuck": "Out of steps, stuck",
     "Vetoed": "STOPs refused",
     "Avoided": "False stops avoided",
@@ -270,7 +277,10 @@ def paired_differences(
     """One row per ``(method, reference)`` pair: for each metric column ``C`` in ``metrics``,
     ``dC`` = mean of (method - reference) over the episodes both ran without error and with the
     value (``dC_lo``, ``dC_hi``: paired bootstrap interval; in percentage points for SR and SPL);
-    ``N``: the episodes both ran. Pairs are given explicitly (see :func:`reference_pairs`)."""
+    ``N``: the episodes both ran. ``HardN``: those of them the reference failed or finished with an
+    SPL under :data:`HARD_SPL`; ``HardSPLRef`` and ``HardSPL``: the median SPL (percent) of the
+    reference and of the method over those (None when there are none). Pairs are given explicitly
+    (see :func:`reference_pairs`)."""
     by_method: dict[str, dict[str, dict]] = {}
     for r in results:
         if r.get("status", "ok") != "error" and r.get("episode_id") is not None:
@@ -294,8 +304,24 @@ def paired_differences(
             else:
                 row[f"d{column}"] = row[f"d{column}_lo"] = row[f"d{column}_hi"] = None
             row[f"d{column}_n"] = len(a)
+        row.update(_hard_episode_spl(mine, theirs, shared))
         out.append(row)
     return out
+
+
+def _hard_episode_spl(mine: dict[str, dict], theirs: dict[str, dict], shared: Sequence[str]) -> dict[str, Any]:
+    """``HardN``, ``HardSPLRef``, ``HardSPL`` of a paired row (see :func:`paired_differences`)."""
+    ref_spl, spl = [], []
+    for e in shared:
+        success, ref = _finite_number(theirs[e].get("success")), _finite_number(theirs[e].get("spl"))
+        if success is None or ref is None:
+            continue
+        if success < 1.0 or ref < HARD_SPL:
+            ref_spl.append(ref)
+            spl.append(_finite_number(mine[e].get("spl")) or 0.0)  # an episode without SPL scored none
+    if not ref_spl:
+        return {"HardN": 0, "HardSPLRef": None, "HardSPL": None}
+    return {"HardN": len(ref_spl), "HardSPLRef": 100.0 * float(np.median(ref_spl)), "HardSPL": 100.0 * float(np.median(spl))}
 
 
 def failure_counts(results: Iterable[dict]) -> list[dict]:
