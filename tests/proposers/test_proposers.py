@@ -110,6 +110,19 @@ def test_where2imagine_inference_network_predicts_what_the_model_predicts(tmp_pa
     assert np.ptp(want, axis=0).max() > 1e-3  # the views do give different poses
 
 
+def test_proposers_of_one_checkpoint_share_its_network_until_the_file_changes(tmp_path):
+    model = Where2ImagineNet("resnet18", 32, target_mean=[0.4, 1.8, 0.2], target_std=[0.5, 0.5, 0.2])
+    path = save_checkpoint(model, tmp_path / "w2i_shared", fp16=True, T=11)
+    first, second = Where2ImagineProposer(path), Where2ImagineProposer(path, pull_back=False)
+    assert second.inference_net is first.inference_net and second.model is first.model
+    assert not second.pull_back_enabled and first.pull_back_enabled  # the proposers themselves stay apart
+    model.target_mean.fill_(0.9)  # the file rewritten (another size): read again
+    save_checkpoint(model, tmp_path / "w2i_shared", fp16=False, T=11)
+    third = Where2ImagineProposer(path)
+    assert third.inference_net is not first.inference_net
+    assert float(third.model.target_mean[0]) == pytest.approx(0.9)
+
+
 def test_missing_checkpoint_says_how_to_train_one(tmp_path):
     with pytest.raises(MissingCheckpointError, match="imaginenav where2imagine train") as err:
         Where2ImagineProposer(tmp_path / "none.safetensors")

@@ -11,6 +11,7 @@ the package looks for a shipped one at ``imaginenav/checkpoints/where2imagine_t1
 
 from __future__ import annotations
 
+import functools
 import logging
 import os
 from collections.abc import Mapping, Sequence
@@ -72,6 +73,23 @@ def check_proposer_checkpoint(checkpoint: str | os.PathLike | None = None) -> Pa
     return check_checkpoint(_weights_path(checkpoint))
 
 
+@functools.lru_cache(maxsize=4)
+def _loaded_network(path: str, stamp: tuple[int, int], device: str) -> tuple[Any, dict[str, Any], Any]:
+    """``(model, config, inference network)`` of a weights file, loaded once per process, file
+    version (``stamp``: mtime and size, so a rewritten checkpoint is read again) and device. An eval
+    worker builds a proposer for every episode, and reading, building and folding the network took
+    about 0.8 s of a 2 to 5 s episode. The objects are shared by the proposers built from them, which
+    only run them (inference mode, no training)."""
+    import torch
+
+    from imaginenav.where2imagine.checkpoint import load_checkpoint
+    from imaginenav.where2imagine.model import inference_network
+
+    model, config = load_checkpoint(Path(path), device=torch.device(device))
+    # The network as it runs here: batch norms folded, channels-last (``model`` stays as loaded).
+    return model, config, inference_network(model)
+
+
 class Where2ImagineProposer(PullBackProposer):
     """Learned waypoints: one network forward over all views, then the depth pull-back."""
 
@@ -90,16 +108,14 @@ class Where2ImagineProposer(PullBackProposer):
     ) -> None:
         import torch
 
-        from imaginenav.where2imagine.checkpoint import load_checkpoint
-        from imaginenav.where2imagine.model import inference_network
-
         weights = _weights_path(checkpoint)
         if threads:
             torch.set_num_threads(int(threads))
         self.device = torch.device(device)
-        self.model, self.config = load_checkpoint(weights, device=self.device)
-        # The network as it runs here: batch norms folded, channels-last (``model`` stays as loaded).
-        self.inference_net = inference_network(self.model)
+        stat = weights.stat()
+        self.model, self.config, self.inference_net = _loaded_network(
+            str(weights.resolve()), (stat.st_mtime_ns, stat.st_size), str(self.device)
+        )
         model_config = self.model.config()
         self._image_mean = np.asarray(model_config["image_mean"], dtype=np.float32)
         self._image_std = np.asarray(model_config["image_std"], dtype=np.float32)
