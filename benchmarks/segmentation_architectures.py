@@ -2,7 +2,7 @@
 
 Usage::
 
-    .venv/bin/python benchmarks/segmentation_architectures.py          # 4 candidates, 6,000 views, 4 epochs each
+    .venv/bin/python benchmarks/segmentation_architectures.py          # 4 candidates, 6,000 views, 8 epochs each
     .venv/bin/python benchmarks/segmentation_architectures.py --candidates lraspp_mobilenet_v3_small@128,lraspp_mobilenet_v3_large@128
 
 Each candidate (``architecture@input_size``) is trained from scratch with the project's own trainer
@@ -66,7 +66,7 @@ def main() -> None:
     parser.add_argument("--val-views", default="data/perception/views_val")
     parser.add_argument("--train-limit", type=int, default=6000, help="the first N train views, the same for every candidate")
     parser.add_argument("--val-limit", type=int, default=1000, help="the first N val views")
-    parser.add_argument("--epochs", type=int, default=4)
+    parser.add_argument("--epochs", type=int, default=8)
     parser.add_argument("--batch-size", type=int, default=32)
     parser.add_argument("--lr", type=float, default=2e-3)
     parser.add_argument("--threads", type=int, default=2, help="torch threads while training")
