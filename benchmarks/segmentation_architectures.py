@@ -38,7 +38,7 @@ logger = logging.getLogger("segmentation_architectures")
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_CANDIDATES = (
-    "lraspp_mobilenet_v3_small@128,lraspp_mobilenet_v3_large@128,lraspp_mobilenet_v3_small@96,lraspp_mobilenet_v3_small@160"
+    "lraspp_mobilenet_v3_small@128,lraspp_mobilenet_v3_large@128,lraspp_mobilenet_v3_small@96,lraspp_mobilenet_v3_large@96"
 )
 
 
