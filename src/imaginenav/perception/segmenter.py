@@ -89,8 +89,9 @@ class Segmenter:
             batch.append(x)
         with torch.inference_mode():
             logits = self.model(torch.cat(batch).to(self.device)).cpu()
-        # numpy's argmax over the class axis takes about half of torch's on CPU (measured on (B, 30,
-        # 128, 128) logits, one thread); both return the first maximum, so the maps are the same.
+        # numpy's argmax over the class axis takes about half of torch's on one thread (an eval
+        # worker; (B, 30, 128, 128) logits; with 2 threads at batch 6 they are about even); both
+        # return the first maximum, so the maps are the same.
         classes = logits.numpy().argmax(axis=1)
         out = []
         for k, image in enumerate(rgb):
