@@ -78,8 +78,6 @@ def main() -> None:
     logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
     os.chdir(REPO)
 
-    import torch
-
     from imaginenav.perception.evaluate import time_segmenter
     from imaginenav.perception.segmenter import Segmenter
     from imaginenav.perception.trainer import PerceptionTrainConfig, train_segmentation
@@ -89,12 +87,13 @@ def main() -> None:
     results: dict[str, dict[str, Any]] = {}
     for arch, size in candidates:
         name = f"{arch}@{size}"
+        out_dir = Path(args.work) / name.replace("@", "_")
         logger.info("training %s", name)
         summary = train_segmentation(
             PerceptionTrainConfig(
                 train_views=args.train_views,
                 val_views=args.val_views,
-                out_dir=str(Path(args.work) / name.replace("@", "_")),
+                out_dir=str(out_dir),
                 architecture=arch,
                 input_size=size,
                 epochs=args.epochs,
@@ -106,8 +105,8 @@ def main() -> None:
                 progress=False,
             )
         )
-        log_path = Path(args.work) / name.replace("@", "_") / "train_log.jsonl"
-        minutes = [float(json.loads(line)["minutes"]) for line in log_path.read_text().splitlines()]
+        log_lines = (out_dir / "train_log.jsonl").read_text().splitlines()
+        minutes = [float(json.loads(line)["minutes"]) for line in log_lines]
         results[name] = {
             "architecture": arch,
             "input_size": size,
@@ -125,7 +124,6 @@ def main() -> None:
     for round_index in range(args.rounds):
         for name in order if round_index % 2 == 0 else order[::-1]:
             timings[name].append(time_segmenter(segmenters[name], 1, 1, args.repeats))
-    torch.set_num_threads(args.threads)
     load_after = os.getloadavg()
     for name, r in results.items():
         r["ms_per_view"] = min(timings[name])

@@ -78,7 +78,7 @@ def _loaded_network(path: str, stamp: tuple[int, int], device: str) -> tuple[Any
     """``(model, config, inference network)`` of a weights file, loaded once per process, file
     version (``stamp``: mtime and size, so a rewritten checkpoint is read again) and device. An eval
     worker builds a proposer for every episode, and reading, building and folding the network took
-    about 0.8 s of a 2 to 5 s episode. The objects are shared by the proposers built from them, which
+    about 0.8 s per episode under cProfile. The objects are shared by the proposers built from them, which
     only run them (inference mode, no training)."""
     import torch
 
